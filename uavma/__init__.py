@@ -1,0 +1,28 @@
+"""uavma: a UAV-carried movable-antenna array that powers IoT nodes by wireless power transfer and,
+under that energy signal, talks covertly to a user while a Warden listens.
+
+Public contract (SPEC §5): :class:`Config`, :func:`evaluate_plan` / :class:`PlanMetrics`, and the
+Gymnasium environment ``uavma/CovertWPT-v0`` registered on import.
+"""
+
+from __future__ import annotations
+
+import gymnasium as _gym
+
+from uavma.config import Config, ConfigError
+from uavma.plan import PlanMetrics, evaluate_plan
+
+__all__ = ["Config", "ConfigError", "PlanMetrics", "evaluate_plan", "ENV_ID", "make_env", "__version__"]
+__version__ = "0.1.0"
+
+ENV_ID = "uavma/CovertWPT-v0"
+
+if ENV_ID not in _gym.registry:
+    _gym.register(id=ENV_ID, entry_point="uavma.env:CovertWPTEnv")
+
+
+def make_env(config=None, variant: str = "full"):
+    """The raw environment (no Gymnasium wrappers), e.g. for speed; ``gymnasium.make(ENV_ID, ...)`` also works."""
+    from uavma.env import CovertWPTEnv
+
+    return CovertWPTEnv(config=config, variant=variant)

@@ -1,0 +1,5 @@
+import sys
+
+from uavma.cli import main
+
+sys.exit(main())

@@ -1,0 +1,106 @@
+"""``uavma bench env``: environment steps/s and batched slot evaluations/s, on one core.
+
+Usage: ``uavma bench env [--steps N] [--batch B]``.  Prints steps/s of the raw environment and of
+``gymnasium.make`` (with its default wrappers), the time split of one step, and slot
+evaluations/s of the vectorized physics (:func:`uavma.physics.slot_metrics`) on B slots at once.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+
+from uavma.benchmarks import machine_line, pin_to_cores
+
+__all__ = ["bench_env"]
+
+
+def _rate(fn: Any, count: int, repeats: int = 3) -> float:
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return count / best
+
+
+def bench_env(steps: int = 20000, batch: int = 100_000, seed: int = 0) -> dict[str, Any]:
+    import gymnasium as gym
+
+    import uavma
+    from uavma.physics import slot_metrics
+
+    cores = pin_to_cores(1)
+    try:
+        import torch
+
+        torch.set_num_threads(1)
+    except ImportError:  # pragma: no cover
+        pass
+    env = uavma.make_env()
+    rng = np.random.default_rng(seed)
+    actions = rng.uniform(-1, 1, size=(steps, env.action_space.shape[0])).astype(np.float32)
+
+    def run(e: Any) -> None:
+        e.reset(seed=seed)
+        for a in actions:
+            if e.step(a)[2]:
+                e.reset()
+
+    raw = _rate(lambda: run(env), steps)
+    wrapped_env = gym.make(uavma.ENV_ID)
+    wrapped = _rate(lambda: run(wrapped_env), steps)
+
+    # where does a step's time go?  (the same calls step() makes, timed one by one)
+    from uavma.physics import channels
+
+    y = np.clip(actions[:2000].astype(np.float64), -1, 1)
+    np_ns = uavma.env._NP
+    proj = env.projection
+    acts = [proj(a, xp=np_ns) for a in y]
+    q = np.asarray(env.config.scenario.start, dtype=np.float64) + 50.0
+    parts = {
+        "projection": _rate(lambda: [proj(a, xp=np_ns) for a in y], len(y)),
+        "slot physics": _rate(lambda: [slot_metrics(env.system, q, a.antenna_x, a.w_c, a.w_e, a.velocity, xp=np_ns) for a in acts], len(y)),
+        "observation": _rate(lambda: [env._observation() for _ in y], len(y)),
+        "channels only": _rate(lambda: [channels(env.system, q, a.antenna_x, xp=np_ns) for a in acts], len(y)),
+    }
+    step_us = 1e6 / raw
+    split = {k: 1e6 / v for k, v in parts.items()}
+
+    # batched physics over `batch` random slots
+    b_actions = rng.uniform(-1, 1, size=(batch, env.action_space.shape[0]))
+    b = proj(b_actions, xp=np_ns)
+    lo, hi = np.array([0.0, 0.0]), np.array(env.config.scenario.area[1::2])
+    xy = rng.uniform(lo, hi, size=(batch, 2))
+    batched = _rate(lambda: slot_metrics(env.system, xy, b.antenna_x, b.w_c, b.w_e, b.velocity, xp=np_ns), batch)
+    batched_proj = _rate(lambda: proj(b_actions, xp=np_ns), batch)
+    return {
+        "machine": machine_line(),
+        "cores": cores,
+        "threads": 1,
+        "env_steps_per_s": raw,
+        "env_steps_per_s_gym_make": wrapped,
+        "step_us": step_us,
+        "split_us": split,
+        "batch": batch,
+        "slot_evals_per_s": batched,
+        "projections_per_s": batched_proj,
+    }
+
+
+def report(result: dict[str, Any]) -> str:
+    lines = [
+        f"machine: {result['machine']}; pinned to core(s) {result['cores']}; {result['threads']} thread",
+        f"single environment (raw CovertWPTEnv): {result['env_steps_per_s']:,.0f} steps/s ({result['step_us']:.1f} us/step)",
+        f"through gymnasium.make (default wrappers): {result['env_steps_per_s_gym_make']:,.0f} steps/s",
+        "time of the parts of one step (us):",
+    ]
+    lines += [f"  {k:<14} {v:6.1f}" for k, v in result["split_us"].items()]
+    lines += [
+        f"batched physics, {result['batch']:,} slots per call: {result['slot_evals_per_s']:,.0f} slot evaluations/s",
+        f"batched projection: {result['projections_per_s']:,.0f} actions/s",
+    ]
+    return "\n".join(lines)

@@ -1,0 +1,74 @@
+"""The ``uavma`` command line.  Each sub-command lives in its own module of this package.
+
+Errors in user input (a bad config key or value, a missing run folder, ...) are printed as one
+line on stderr, ``uavma: error: ...``, with exit code 2 and no traceback; Ctrl-C exits with 130.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import click
+
+from uavma.config import ConfigError
+
+__all__ = ["cli", "main", "UserError"]
+
+
+class UserError(click.ClickException):
+    """Bad input from the user: reported in one line, exit code 2."""
+
+    exit_code = 2
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 100})
+@click.version_option(package_name="uavma")
+def cli() -> None:
+    """uavma: UAV-carried movable antennas for joint wireless power transfer and covert communications."""
+
+
+def _register() -> None:
+    from uavma.cli import bench, evaluate, info
+
+    for module in (evaluate, bench, info):
+        for command in module.COMMANDS:
+            cli.add_command(command)
+    # later capabilities register here too (train, reproduce, plot, plan, sweep)
+    import importlib
+
+    for name in ("train", "reproduce", "plot", "plan", "sweep"):
+        try:
+            module = importlib.import_module(f"uavma.cli.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name != f"uavma.cli.{name}":
+                raise
+            continue
+        for command in module.COMMANDS:
+            cli.add_command(command)
+
+
+_register()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``uavma`` console script; returns the exit code."""
+    try:
+        rv = cli.main(args=argv, prog_name="uavma", standalone_mode=False)
+        return rv if isinstance(rv, int) else 0
+    except (ConfigError, UserError) as exc:
+        message = exc.message if isinstance(exc, click.ClickException) else str(exc)
+        click.echo(f"uavma: error: {message}", err=True)
+        return 2
+    except click.exceptions.Abort:
+        click.echo("uavma: interrupted", err=True)
+        return 130
+    except click.ClickException as exc:  # usage errors from click itself
+        click.echo(f"uavma: error: {exc.format_message()} (see 'uavma --help')", err=True)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        click.echo("uavma: interrupted", err=True)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,50 @@
+"""Options and helpers shared by the sub-commands."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import click
+import yaml
+
+from uavma.config import Config, ConfigError
+from uavma.projection import VARIANTS
+
+__all__ = ["config_option", "set_option", "variant_option", "load_config", "print_metrics"]
+
+config_option = click.option(
+    "--config", "config_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
+    help="YAML or TOML scenario file over the paper preset (SPEC §4).",
+)
+set_option = click.option(
+    "--set", "overrides", multiple=True, metavar="KEY=VALUE",
+    help="Override one config key, e.g. --set radio.covertness=0.05 (repeatable; VALUE is YAML).",
+)
+variant_option = click.option(
+    "--variant", type=click.Choice(VARIANTS), default="full", show_default=True,
+    help="full, fixed_antenna (FAP) or fixed_trajectory (FT).",
+)
+
+
+def parse_overrides(overrides: tuple[str, ...] | list[str]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for item in overrides:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise ConfigError(f"--set: expected KEY=VALUE, got {item!r}")
+        out[key.strip()] = yaml.safe_load(value)
+    return out
+
+
+def load_config(config_path: Path | None, overrides: tuple[str, ...] | list[str] = ()) -> Config:
+    """The preset, overlaid with ``config_path`` and then with the ``--set`` overrides."""
+    config = Config.from_file(config_path) if config_path is not None else Config()
+    return config.with_overrides(parse_overrides(overrides)) if overrides else config
+
+
+def print_metrics(metrics: dict[str, Any]) -> None:
+    width = max(len(k) for k in metrics)
+    for key, value in metrics.items():
+        text = f"{value:.6g}" if isinstance(value, float) else str(value)
+        click.echo(f"{key:<{width}}  {text}")

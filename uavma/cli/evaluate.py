@@ -1,0 +1,58 @@
+"""``uavma evaluate``: run one deterministic episode of a policy and report its metrics."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from uavma.cli import UserError
+from uavma.cli.common import config_option, load_config, print_metrics, set_option, variant_option
+
+__all__ = ["COMMANDS"]
+
+
+@click.command()
+@click.argument("run_dir", required=False, type=click.Path(path_type=Path))
+@click.option("--policy", type=click.Choice(["random"]), default=None, help="Evaluate a baseline instead of a trained run.")
+@config_option
+@set_option
+@variant_option
+@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the random policy.")
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None, help="Also save metrics.json, trajectory.csv and plan.npz here.")
+def evaluate(run_dir: Path | None, policy: str | None, config_path: Path | None, overrides: tuple[str, ...], variant: str, seed: int, out: Path | None) -> None:
+    """Evaluate a trained RUN_DIR (its deterministic policy) or --policy random; print the episode metrics.
+
+    For a run, the results are also saved to RUN_DIR/eval/ (or --out).
+    """
+    from uavma.env import CovertWPTEnv
+    from uavma.rollout import run_episode, save_episode
+
+    if (run_dir is None) == (policy is None):
+        raise UserError("give either a RUN_DIR or --policy random")
+    if policy == "random":
+        from uavma.baselines import RandomPolicy
+
+        config = load_config(config_path, overrides)
+        env = CovertWPTEnv(config=config, variant=variant)
+        episode = run_episode(env, RandomPolicy(env.action_space, seed=seed), seed=seed)
+        extra = {"policy": "random", "variant": variant, "seed": seed}
+    else:
+        if config_path is not None or overrides:
+            raise UserError("--config/--set apply to --policy; a run is evaluated on its own resolved config")
+        from uavma.training import load_policy
+
+        config, variant, actor = load_policy(run_dir)
+        env = CovertWPTEnv(config=config, variant=variant)
+        episode = run_episode(env, actor, seed=seed)
+        extra = {"policy": str(run_dir), "variant": variant}
+        out = out or Path(run_dir) / "eval"
+    summary = episode.summary()
+    summary.update({k: v for k, v in episode.plan.summary().items() if k == "feasible"})
+    print_metrics(summary)
+    if out is not None:
+        save_episode(episode, out, extra)
+        click.echo(f"saved metrics.json, trajectory.csv and plan.npz to {out}")
+
+
+COMMANDS = [evaluate]

@@ -1,0 +1,30 @@
+"""``uavma config``: print the resolved configuration and the spaces it implies."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from uavma.cli.common import config_option, load_config, set_option
+
+__all__ = ["COMMANDS"]
+
+
+@click.command("config")
+@config_option
+@set_option
+def show_config(config_path: Path | None, overrides: tuple[str, ...]) -> None:
+    """Print the resolved configuration (YAML) after validation, with the MDP's dimensions."""
+    from uavma.env import observation_dim
+    from uavma.physics import max_covert_ratio
+    from uavma.projection import VARIANTS, ActionProjection
+
+    config = load_config(config_path, overrides)
+    click.echo(config.to_yaml().rstrip())
+    dims = ", ".join(f"{v} {ActionProjection.from_config(config, v).dim}" for v in VARIANTS)
+    click.echo(f"# observation dim {observation_dim(config)}; action dim: {dims}")
+    click.echo(f"# covert when rho <= {max_covert_ratio(config.radio.covertness):.4f} (xi* >= {1 - config.radio.covertness:g})")
+
+
+COMMANDS = [show_config]

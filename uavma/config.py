@@ -1,0 +1,373 @@
+"""Configuration of a scenario: the ``paper`` preset, YAML/TOML files and validation (SPEC §3–§4).
+
+A :class:`Config` is an immutable tree of four sections (``scenario``, ``radio``, ``uav_power``,
+``reward``).  ``Config()`` is the paper preset; every key of a file is optional and overrides the
+preset.  Anything impossible is rejected with a :class:`ConfigError` whose message names the
+dotted key and the allowed range, e.g. ``radio.covertness: must be in (0, 1), got 1.5``.
+
+Units are SI unless the key says ``_db``/``_dbm``/``_w``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any, Mapping
+
+import yaml
+
+__all__ = ["Config", "ConfigError", "Scenario", "Radio", "PathlossExponent", "UavPower", "Reward"]
+
+
+class ConfigError(ValueError):
+    """An invalid configuration; the message names the offending key and the allowed range."""
+
+
+Point = tuple[float, float]
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Geometry and time (SPEC §1). Positions are (x, y) in metres; ground entities are at z = 0."""
+
+    area: tuple[float, float, float, float] = (0.0, 300.0, 0.0, 300.0)  # x_min, x_max, y_min, y_max
+    altitude: float = 60.0  # z_u, m
+    start: Point = (0.0, 0.0)
+    destination: Point = (280.0, 280.0)
+    slots: int = 40  # T
+    slot_duration: float = 1.0  # delta, s
+    max_speed: float = 35.0  # v_max, m/s
+    arrival_radius: float = 10.0  # m
+    iot_nodes: tuple[Point, ...] = ((50.0, 150.0), (150.0, 250.0), (200.0, 60.0), (260.0, 170.0))
+    covert_user: Point = (100.0, 230.0)
+    warden: Point = (260.0, 40.0)
+
+
+@dataclass(frozen=True)
+class PathlossExponent:
+    """Path-loss exponents alpha of the links to the IoT nodes, the covert user and the Warden."""
+
+    iot: float = 2.0
+    covert: float = 2.0
+    warden: float = 2.0
+
+
+@dataclass(frozen=True)
+class Radio:
+    """Antenna array, channel and transmitter (SPEC §2–§3)."""
+
+    antennas: int = 5  # N
+    array_length: float = 1.0  # L, m
+    wavelength: float = 0.125  # lambda, m
+    ref_gain_db: float = -40.0  # beta_0 at 1 m, dB
+    pathloss_exponent: PathlossExponent = field(default_factory=PathlossExponent)
+    noise_dbm: float = -140.0  # sigma^2 of every receiver, dBm
+    eh_efficiency: float = 0.6  # eta
+    max_power_w: float = 1.0  # p_max, W
+    covertness: float = 0.1  # xi: a slot is covert when xi* >= 1 - xi
+    steering: str = "paper"  # "paper" (as printed) or "ula" (physical direction cosine)
+
+    @property
+    def ref_gain(self) -> float:
+        """beta_0 as a linear power ratio."""
+        return 10.0 ** (self.ref_gain_db / 10.0)
+
+    @property
+    def noise_power_w(self) -> float:
+        """sigma^2 in W."""
+        return 10.0 ** ((self.noise_dbm - 30.0) / 10.0)
+
+
+@dataclass(frozen=True)
+class UavPower:
+    """Rotary-wing propulsion model constants (Zeng et al. 2019); powers in W, speeds in m/s."""
+
+    P0: float = 79.86  # blade profile power in hover
+    Pi: float = 88.63  # induced power in hover
+    U_tip: float = 120.0  # rotor tip speed
+    v0: float = 4.03  # mean rotor induced velocity in hover
+    d0: float = 0.6  # fuselage drag ratio
+    rho: float = 1.225  # air density, kg/m^3
+    s: float = 0.05  # rotor solidity
+    A: float = 0.503  # rotor disc area, m^2
+
+
+@dataclass(frozen=True)
+class Reward:
+    """Weights of the normalized reward (SPEC §6)."""
+
+    w_energy: float = 1.0
+    w_rate: float = 1.0
+    w_propulsion: float = 1.0
+    w_shaping: float = 0.02  # per metre of progress towards the destination
+    boundary_penalty: float = 2.0
+    covert_penalty: float = 2.0
+    arrival_bonus: float = 10.0
+
+
+_SECTIONS = {"scenario": Scenario, "radio": Radio, "uav_power": UavPower, "reward": Reward}
+
+
+@dataclass(frozen=True)
+class Config:
+    """The whole configuration. ``Config()`` is the paper preset (SPEC §3)."""
+
+    scenario: Scenario = field(default_factory=Scenario)
+    radio: Radio = field(default_factory=Radio)
+    uav_power: UavPower = field(default_factory=UavPower)
+    reward: Reward = field(default_factory=Reward)
+
+    def __post_init__(self) -> None:
+        _validate(self)
+
+    # -- construction -------------------------------------------------------------------------
+    @classmethod
+    def preset(cls, name: str = "paper") -> "Config":
+        """A named preset; only ``paper`` exists."""
+        if name != "paper":
+            raise ConfigError(f"preset: unknown preset {name!r}; allowed: 'paper'")
+        return cls()
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any] | None, base: "Config | None" = None) -> "Config":
+        """Build from a nested mapping whose keys override ``base`` (the preset by default)."""
+        merged = (base or cls()).to_dict()
+        _merge(merged, data or {}, prefix="")
+        return _build(merged)
+
+    @classmethod
+    def from_file(cls, path: str | Path) -> "Config":
+        """Load a YAML (``.yaml``/``.yml``) or TOML (``.toml``) file over the preset."""
+        path = Path(path)
+        try:
+            text = path.read_text(encoding="utf-8")
+        except OSError as exc:
+            raise ConfigError(f"config file {str(path)!r}: cannot read ({exc.strerror})") from None
+        try:
+            if path.suffix.lower() == ".toml":
+                data = tomllib.loads(text)
+            else:
+                data = yaml.safe_load(text)
+        except (yaml.YAMLError, tomllib.TOMLDecodeError) as exc:
+            first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            raise ConfigError(f"config file {str(path)!r}: not valid {path.suffix or 'YAML'}: {first}") from None
+        if data is not None and not isinstance(data, Mapping):
+            raise ConfigError(f"config file {str(path)!r}: top level must be a mapping of sections")
+        return cls.from_dict(data)
+
+    @classmethod
+    def coerce(cls, config: "Config | Mapping[str, Any] | str | Path | None") -> "Config":
+        """Accept a Config, a mapping, a file path or None (the preset)."""
+        if config is None:
+            return cls()
+        if isinstance(config, Config):
+            return config
+        if isinstance(config, Mapping):
+            return cls.from_dict(config)
+        if isinstance(config, (str, Path)):
+            return cls.from_file(config)
+        raise ConfigError(f"config: expected a Config, mapping or file path, got {type(config).__name__}")
+
+    def with_overrides(self, overrides: Mapping[str, Any]) -> "Config":
+        """A copy with dotted keys replaced, e.g. ``{"radio.covertness": 0.05}``."""
+        nested: dict[str, Any] = {}
+        for dotted, value in overrides.items():
+            parts = dotted.split(".")
+            node = nested
+            for part in parts[:-1]:
+                node = node.setdefault(part, {})
+                if not isinstance(node, dict):
+                    raise ConfigError(f"{dotted}: conflicts with another override")
+            node[parts[-1]] = value
+        return Config.from_dict(nested, base=self)
+
+    # -- export -------------------------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        """Plain nested dict (lists, floats, ints, str) that ``from_dict``/``from_file`` accept."""
+        return _plain(dataclasses.asdict(self))
+
+    def to_yaml(self) -> str:
+        return yaml.safe_dump(self.to_dict(), sort_keys=False)
+
+    def save(self, path: str | Path) -> None:
+        """Write as YAML atomically (temp file, then rename)."""
+        from uavma._io import atomic_write_text
+
+        atomic_write_text(path, self.to_yaml())
+
+    # -- derived quantities -------------------------------------------------------------------
+    @property
+    def num_antennas(self) -> int:
+        return self.radio.antennas
+
+    @property
+    def num_iot(self) -> int:
+        return len(self.scenario.iot_nodes)
+
+
+# ---------------------------------------------------------------------------------------------
+# parsing
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    return value
+
+
+def _allowed_keys(cls: type) -> list[str]:
+    return [f.name for f in fields(cls)]
+
+
+def _merge(target: dict[str, Any], data: Mapping[str, Any], prefix: str) -> None:
+    """Overlay ``data`` on ``target``, rejecting unknown keys."""
+    for key, value in data.items():
+        dotted = f"{prefix}{key}"
+        if not isinstance(key, str) or key not in target:
+            allowed = ", ".join(sorted(target))
+            raise ConfigError(f"{dotted}: unknown key; allowed keys{' in ' + prefix[:-1] if prefix else ''}: {allowed}")
+        if isinstance(target[key], dict):
+            if not isinstance(value, Mapping):
+                raise ConfigError(f"{dotted}: expected a mapping with keys {', '.join(target[key])}, got {value!r}")
+            _merge(target[key], value, prefix=f"{dotted}.")
+        else:
+            target[key] = value
+
+
+def _number(key: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(f"{key}: expected a number, got {value!r}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ConfigError(f"{key}: expected a finite number, got {value!r}")
+    return value
+
+
+def _integer(key: str, value: Any) -> int:
+    number = _number(key, value)
+    if number != int(number):
+        raise ConfigError(f"{key}: expected an integer, got {value!r}")
+    return int(number)
+
+
+def _point(key: str, value: Any) -> Point:
+    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) != 2:
+        raise ConfigError(f"{key}: expected a point [x, y] in metres, got {value!r}")
+    return (_number(f"{key}[0]", value[0]), _number(f"{key}[1]", value[1]))
+
+
+def _build(d: dict[str, Any]) -> Config:
+    s, r, u, w = d["scenario"], d["radio"], d["uav_power"], d["reward"]
+    area = s["area"]
+    if isinstance(area, (str, bytes)) or not hasattr(area, "__len__") or len(area) != 4:
+        raise ConfigError(f"scenario.area: expected [x_min, x_max, y_min, y_max], got {area!r}")
+    nodes = s["iot_nodes"]
+    if isinstance(nodes, (str, bytes)) or not hasattr(nodes, "__len__"):
+        raise ConfigError(f"scenario.iot_nodes: expected a list of points [[x, y], ...], got {nodes!r}")
+    scenario = Scenario(
+        area=tuple(_number(f"scenario.area[{i}]", a) for i, a in enumerate(area)),  # type: ignore[arg-type]
+        altitude=_number("scenario.altitude", s["altitude"]),
+        start=_point("scenario.start", s["start"]),
+        destination=_point("scenario.destination", s["destination"]),
+        slots=_integer("scenario.slots", s["slots"]),
+        slot_duration=_number("scenario.slot_duration", s["slot_duration"]),
+        max_speed=_number("scenario.max_speed", s["max_speed"]),
+        arrival_radius=_number("scenario.arrival_radius", s["arrival_radius"]),
+        iot_nodes=tuple(_point(f"scenario.iot_nodes[{i}]", p) for i, p in enumerate(nodes)),
+        covert_user=_point("scenario.covert_user", s["covert_user"]),
+        warden=_point("scenario.warden", s["warden"]),
+    )
+    steering = r["steering"]
+    if steering not in ("paper", "ula"):
+        raise ConfigError(f"radio.steering: must be 'paper' or 'ula', got {steering!r}")
+    radio = Radio(
+        antennas=_integer("radio.antennas", r["antennas"]),
+        array_length=_number("radio.array_length", r["array_length"]),
+        wavelength=_number("radio.wavelength", r["wavelength"]),
+        ref_gain_db=_number("radio.ref_gain_db", r["ref_gain_db"]),
+        pathloss_exponent=PathlossExponent(
+            **{k: _number(f"radio.pathloss_exponent.{k}", v) for k, v in r["pathloss_exponent"].items()}
+        ),
+        noise_dbm=_number("radio.noise_dbm", r["noise_dbm"]),
+        eh_efficiency=_number("radio.eh_efficiency", r["eh_efficiency"]),
+        max_power_w=_number("radio.max_power_w", r["max_power_w"]),
+        covertness=_number("radio.covertness", r["covertness"]),
+        steering=steering,
+    )
+    uav_power = UavPower(**{k: _number(f"uav_power.{k}", v) for k, v in u.items()})
+    reward = Reward(**{k: _number(f"reward.{k}", v) for k, v in w.items()})
+    return Config(scenario=scenario, radio=radio, uav_power=uav_power, reward=reward)
+
+
+# ---------------------------------------------------------------------------------------------
+# validation of values (types are checked while parsing; a directly built Config is checked too)
+
+
+def _require(ok: bool, key: str, rule: str, value: Any) -> None:
+    if not ok:
+        raise ConfigError(f"{key}: {rule}, got {value!r}")
+
+
+def _validate(c: Config) -> None:
+    s, r, u, w = c.scenario, c.radio, c.uav_power, c.reward
+    for section, cls in _SECTIONS.items():
+        if not isinstance(getattr(c, section), cls):
+            raise ConfigError(f"{section}: expected a {cls.__name__}, got {type(getattr(c, section)).__name__}")
+    x0, x1, y0, y1 = s.area
+    _require(x0 < x1 and y0 < y1, "scenario.area", "must be [x_min, x_max, y_min, y_max] with x_min < x_max and y_min < y_max", list(s.area))
+    _require(s.altitude > 0, "scenario.altitude", "must be > 0 m", s.altitude)
+    _require(s.slots >= 1, "scenario.slots", "must be an integer >= 1", s.slots)
+    _require(s.slot_duration > 0, "scenario.slot_duration", "must be > 0 s", s.slot_duration)
+    _require(s.max_speed > 0, "scenario.max_speed", "must be > 0 m/s", s.max_speed)
+    _require(s.arrival_radius >= 0, "scenario.arrival_radius", "must be >= 0 m", s.arrival_radius)
+    _require(len(s.iot_nodes) >= 1, "scenario.iot_nodes", "must list at least one node", list(s.iot_nodes))
+
+    def inside(key: str, p: Point) -> None:
+        _require(x0 <= p[0] <= x1 and y0 <= p[1] <= y1, key, f"must lie inside the area x in [{x0:g}, {x1:g}], y in [{y0:g}, {y1:g}]", list(p))
+
+    inside("scenario.start", s.start)
+    inside("scenario.destination", s.destination)
+    for i, p in enumerate(s.iot_nodes):
+        inside(f"scenario.iot_nodes[{i}]", p)
+    inside("scenario.covert_user", s.covert_user)
+    inside("scenario.warden", s.warden)
+    reach = s.max_speed * s.slots * s.slot_duration + s.arrival_radius
+    gap = math.dist(s.start, s.destination)
+    _require(
+        gap <= reach,
+        "scenario.destination",
+        f"is {gap:.1f} m from the start but at most max_speed*slots*slot_duration + arrival_radius = {reach:.1f} m can be flown",
+        list(s.destination),
+    )
+
+    _require(r.antennas >= 1, "radio.antennas", "must be an integer >= 1", r.antennas)
+    _require(r.wavelength > 0, "radio.wavelength", "must be > 0 m", r.wavelength)
+    _require(r.array_length > 0, "radio.array_length", "must be > 0 m", r.array_length)
+    need = (r.antennas - 1) * r.wavelength / 2
+    if need > r.array_length * (1 + 1e-12):
+        n_max = int(math.floor(r.array_length / (r.wavelength / 2) + 1e-9)) + 1
+        raise ConfigError(
+            f"radio.antennas: N = {r.antennas} antennas need (N-1)*lambda/2 = {need:g} m but array_length L = "
+            f"{r.array_length:g} m; allowed: 1 <= N <= {n_max} for this L and lambda"
+        )
+    for k in ("iot", "covert", "warden"):
+        a = getattr(r.pathloss_exponent, k)
+        _require(a > 0, f"radio.pathloss_exponent.{k}", "must be > 0", a)
+    _require(0 < r.eh_efficiency <= 1, "radio.eh_efficiency", "must be in (0, 1]", r.eh_efficiency)
+    _require(r.max_power_w > 0, "radio.max_power_w", "must be > 0 W", r.max_power_w)
+    _require(0 < r.covertness < 1, "radio.covertness", "must be in (0, 1)", r.covertness)
+    _require(r.steering in ("paper", "ula"), "radio.steering", "must be 'paper' or 'ula'", r.steering)
+
+    for k in ("P0", "Pi", "d0", "rho", "s", "A"):
+        _require(getattr(u, k) >= 0, f"uav_power.{k}", "must be >= 0", getattr(u, k))
+    _require(u.U_tip > 0, "uav_power.U_tip", "must be a speed > 0 m/s", u.U_tip)
+    _require(u.v0 > 0, "uav_power.v0", "must be a speed > 0 m/s", u.v0)
+    _require(u.P0 + u.Pi > 0, "uav_power.P0", "P0 + Pi (hover power) must be > 0 W", u.P0 + u.Pi)
+
+    for k in ("boundary_penalty", "covert_penalty", "arrival_bonus"):
+        _require(getattr(w, k) >= 0, f"reward.{k}", "must be >= 0", getattr(w, k))

@@ -1,0 +1,199 @@
+"""Gymnasium environment ``uavma/CovertWPT-v0`` (SPEC §6; paper §V-A).
+
+One episode is one mission of T slots.  In slot t the agent's normalized action is projected to
+a feasible physical action (:class:`~uavma.projection.ActionProjection`); the UAV transmits from
+``q_t`` and then flies; a next position outside the area is clipped back onto it (and the
+boundary penalty applies).  The last slot ends the episode with ``terminated=True``.
+
+Observation (float32, every entry in [-1, 1]; 69 for the preset)::
+
+    t/T                                                       1
+    Re h, then Im h, of the covert user and IoT nodes 1..M    2 N (M+1)   at q_t with the
+        (in that order), each scaled by z_u^(alpha/2)/sqrt(beta_0)        previous slot's antennas
+    (x, y) offsets UAV -> destination, covert user, Warden,
+        IoT nodes 1..M, divided by the area's width/height  2 (3+M)
+    previous adjacent antenna spacings / L                   N-1
+
+The ``info`` of every step carries the slot's physical quantities (the fields of
+:class:`~uavma.plan.PlanMetrics` for that slot), the executed physical action and the reward
+terms; the last step adds ``reached`` and ``episode_metrics`` (the SPEC §8 episode totals).
+
+The executed velocity is ``(q_{t+1} - q_t)/delta`` after the boundary clip, so that
+``evaluate_plan`` on the executed actions reproduces every slot of the episode exactly.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from array_api_compat import array_namespace
+from gymnasium import spaces
+
+from uavma.config import Config
+from uavma.physics import (
+    SystemModel,
+    antenna_feasible,
+    channels,
+    power_feasible,
+    slot_metrics,
+    speed_feasible,
+)
+from uavma.projection import VARIANTS, ActionProjection, ula_positions
+from uavma.reward import RewardModel
+
+__all__ = ["CovertWPTEnv", "observation_dim", "ENV_ID"]
+
+ENV_ID = "uavma/CovertWPT-v0"
+_NP = array_namespace(np.zeros(1))
+
+
+def observation_dim(config: Config) -> int:
+    """``1 + 2N(M+1) + 2(3+M) + N-1`` (69 for the preset)."""
+    n, m = config.radio.antennas, config.num_iot
+    return 1 + 2 * n * (m + 1) + 2 * (3 + m) + n - 1
+
+
+class CovertWPTEnv(gym.Env[np.ndarray, np.ndarray]):
+    """UAV-carried movable antenna: WPT to IoT nodes plus covert transmission (SPEC §6).
+
+    Args:
+        config: a :class:`~uavma.config.Config`, a mapping of overrides, a YAML/TOML path, or None
+            for the paper preset.
+        variant: ``full``, ``fixed_antenna`` (FAP) or ``fixed_trajectory`` (FT).
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, config: Config | dict | str | None = None, variant: str = "full") -> None:
+        if variant not in VARIANTS:
+            raise ValueError(f"variant: must be one of {', '.join(VARIANTS)}, got {variant!r}")
+        self.config = Config.coerce(config)
+        self.variant = variant
+        self.system = SystemModel.from_config(self.config)
+        self.projection = ActionProjection.from_config(self.config, variant)
+        self.reward_model = RewardModel.from_config(self.config)
+        s, r = self.config.scenario, self.config.radio
+        self.horizon = s.slots
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(self.projection.dim,), dtype=np.float32)
+        self.observation_space = spaces.Box(-1.0, 1.0, shape=(observation_dim(self.config),), dtype=np.float32)
+
+        m = self.config.num_iot
+        self._start = np.asarray(s.start, dtype=np.float64)
+        self._destination = np.asarray(s.destination, dtype=np.float64)
+        self._lo = np.array([s.area[0], s.area[2]])
+        self._hi = np.array([s.area[1], s.area[3]])
+        self._side = self._hi - self._lo
+        self._ula = ula_positions(r.antennas, r.wavelength)
+        # rows of the observed channels: covert user first, then IoT nodes 1..M
+        self._obs_rows = np.array([self.system.covert_index, *range(m)])
+        self._channel_scale = (s.altitude ** (self.system.exponent[self._obs_rows] / 2) / np.sqrt(self.system.ref_gain))[:, None]
+        # targets of the offsets: destination, covert user, Warden, IoT nodes
+        self._targets = np.vstack([self._destination, s.covert_user, s.warden, np.asarray(s.iot_nodes)])
+        self._t = 0
+        self._q = self._start.copy()
+        self._antenna_x = self._ula.copy()
+        self._totals = np.zeros(5)
+
+    # -- Gymnasium API ------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        self._t = 0
+        self._q = self._start.copy()
+        self._antenna_x = self._ula.copy()
+        self._totals = np.zeros(5)  # reward, energy, rate, covert rate, propulsion
+        self._violations = 0
+        return self._observation(), {"position": self._position3(self._q), "t": 0}
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        if self._t >= self.horizon:
+            raise RuntimeError("step() called after the episode ended; call reset() first")
+        y = np.asarray(action, dtype=np.float64)
+        if y.shape != (self.projection.dim,):
+            raise ValueError(f"action: expected shape ({self.projection.dim},), got {y.shape}")
+        if not np.isfinite(y).all():
+            raise ValueError(f"action: contains NaN or inf at index {np.flatnonzero(~np.isfinite(y)).tolist()}")
+        y = np.minimum(np.maximum(y, -1.0), 1.0)
+        act = self.projection(y, xp=_NP)
+        delta = self.system.slot_duration
+
+        q = self._q
+        commanded = q + act.velocity * delta
+        q_next = np.minimum(np.maximum(commanded, self._lo), self._hi)
+        left_area = bool((q_next != commanded).any())
+        velocity = (q_next - q) / delta if left_area else act.velocity
+
+        slot = slot_metrics(self.system, q, act.antenna_x, act.w_c, act.w_e, velocity, xp=_NP)
+        energy = float(slot.harvested_energy.sum())
+        rate = float(slot.covert_rate)
+        propulsion = float(slot.propulsion_energy)
+        covert_ok = bool(slot.covert_ok)
+
+        rm = self.reward_model
+        dist_before = float(np.hypot(*(self._destination - q)))
+        dist_after = float(np.hypot(*(self._destination - q_next)))
+        r_objective = float(rm.objective(energy, rate, propulsion))
+        r_penalty = float(rm.penalty(left_area, not covert_ok))
+        r_shaping = float(rm.shaping(dist_before, dist_after))
+        self._t += 1
+        terminated = self._t >= self.horizon
+        reached = dist_after <= self.config.scenario.arrival_radius
+        r_terminal = rm.terminal(reached) if terminated else 0.0
+        reward = r_objective - r_penalty + r_shaping + r_terminal
+
+        self._q = q_next
+        self._antenna_x = act.antenna_x
+        self._totals += (reward, energy, rate, rate if covert_ok else 0.0, propulsion)
+        self._violations += not covert_ok
+
+        info: dict[str, Any] = {
+            "t": self._t - 1,
+            "position": self._position3(q),
+            "next_position": self._position3(q_next),
+            "velocity": velocity,
+            "w_c": act.w_c,
+            "w_e": act.w_e,
+            "antenna_x": act.antenna_x,
+            "harvested_energy": slot.harvested_energy,
+            "covert_rate": rate,
+            "propulsion_energy": propulsion,
+            "detection_error": float(slot.detection_error),
+            "warden_ratio": float(slot.warden_ratio),
+            "covert_ok": covert_ok,
+            "power_ok": bool(power_feasible(act.w_c, act.w_e, self.system.max_power_w, xp=_NP)),
+            "antenna_ok": bool(antenna_feasible(act.antenna_x, self.system.array_length, self.system.wavelength, xp=_NP)),
+            "speed_ok": bool(speed_feasible(velocity, self.system.max_speed)),
+            "in_bounds": not left_area,
+            "left_area": left_area,
+            "distance_to_destination": dist_after,
+            "reward_terms": {"objective": r_objective, "penalty": -r_penalty, "shaping": r_shaping, "terminal": r_terminal},
+        }
+        if terminated:
+            info["reached"] = reached
+            info["episode_metrics"] = self.episode_metrics(reached)
+        return self._observation(), reward, terminated, False, info
+
+    # -- helpers ------------------------------------------------------------------------------
+    def episode_metrics(self, reached: bool) -> dict[str, float]:
+        """SPEC §8 episode totals accumulated so far."""
+        reward, energy, rate, covert_rate, propulsion = self._totals.tolist()
+        return {
+            "reward": reward,
+            "harvested_energy_J": energy,
+            "sum_rate": rate,
+            "covert_sum_rate": covert_rate,
+            "propulsion_energy_J": propulsion,
+            "covert_violations": int(self._violations),
+            "reached": int(reached),
+        }
+
+    def _position3(self, xy: np.ndarray) -> np.ndarray:
+        return np.array([xy[0], xy[1], self.system.altitude])
+
+    def _observation(self) -> np.ndarray:
+        h = channels(self.system, self._q, self._antenna_x, xp=_NP)[self._obs_rows] * self._channel_scale
+        offsets = (self._targets - self._q) / self._side
+        spacing = np.diff(self._antenna_x) / self.system.array_length
+        obs = np.concatenate(([self._t / self.horizon], h.real.ravel(), h.imag.ravel(), offsets.ravel(), spacing))
+        return obs.astype(np.float32)

@@ -1,0 +1,62 @@
+"""The normalized reward of the MDP (SPEC §6; paper §V-A).
+
+Each objective is divided by a physical reference so that the weights are O(1):
+``E_ref = eta delta N p_max beta_0 z_u^-alpha_m`` (the most one node can harvest in a slot, right
+below the UAV with the whole array beamed at it), ``R_ref = log2(1 + N p_max beta_0 z_u^-alpha_c / sigma^2)``
+(the same for the covert user) and the hover energy ``P_hover delta``.  Written against the array
+API so that the environment and the planner share it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from uavma.config import Config, Reward
+from uavma.physics import hover_power
+
+__all__ = ["RewardModel"]
+
+Array = Any
+
+
+@dataclass(frozen=True)
+class RewardModel:
+    weights: Reward
+    energy_ref: float  # J per slot
+    rate_ref: float  # bit/s/Hz
+    propulsion_ref: float  # J per slot (hover)
+
+    @classmethod
+    def from_config(cls, config: Config) -> "RewardModel":
+        s, r = config.scenario, config.radio
+        n_p_beta = r.antennas * r.max_power_w * r.ref_gain
+        return cls(
+            weights=config.reward,
+            energy_ref=r.eh_efficiency * s.slot_duration * n_p_beta * s.altitude ** (-r.pathloss_exponent.iot),
+            rate_ref=math.log2(1.0 + n_p_beta * s.altitude ** (-r.pathloss_exponent.covert) / r.noise_power_w),
+            propulsion_ref=hover_power(config.uav_power) * s.slot_duration,
+        )
+
+    def objective(self, total_energy: Array, covert_rate: Array, propulsion_energy: Array) -> Array:
+        """``w_energy sum_m E_m / E_ref + w_rate R_c / R_ref - w_propulsion E_u / (P_hover delta)`` per slot."""
+        w = self.weights
+        return (
+            (w.w_energy / self.energy_ref) * total_energy
+            + (w.w_rate / self.rate_ref) * covert_rate
+            - (w.w_propulsion / self.propulsion_ref) * propulsion_energy
+        )
+
+    def penalty(self, left_area: Array, covert_violation: Array) -> Array:
+        """``boundary_penalty [left the area] + covert_penalty [xi* < 1 - xi]`` (to be subtracted)."""
+        w = self.weights
+        return w.boundary_penalty * left_area + w.covert_penalty * covert_violation
+
+    def shaping(self, distance_before: Array, distance_after: Array) -> Array:
+        """``w_shaping (||q_t - q_d|| - ||q_{t+1} - q_d||)``: progress towards the destination, per metre."""
+        return self.weights.w_shaping * (distance_before - distance_after)
+
+    def terminal(self, reached: bool) -> float:
+        """``+arrival_bonus`` when the last way-point is within the arrival radius, else ``-arrival_bonus``."""
+        return self.weights.arrival_bonus if reached else -self.weights.arrival_bonus

@@ -1,0 +1,107 @@
+"""One evaluation path for every policy: run an episode, collect the executed plan, check it.
+
+A *policy* is any callable ``obs -> action`` (a trained agent's deterministic actor, the
+uniform-random baseline, a replayed plan).  :func:`run_episode` records what the environment
+executed, re-evaluates it with :func:`uavma.evaluate_plan` and returns both.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import numpy as np
+
+from uavma.plan import PlanMetrics, evaluate_plan, plan_objective
+
+__all__ = ["Episode", "run_episode", "METRIC_COLUMNS"]
+
+#: Episode metrics of SPEC §8, in CSV column order.
+METRIC_COLUMNS = ("reward", "harvested_energy_J", "sum_rate", "covert_sum_rate", "propulsion_energy_J", "covert_violations", "reached")
+
+Policy = Callable[[np.ndarray], np.ndarray]
+
+
+@dataclass
+class Episode:
+    """An executed episode: its SPEC §8 metrics, the executed plan and its re-evaluation."""
+
+    metrics: dict[str, float]
+    rewards: np.ndarray  # (T,)
+    velocity: np.ndarray  # (T, 2) executed
+    w_c: np.ndarray  # (T, N)
+    w_e: np.ndarray  # (T, N)
+    antenna_x: np.ndarray  # (T, N)
+    plan: PlanMetrics
+
+    @property
+    def trajectory(self) -> np.ndarray:
+        """(T+1, 3) way-points."""
+        return self.plan.position
+
+    def plan_arrays(self) -> dict[str, np.ndarray]:
+        """The arguments of :func:`uavma.evaluate_plan`, e.g. for ``np.savez``."""
+        return {"velocity": self.velocity, "w_c": self.w_c, "w_e": self.w_e, "antenna_x": self.antenna_x}
+
+    def summary(self) -> dict[str, Any]:
+        out: dict[str, Any] = dict(self.metrics)
+        out["objective"] = self.objective
+        out["feasible"] = self.plan.feasible
+        return out
+
+    objective: float = float("nan")
+
+
+def run_episode(env: Any, policy: Policy, seed: int | None = None) -> Episode:
+    """Run one full episode of a CovertWPT environment (raw or wrapped) with ``policy``."""
+    obs, _ = env.reset(seed=seed)
+    infos, rewards = [], []
+    done = False
+    while not done:
+        obs, reward, terminated, truncated, info = env.step(policy(obs))
+        rewards.append(reward)
+        infos.append(info)
+        done = terminated or truncated
+    base = env.unwrapped
+    velocity = np.array([i["velocity"] for i in infos])
+    w_c = np.array([i["w_c"] for i in infos])
+    w_e = np.array([i["w_e"] for i in infos])
+    antenna_x = np.array([i["antenna_x"] for i in infos])
+    plan = evaluate_plan(base.config, velocity, w_c, w_e, antenna_x)
+    return Episode(
+        metrics=infos[-1]["episode_metrics"],
+        rewards=np.asarray(rewards),
+        velocity=velocity,
+        w_c=w_c,
+        w_e=w_e,
+        antenna_x=antenna_x,
+        plan=plan,
+        objective=plan_objective(base.config, plan),
+    )
+
+
+def save_episode(episode: Episode, out_dir: Any, extra: dict[str, Any] | None = None) -> None:
+    """Write ``metrics.json``, ``trajectory.csv`` and ``plan.npz`` (the arguments of
+    ``evaluate_plan``) into ``out_dir``, each atomically."""
+    import csv
+    import io
+    from pathlib import Path
+
+    from uavma._io import atomic_path, atomic_write_json, atomic_write_text
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    summary = episode.summary()
+    summary.update(episode.plan.summary())
+    if extra:
+        summary.update(extra)
+    atomic_write_json(out / "metrics.json", summary)
+    buf = io.StringIO()
+    writer = csv.writer(buf)
+    writer.writerow(["t", "x_m", "y_m", "z_m"])
+    for t, (x, y, z) in enumerate(episode.trajectory):
+        writer.writerow([t, f"{x:.6f}", f"{y:.6f}", f"{z:.6f}"])
+    atomic_write_text(out / "trajectory.csv", buf.getvalue())
+    with atomic_path(out / "plan.npz") as tmp:
+        with open(tmp, "wb") as fh:
+            np.savez(fh, **episode.plan_arrays())
