@@ -24,21 +24,23 @@ The executed velocity is ``(q_{t+1} - q_t)/delta`` after the boundary clip, so t
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from array_api_compat import array_namespace
 from gymnasium import spaces
 
+from uavma._array import NUMPY
 from uavma.config import Config
 from uavma.physics import (
     SystemModel,
     antenna_feasible,
-    channels,
+    geometry,
     power_feasible,
     slot_metrics,
     speed_feasible,
+    steering_phase,
 )
 from uavma.projection import VARIANTS, ActionProjection, ula_positions
 from uavma.reward import RewardModel
@@ -46,7 +48,6 @@ from uavma.reward import RewardModel
 __all__ = ["CovertWPTEnv", "observation_dim", "ENV_ID"]
 
 ENV_ID = "uavma/CovertWPT-v0"
-_NP = array_namespace(np.zeros(1))
 
 
 def observation_dim(config: Config) -> int:
@@ -88,34 +89,33 @@ class CovertWPTEnv(gym.Env[np.ndarray, np.ndarray]):
         self._ula = ula_positions(r.antennas, r.wavelength)
         # rows of the observed channels: covert user first, then IoT nodes 1..M
         self._obs_rows = np.array([self.system.covert_index, *range(m)])
-        self._channel_scale = (s.altitude ** (self.system.exponent[self._obs_rows] / 2) / np.sqrt(self.system.ref_gain))[:, None]
+        self._channel_scale = s.altitude ** (self.system.exponent[self._obs_rows] / 2) / np.sqrt(self.system.ref_gain)
         # targets of the offsets: destination, covert user, Warden, IoT nodes
         self._targets = np.vstack([self._destination, s.covert_user, s.warden, np.asarray(s.iot_nodes)])
-        self._t = 0
-        self._q = self._start.copy()
-        self._antenna_x = self._ula.copy()
-        self._totals = np.zeros(5)
+        self._action_shape = (self.projection.dim,)
+        self._destination_t = tuple(s.destination)
+        self.reset()
 
     # -- Gymnasium API ------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
         self._t = 0
         self._q = self._start.copy()
+        self._dist = math.dist(self._destination_t, self._q)
+        self._geom = geometry(self.system, self._q, xp=NUMPY)  # of the current position, reused by step()
         self._antenna_x = self._ula.copy()
-        self._totals = np.zeros(5)  # reward, energy, rate, covert rate, propulsion
-        self._violations = 0
+        self._totals = [0.0] * 6  # reward, energy, rate, covert rate, propulsion, violations
         return self._observation(), {"position": self._position3(self._q), "t": 0}
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self._t >= self.horizon:
             raise RuntimeError("step() called after the episode ended; call reset() first")
         y = np.asarray(action, dtype=np.float64)
-        if y.shape != (self.projection.dim,):
-            raise ValueError(f"action: expected shape ({self.projection.dim},), got {y.shape}")
+        if y.shape != self._action_shape:
+            raise ValueError(f"action: expected shape {self._action_shape}, got {y.shape}")
         if not np.isfinite(y).all():
             raise ValueError(f"action: contains NaN or inf at index {np.flatnonzero(~np.isfinite(y)).tolist()}")
-        y = np.minimum(np.maximum(y, -1.0), 1.0)
-        act = self.projection(y, xp=_NP)
+        act = self.projection(np.minimum(np.maximum(y, -1.0), 1.0), xp=NUMPY)
         delta = self.system.slot_duration
 
         q = self._q
@@ -124,18 +124,18 @@ class CovertWPTEnv(gym.Env[np.ndarray, np.ndarray]):
         left_area = bool((q_next != commanded).any())
         velocity = (q_next - q) / delta if left_area else act.velocity
 
-        slot = slot_metrics(self.system, q, act.antenna_x, act.w_c, act.w_e, velocity, xp=_NP)
+        slot = slot_metrics(self.system, q, act.antenna_x, act.w_c, act.w_e, velocity, xp=NUMPY, geom=self._geom)
         energy = float(slot.harvested_energy.sum())
         rate = float(slot.covert_rate)
         propulsion = float(slot.propulsion_energy)
         covert_ok = bool(slot.covert_ok)
 
         rm = self.reward_model
-        dist_before = float(np.hypot(*(self._destination - q)))
-        dist_after = float(np.hypot(*(self._destination - q_next)))
-        r_objective = float(rm.objective(energy, rate, propulsion))
-        r_penalty = float(rm.penalty(left_area, not covert_ok))
-        r_shaping = float(rm.shaping(dist_before, dist_after))
+        dist_before = self._dist
+        dist_after = math.dist(self._destination_t, q_next)
+        r_objective = rm.objective(energy, rate, propulsion)
+        r_penalty = rm.penalty(left_area, not covert_ok)
+        r_shaping = rm.shaping(dist_before, dist_after)
         self._t += 1
         terminated = self._t >= self.horizon
         reached = dist_after <= self.config.scenario.arrival_radius
@@ -143,9 +143,16 @@ class CovertWPTEnv(gym.Env[np.ndarray, np.ndarray]):
         reward = r_objective - r_penalty + r_shaping + r_terminal
 
         self._q = q_next
+        self._dist = dist_after
+        self._geom = geometry(self.system, q_next, xp=NUMPY)
         self._antenna_x = act.antenna_x
-        self._totals += (reward, energy, rate, rate if covert_ok else 0.0, propulsion)
-        self._violations += not covert_ok
+        t = self._totals
+        t[0] += reward
+        t[1] += energy
+        t[2] += rate
+        t[3] += rate if covert_ok else 0.0
+        t[4] += propulsion
+        t[5] += not covert_ok
 
         info: dict[str, Any] = {
             "t": self._t - 1,
@@ -161,8 +168,8 @@ class CovertWPTEnv(gym.Env[np.ndarray, np.ndarray]):
             "detection_error": float(slot.detection_error),
             "warden_ratio": float(slot.warden_ratio),
             "covert_ok": covert_ok,
-            "power_ok": bool(power_feasible(act.w_c, act.w_e, self.system.max_power_w, xp=_NP)),
-            "antenna_ok": bool(antenna_feasible(act.antenna_x, self.system.array_length, self.system.wavelength, xp=_NP)),
+            "power_ok": bool(power_feasible(act.w_c, act.w_e, self.system.max_power_w, xp=NUMPY)),
+            "antenna_ok": bool(antenna_feasible(act.antenna_x, self.system.array_length, self.system.wavelength, xp=NUMPY)),
             "speed_ok": bool(speed_feasible(velocity, self.system.max_speed)),
             "in_bounds": not left_area,
             "left_area": left_area,
@@ -177,14 +184,14 @@ class CovertWPTEnv(gym.Env[np.ndarray, np.ndarray]):
     # -- helpers ------------------------------------------------------------------------------
     def episode_metrics(self, reached: bool) -> dict[str, float]:
         """SPEC §8 episode totals accumulated so far."""
-        reward, energy, rate, covert_rate, propulsion = self._totals.tolist()
+        reward, energy, rate, covert_rate, propulsion, violations = self._totals
         return {
             "reward": reward,
             "harvested_energy_J": energy,
             "sum_rate": rate,
             "covert_sum_rate": covert_rate,
             "propulsion_energy_J": propulsion,
-            "covert_violations": int(self._violations),
+            "covert_violations": int(violations),
             "reached": int(reached),
         }
 
@@ -192,8 +199,16 @@ class CovertWPTEnv(gym.Env[np.ndarray, np.ndarray]):
         return np.array([xy[0], xy[1], self.system.altitude])
 
     def _observation(self) -> np.ndarray:
-        h = channels(self.system, self._q, self._antenna_x, xp=_NP)[self._obs_rows] * self._channel_scale
-        offsets = (self._targets - self._q) / self._side
-        spacing = np.diff(self._antenna_x) / self.system.array_length
-        obs = np.concatenate(([self._t / self.horizon], h.real.ravel(), h.imag.ravel(), offsets.ravel(), spacing))
-        return obs.astype(np.float32)
+        gain, cosine = self._geom
+        rows = self._obs_rows
+        phase = steering_phase(self._antenna_x, cosine[rows], self.system.wavelength)
+        amplitude = (np.sqrt(gain[rows]) * self._channel_scale)[:, None]  # (z_u/d)^(alpha/2) <= 1
+        x = self._antenna_x
+        parts = (
+            (self._t / self.horizon,),
+            (amplitude * np.cos(phase)).ravel(),
+            (amplitude * np.sin(phase)).ravel(),
+            ((self._targets - self._q) / self._side).ravel(),
+            (x[1:] - x[:-1]) / self.system.array_length,
+        )
+        return np.concatenate(parts, dtype=np.float32)

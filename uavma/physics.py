@@ -17,8 +17,8 @@ from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 import numpy as np
-from array_api_compat import array_namespace
-
+from uavma._array import const as _const
+from uavma._array import namespace as _ns
 from uavma.config import Config, UavPower
 
 __all__ = [
@@ -26,9 +26,11 @@ __all__ = [
     "SlotMetrics",
     "path_gain",
     "direction_cosine",
+    "geometry",
+    "steering_phase",
     "steering_vector",
     "channels",
-    "beam_gain",
+    "beam_gains",
     "covert_rate",
     "harvested_energy",
     "propulsion_power",
@@ -109,8 +111,8 @@ class SystemModel:
         return self.num_iot + 1
 
 
-def _ns(xp: Any, *arrays: Array) -> Any:
-    return xp if xp is not None else array_namespace(*arrays)
+#: Added to rho inside ln(1+rho)/rho: exact for every float64 rho > 0 and gives the limit 1 at 0.
+_TINY = 1e-300
 
 
 # ---------------------------------------------------------------------------------------------
@@ -122,51 +124,67 @@ def path_gain(distance: Array, ref_gain: float, exponent: Array | float) -> Arra
     return ref_gain * distance ** (-exponent)
 
 
-def direction_cosine(offset_xy: Array, distance: Array, altitude: float, steering: str, xp: Any = None) -> Array:
+def direction_cosine(offset_xy: Array, distance: Array, steering: str, horizontal_sq: Array | None = None) -> Array:
     """Direction cosine ``c_i`` of the array (which lies along the x-axis) towards each entity.
 
     ``offset_xy`` is entity minus UAV (..., E, 2) and ``distance`` the 3-D distance (..., E).
     ``paper``: ``cos(arcsin(z_u / d))``, computed as horizontal distance over ``d`` (the same
     number, without arcsin's infinite slope when the UAV is right above the entity).
     ``ula``: ``(x_i - x_u) / d``, the physical cosine between the array axis and the line of sight.
+    ``horizontal_sq`` may pass the squared horizontal distances when the caller has them.
     """
-    xp = _ns(xp, offset_xy)
     if steering == "paper":
-        horizontal = xp.sqrt(offset_xy[..., 0] ** 2 + offset_xy[..., 1] ** 2)
-        return horizontal / distance
+        if horizontal_sq is None:
+            horizontal_sq = (offset_xy * offset_xy).sum(-1)
+        return horizontal_sq**0.5 / distance
     if steering == "ula":
         return offset_xy[..., 0] / distance
     raise ValueError(f"steering: must be 'paper' or 'ula', got {steering!r}")
 
 
+def steering_phase(antenna_x: Array, cosine: Array, wavelength: float) -> Array:
+    """Phases ``2 pi / lambda * x_n * c_i`` (rad); antenna_x (..., N), cosine (..., E) -> (..., E, N)."""
+    return (2.0 * math.pi / wavelength) * (cosine[..., :, None] * antenna_x[..., None, :])
+
+
 def steering_vector(antenna_x: Array, cosine: Array, wavelength: float, xp: Any = None) -> Array:
-    """``a_i[n] = exp(j 2 pi / lambda * x_n * c_i)``; antenna_x (..., N), cosine (..., E) -> (..., E, N)."""
+    """``a_i[n] = exp(j 2 pi / lambda * x_n * c_i)``, complex (..., E, N)."""
     xp = _ns(xp, antenna_x)
-    phase = (2.0 * math.pi / wavelength) * (cosine[..., :, None] * antenna_x[..., None, :])
-    return xp.exp(1j * phase)
+    return xp.exp(1j * steering_phase(antenna_x, cosine, wavelength))
 
 
-def _geometry(system: SystemModel, uav_xy: Array, xp: Any) -> tuple[Array, Array]:
-    entity = xp.asarray(system.entity_xy)
-    offset = entity - uav_xy[..., None, :]  # (..., E, 2)
-    distance = xp.sqrt(offset[..., 0] ** 2 + offset[..., 1] ** 2 + system.altitude**2)
-    return offset, distance
-
-
-def channels(system: SystemModel, uav_xy: Array, antenna_x: Array, xp: Any = None) -> Array:
-    """Channel vectors ``h_i = sqrt(g_i) a_i`` from a UAV at ``uav_xy`` (..., 2) to every entity: (..., E, N)."""
+def geometry(system: "SystemModel", uav_xy: Array, xp: Any = None) -> tuple[Array, Array]:
+    """Path gains ``g_i`` and direction cosines ``c_i`` from a UAV at ``uav_xy`` (..., 2) to every entity (..., E)."""
     xp = _ns(xp, uav_xy)
-    offset, distance = _geometry(system, uav_xy, xp)
-    gain = path_gain(distance, system.ref_gain, xp.asarray(system.exponent))
-    cosine = direction_cosine(offset, distance, system.altitude, system.steering, xp)
+    offset = _const(xp, system.entity_xy) - uav_xy[..., None, :]  # (..., E, 2)
+    horizontal_sq = (offset * offset).sum(-1)
+    distance = xp.sqrt(horizontal_sq + system.altitude**2)
+    gain = path_gain(distance, system.ref_gain, _const(xp, system.exponent))
+    return gain, direction_cosine(offset, distance, system.steering, horizontal_sq)
+
+
+def channels(system: "SystemModel", uav_xy: Array, antenna_x: Array, xp: Any = None) -> Array:
+    """Channel vectors ``h_i = sqrt(g_i) a_i`` from a UAV at ``uav_xy`` (..., 2) to every entity: complex (..., E, N)."""
+    xp = _ns(xp, uav_xy)
+    gain, cosine = geometry(system, uav_xy, xp)
     return xp.sqrt(gain)[..., None] * steering_vector(antenna_x, cosine, system.wavelength, xp)
 
 
-def beam_gain(h: Array, w: Array, xp: Any = None) -> Array:
-    """``|h^H w|^2`` over the last axis (received power in W when ``||w||^2`` is in W)."""
-    xp = _ns(xp, h)
-    inner = (xp.conj(h) * w).sum(-1)
-    return xp.real(inner * xp.conj(inner))
+def beam_gains(gain: Array, phase: Array, w_c: Array, w_e: Array, xp: Any = None) -> tuple[Array, Array]:
+    """``|h_i^H w_c|^2`` and ``|h_i^H w_e|^2`` (W) for channels ``h_i = sqrt(g_i) exp(j phase_i)``.
+
+    ``gain`` (..., E), ``phase`` (..., E, N), ``w`` (..., N) complex.  Computed in real arithmetic,
+    ``a^H w = sum_n (cos p_n - j sin p_n)(Re w_n + j Im w_n)``, which is several times faster than
+    complex exponentials on large batches.
+    """
+    xp = _ns(xp, phase)
+    cos, sin = xp.cos(phase), xp.sin(phase)
+    w_re = xp.concat([xp.real(w_c)[..., None], xp.real(w_e)[..., None]], axis=-1)  # (..., N, 2)
+    w_im = xp.concat([xp.imag(w_c)[..., None], xp.imag(w_e)[..., None]], axis=-1)
+    re = cos @ w_re + sin @ w_im  # (..., E, 2)
+    im = cos @ w_im - sin @ w_re
+    power = gain[..., None] * (re * re + im * im)
+    return power[..., 0], power[..., 1]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -242,10 +260,13 @@ def detection_error(rho: Array, xp: Any = None) -> Array:
 
 
 def _log1p_over(rho: Array, xp: Any) -> Array:
-    """``ln(1 + rho) / rho`` with its limit 1 at rho = 0 (finite gradient there too)."""
-    positive = rho > 0
-    safe = xp.where(positive, rho, xp.ones_like(rho))
-    return xp.where(positive, xp.log1p(safe) / safe, xp.ones_like(rho))
+    """``ln(1 + rho) / rho`` for rho >= 0, with its limit 1 at rho = 0 (finite gradient there too).
+
+    Adding 1e-300 leaves every float64 rho >= 1e-284 unchanged and below that the ratio is 1.0
+    either way, so this is exact in float64 without a branch.
+    """
+    safe = rho + _TINY
+    return xp.log1p(safe) / safe
 
 
 def detection_error_at(tau: Array, zeta0: Array, zeta1: Array, xp: Any = None) -> Array:
@@ -290,18 +311,22 @@ def slot_metrics(
     w_e: Array,
     velocity: Array,
     xp: Any = None,
+    geom: tuple[Array, Array] | None = None,
 ) -> SlotMetrics:
     """Everything that happens in one slot: the UAV at ``uav_xy`` (..., 2) transmits ``w_c, w_e``
-    (..., N) complex from antennas at ``antenna_x`` (..., N), then flies ``velocity`` (..., 2)."""
+    (..., N) complex from antennas at ``antenna_x`` (..., N), then flies ``velocity`` (..., 2).
+
+    ``geom`` may pass ``geometry(system, uav_xy)`` when the caller already has it.
+    """
     xp = _ns(xp, uav_xy)
-    h = channels(system, uav_xy, antenna_x, xp)  # (..., E, N)
-    gain_c = beam_gain(h, w_c[..., None, :], xp)  # (..., E): |h_i^H w_c|^2
-    gain_e = beam_gain(h, w_e[..., None, :], xp)
+    gain, cosine = geom if geom is not None else geometry(system, uav_xy, xp)
+    phase = steering_phase(antenna_x, cosine, system.wavelength)
+    gain_c, gain_e = beam_gains(gain, phase, w_c, w_e, xp)  # (..., E)
     m, c, w = system.num_iot, system.covert_index, system.warden_index
     energy = harvested_energy(gain_c[..., :m], gain_e[..., :m], system.eh_efficiency, system.slot_duration)
     rate = covert_rate(gain_c[..., c], gain_e[..., c], system.noise_w, xp)
-    zeta0, zeta1 = warden_powers(gain_c[..., w], gain_e[..., w], system.noise_w)
-    rho = (zeta1 - zeta0) / zeta0
+    zeta0, _ = warden_powers(gain_c[..., w], gain_e[..., w], system.noise_w)
+    rho = gain_c[..., w] / zeta0  # = (zeta1 - zeta0) / zeta0 without the cancellation
     xi_star = detection_error(rho, xp)
     return SlotMetrics(
         harvested_energy=energy,
@@ -320,7 +345,7 @@ def slot_metrics(
 def power_feasible(w_c: Array, w_e: Array, max_power_w: float, xp: Any = None) -> Array:
     """``||w_c||^2 + ||w_e||^2 <= p_max`` (up to :data:`FEASIBILITY_RTOL`)."""
     xp = _ns(xp, w_c)
-    power = (xp.real(w_c * xp.conj(w_c)) + xp.real(w_e * xp.conj(w_e))).sum(-1)
+    power = (xp.abs(w_c) ** 2).sum(-1) + (xp.abs(w_e) ** 2).sum(-1)
     return power <= max_power_w * (1.0 + FEASIBILITY_RTOL)
 
 
@@ -328,9 +353,9 @@ def antenna_feasible(antenna_x: Array, array_length: float, wavelength: float, x
     """All ``x_n`` in ``[0, L]`` and adjacent spacings ``x_{n+1} - x_n >= lambda/2``."""
     xp = _ns(xp, antenna_x)
     tol = FEASIBILITY_RTOL * array_length
-    in_range = xp.all((antenna_x >= -tol) & (antenna_x <= array_length + tol), axis=-1)
-    spaced = xp.all(antenna_x[..., 1:] - antenna_x[..., :-1] >= wavelength / 2 - tol, axis=-1)
-    return in_range & spaced
+    # with every spacing >= lambda/2 > 0 the positions are sorted: checking the ends suffices
+    spaced = (antenna_x[..., 1:] - antenna_x[..., :-1] >= wavelength / 2 - tol).all(-1)
+    return spaced & (antenna_x[..., 0] >= -tol) & (antenna_x[..., -1] <= array_length + tol)
 
 
 def speed_feasible(velocity: Array, max_speed: float) -> Array:

@@ -19,8 +19,7 @@ from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 import numpy as np
-from array_api_compat import array_namespace
-
+from uavma._array import const, namespace
 from uavma.config import Config
 
 __all__ = ["VARIANTS", "SPACING_TEMPERATURE", "PhysicalAction", "ActionProjection", "ula_positions", "straight_line_velocity"]
@@ -64,6 +63,7 @@ class ActionProjection:
     wavelength: float
     fixed_velocity: np.ndarray  # used by fixed_trajectory
     fixed_antenna_x: np.ndarray  # used by fixed_antenna
+    cumsum_matrix: np.ndarray  # (N-1, N) 0/1 with (spacing @ M)[n] = sum_{j<n} spacing[j]
 
     @classmethod
     def from_config(cls, config: Config, variant: str = "full") -> "ActionProjection":
@@ -79,6 +79,7 @@ class ActionProjection:
             wavelength=float(r.wavelength),
             fixed_velocity=straight_line_velocity(config),
             fixed_antenna_x=ula_positions(r.antennas, r.wavelength),
+            cumsum_matrix=np.triu(np.ones((r.antennas - 1, r.antennas)), k=1),
         )
 
     @property
@@ -107,7 +108,7 @@ class ActionProjection:
 
     def __call__(self, y: Array, xp: Any = None) -> PhysicalAction:
         """Project ``y`` (..., D) with entries in [-1, 1] to a feasible :class:`PhysicalAction`."""
-        xp = xp if xp is not None else array_namespace(y)
+        xp = namespace(xp, y)
         n = self.num_antennas
         i = 0
         batch = y.shape[:-1]
@@ -118,7 +119,7 @@ class ActionProjection:
             v = v * xp.sqrt(self.max_speed**2 / xp.maximum(speed_sq, self.max_speed**2))[..., None]
             i = 2
         else:
-            v = xp.zeros((*batch, 2), dtype=y.dtype) + xp.asarray(self.fixed_velocity, dtype=y.dtype)  # a fresh array
+            v = xp.zeros((*batch, 2), dtype=y.dtype) + const(xp, self.fixed_velocity, y)  # a fresh array
 
         # precoders: sqrt(p_max) y per real/imaginary part, then the Euclidean projection onto the
         # ball ||w_c||^2 + ||w_e||^2 <= p_max (scale by sqrt(p_max / P) when P > p_max)
@@ -132,14 +133,12 @@ class ActionProjection:
         if self.has_antennas:
             span = (y[..., i] + 1.0) / 2.0
             free = self.array_length - (n - 1) * self.wavelength / 2.0
-            if n > 1:
-                # kappa*y lies in [-4, 4], so exp needs no max-shift
-                e = xp.exp(SPACING_TEMPERATURE * y[..., i + 1 : i + n])
-                ratios = e / e.sum(-1)[..., None]
-                spacing = ratios * (span * free)[..., None] + self.wavelength / 2.0
-                antenna_x = xp.cumulative_sum(spacing, axis=-1, include_initial=True)
-            else:
-                antenna_x = xp.zeros((*batch, 1), dtype=y.dtype)
+            # kappa*y lies in [-4, 4], so exp needs no max-shift
+            e = xp.exp(SPACING_TEMPERATURE * y[..., i + 1 : i + n])
+            ratios = e / e.sum(-1)[..., None]
+            spacing = ratios * (span * free)[..., None] + self.wavelength / 2.0
+            # x_1 = 0, x_{n+1} = x_n + delta_n: a cumulative sum, as a product with a 0/1 matrix
+            antenna_x = spacing @ const(xp, self.cumsum_matrix, y)
         else:
-            antenna_x = xp.zeros((*batch, n), dtype=y.dtype) + xp.asarray(self.fixed_antenna_x, dtype=y.dtype)
+            antenna_x = xp.zeros((*batch, n), dtype=y.dtype) + const(xp, self.fixed_antenna_x, y)
         return PhysicalAction(velocity=v, w_c=w_c, w_e=w_e, antenna_x=antenna_x)

@@ -57,7 +57,7 @@ def bench_env(steps: int = 20000, batch: int = 100_000, seed: int = 0) -> dict[s
     from uavma.physics import channels
 
     y = np.clip(actions[:2000].astype(np.float64), -1, 1)
-    np_ns = uavma.env._NP
+    from uavma._array import NUMPY as np_ns
     proj = env.projection
     acts = [proj(a, xp=np_ns) for a in y]
     q = np.asarray(env.config.scenario.start, dtype=np.float64) + 50.0

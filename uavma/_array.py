@@ -1,0 +1,25 @@
+"""Array-namespace helpers shared by the array-API modules (physics, projection, reward)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from array_api_compat import array_namespace
+
+__all__ = ["NUMPY", "namespace", "const"]
+
+#: array_api_compat's NumPy namespace (what ``array_namespace(ndarray)`` returns).
+NUMPY = array_namespace(np.zeros(1))
+
+
+def namespace(xp: Any, *arrays: Any) -> Any:
+    """``xp`` if given, else the namespace of ``arrays`` (the lookup costs ~2 us; hot loops pass xp)."""
+    return xp if xp is not None else array_namespace(*arrays)
+
+
+def const(xp: Any, value: np.ndarray, like: Any = None) -> Any:
+    """A NumPy constant in the namespace of the computation (and ``like``'s dtype), copied only when needed."""
+    if xp is NUMPY:
+        return value
+    return xp.asarray(value, dtype=like.dtype) if like is not None else xp.asarray(value)
