@@ -232,3 +232,18 @@ def test_torch_backend_matches_numpy_and_differentiates() -> None:
         np.testing.assert_allclose(np.asarray(getattr(m_t, field).detach()), getattr(m_np, field), rtol=1e-12)
     m_t.covert_rate.sum().backward()
     assert t[0].grad is not None and torch.isfinite(t[0].grad).all()
+
+
+def test_gradients_are_finite_at_hover_and_right_above_an_entity() -> None:
+    from uavma.config import UavPower
+    from uavma.physics import propulsion_energy
+
+    v = torch.zeros(4, 2, dtype=torch.float64, requires_grad=True)
+    propulsion_energy(v, 1.0, UavPower()).sum().backward()
+    assert torch.equal(v.grad, torch.zeros_like(v))  # P(V) is even in V: zero slope at hover
+    xy = torch.tensor(SYS.entity_xy[:1].copy(), requires_grad=True)  # right above IoT node 0
+    x = torch.tensor([[0.0, 0.1, 0.2, 0.4, 0.7]], dtype=torch.float64)
+    w = torch.full((1, 5), 0.3 + 0.1j, dtype=torch.complex128)
+    m = slot_metrics(SYS, xy, x, w, w, torch.zeros(1, 2, dtype=torch.float64))
+    (m.harvested_energy.sum() + m.covert_rate.sum()).backward()
+    assert torch.isfinite(xy.grad).all()

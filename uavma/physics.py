@@ -136,7 +136,9 @@ def direction_cosine(offset_xy: Array, distance: Array, steering: str, horizonta
     if steering == "paper":
         if horizontal_sq is None:
             horizontal_sq = (offset_xy * offset_xy).sum(-1)
-        return horizontal_sq**0.5 / distance
+        # + 1e-300 leaves every value unchanged (to float64 precision) but keeps the gradient finite
+        # right above an entity, where the horizontal distance has a cone point
+        return (horizontal_sq + _TINY) ** 0.5 / distance
     if steering == "ula":
         return offset_xy[..., 0] / distance
     raise ValueError(f"steering: must be 'paper' or 'ula', got {steering!r}")
@@ -207,14 +209,14 @@ def propulsion_power(speed_sq: Array, p: UavPower, xp: Any = None) -> Array:
 
     ``P0 (1 + 3V^2/U_tip^2) + Pi (sqrt(1 + V^4/(4 v0^4)) - V^2/(2 v0^2))^(1/2) + d0 rho s A V^3 / 2``.
     The induced term uses the identity ``sqrt(1 + u^2) - u = 1 / (sqrt(1 + u^2) + u)`` with
-    ``u = V^2/(2 v0^2)``, which avoids cancellation at high speed; taking V^2 keeps the gradient
-    finite at V = 0.
+    ``u = V^2/(2 v0^2)``, which avoids cancellation at high speed; written in V^2 throughout
+    (``V^3 = (V^2)^1.5``) so that the gradient is finite, and 0, at V = 0.
     """
     xp = _ns(xp, speed_sq)
     u = speed_sq / (2.0 * p.v0**2)
     blade = p.P0 * (1.0 + 3.0 * speed_sq / p.U_tip**2)
     induced = p.Pi / xp.sqrt(xp.sqrt(1.0 + u * u) + u)
-    parasite = (0.5 * p.d0 * p.rho * p.s * p.A) * speed_sq * xp.sqrt(speed_sq)
+    parasite = (0.5 * p.d0 * p.rho * p.s * p.A) * speed_sq**1.5  # V^3; d/dV^2 = 1.5 V is 0 at hover
     return blade + induced + parasite
 
 
