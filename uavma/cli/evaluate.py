@@ -37,21 +37,19 @@ def evaluate(run_dir: Path | None, policy: str | None, config_path: Path | None,
         env = CovertWPTEnv(config=config, variant=variant)
         episode = run_episode(env, RandomPolicy(env.action_space, seed=seed), seed=seed)
         extra = {"policy": "random", "variant": variant, "seed": seed}
+        if out is not None:
+            save_episode(episode, out, extra)
     else:
         if config_path is not None or overrides:
             raise UserError("--config/--set apply to --policy; a run is evaluated on its own resolved config")
-        from uavma.training import load_policy
+        if not (run_dir / "run.json").exists():
+            raise UserError(f"{run_dir}: not a training run folder (no run.json)")
+        from uavma.experiments.evaluation import evaluate_run
 
-        config, variant, actor = load_policy(run_dir)
-        env = CovertWPTEnv(config=config, variant=variant)
-        episode = run_episode(env, actor, seed=seed)
-        extra = {"policy": str(run_dir), "variant": variant}
-        out = out or Path(run_dir) / "eval"
-    summary = episode.summary()
-    summary.update({k: v for k, v in episode.plan.summary().items() if k == "feasible"})
-    print_metrics(summary)
+        out = out or run_dir / "eval"
+        episode = evaluate_run(run_dir, out, {"policy": str(run_dir)})
+    print_metrics(episode.summary())
     if out is not None:
-        save_episode(episode, out, extra)
         click.echo(f"saved metrics.json, trajectory.csv and plan.npz to {out}")
 
 

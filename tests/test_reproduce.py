@@ -1,0 +1,78 @@
+"""The reproduction at a tiny budget: every figure and table, and resuming after a kill."""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from uavma.experiments.methods import METHODS
+from uavma.experiments.reproduce import reproduce
+
+TINY_PLANNER = 1  # restarts
+
+
+@pytest.mark.slow
+def test_tiny_reproduction_writes_every_figure_and_table(tmp_path: Path) -> None:
+    out = reproduce(tmp_path / "rep", mode="quick", episodes=3, seeds=1, jobs=2, planner_restarts=TINY_PLANNER, progress=False)
+    for name in ("approaches", "training", "trajectory"):
+        for ext in ("png", "pdf"):
+            path = out / "figures" / f"{name}.{ext}"
+            assert path.exists() and path.stat().st_size > 1000, path
+    with (out / "results.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert [r["method"] for r in rows] == [m.name for m in METHODS]
+    for r in rows:
+        for key in ("reward_mean", "harvested_energy_uJ_mean", "sum_rate_mean", "covert_sum_rate_mean", "propulsion_energy_kJ_mean", "covert_violations_mean", "arrival_mean", "wall_s_mean"):
+            assert math.isfinite(float(r[key])), (r["method"], key)
+    report = (out / "report.md").read_text()
+    assert "![training](figures/training.png)" in report and "| claim | verdict | measured |" in report
+    assert (out / "optimality_gap.md").exists() and "Planner" in (out / "optimality_gap.md").read_text()
+    # every training run wrote the SPEC §8 columns for each episode
+    with (out / "runs" / "moe_sac" / "seed0" / "progress.csv").open() as fh:
+        header = next(csv.reader(fh))
+    assert header[:9] == ["episode", "reward", "harvested_energy_J", "sum_rate", "covert_sum_rate", "propulsion_energy_J", "covert_violations", "reached", "wall_s"]
+    # redrawing from the saved files gives the same table
+    from uavma.cli import main
+
+    before = (out / "results.csv").read_text()
+    assert main(["plot", str(out)]) == 0
+    assert (out / "results.csv").read_text() == before
+
+
+@pytest.mark.slow
+def test_killed_reproduction_resumes_and_reuses_finished_runs(tmp_path: Path) -> None:
+    out = tmp_path / "rep"
+    cmd = [sys.executable, "-m", "uavma", "reproduce", "--episodes", "40", "--methods", "Random,SAC", "--jobs", "1", "--out", str(out)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    random_eval = out / "runs" / "random" / "seed0" / "eval" / "metrics.json"
+    sac_progress = out / "runs" / "sac" / "seed0" / "progress.csv"
+    deadline = time.time() + 240
+    try:
+        # wait until Random is finished and SAC has trained past its first checkpoint
+        while time.time() < deadline:
+            if random_eval.exists() and sac_progress.exists() and sum(1 for _ in sac_progress.open()) > 30:
+                break
+            assert proc.poll() is None, "reproduction ended before it could be killed"
+            time.sleep(0.2)
+        else:
+            pytest.fail("reproduction made no progress")
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+    assert not (out / "runs" / "sac" / "seed0" / "eval" / "metrics.json").exists()
+    random_mtime = (out / "runs" / "random" / "seed0" / "progress.csv").stat().st_mtime_ns
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert (out / "runs" / "random" / "seed0" / "progress.csv").stat().st_mtime_ns == random_mtime  # reused, untouched
+    with sac_progress.open() as fh:
+        episodes = [int(r["episode"]) for r in csv.DictReader(fh)]
+    assert episodes == list(range(1, 41)) or episodes == list(range(40))  # resumed: no gap, no duplicate
+    assert (out / "report.md").exists()

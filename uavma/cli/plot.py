@@ -1,0 +1,42 @@
+"""``uavma plot``: redraw figures (and, for a reproduction, its tables and report) from saved runs."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+__all__ = ["COMMANDS"]
+
+
+@click.command()
+@click.argument("run_dirs", nargs=-1, required=True, type=click.Path(exists=True, file_okay=False, path_type=Path))
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None, help="Where to write the figures (default: DIR/figures for one reproduction folder, else ./figures).")
+def plot(run_dirs: tuple[Path, ...], out: Path | None) -> None:
+    """Redraw the figures from RUN_DIRS: reproduction folders or single training/planner runs. No retraining."""
+    from uavma.cli import UserError
+    from uavma.config import Config
+    from uavma.experiments.plots import plot_all
+    from uavma.experiments.report import write_outputs
+    from uavma.experiments.results import collect
+
+    first = run_dirs[0]
+    config_file = first / "config.yaml"
+    config = Config.from_file(config_file) if config_file.exists() else Config()
+    if len(run_dirs) == 1 and (first / "runs").is_dir() and out is None:
+        written = write_outputs(first, config)
+        click.echo(f"redrew figures, tables and report in {first}")
+        for p in written.values():
+            click.echo(f"  {p}")
+        return
+    try:
+        groups = collect(run_dirs)
+    except FileNotFoundError as exc:
+        raise UserError(str(exc)) from None
+    if not groups:
+        raise UserError("no runs found in " + ", ".join(map(str, run_dirs)))
+    for path in plot_all(groups, out or Path("figures"), config):
+        click.echo(str(path))
+
+
+COMMANDS = [plot]

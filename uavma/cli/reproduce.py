@@ -1,0 +1,44 @@
+"""``uavma reproduce``: the paper's whole evaluation in one command."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from uavma.cli.common import config_option, load_config, set_option
+
+__all__ = ["COMMANDS"]
+
+
+@click.command()
+@click.option("--quick", "mode", flag_value="quick", default=True, help="Every method, 1 seed, few episodes (default; ≤ 10 min on 2 cores).")
+@click.option("--full", "mode", flag_value="full", help="The paper's budget: 3 seeds, 1000 episodes per run.")
+@click.option("--seeds", type=click.IntRange(min=1), default=None, help="Seeds per method (default: 1 quick, 3 full).")
+@click.option("--episodes", type=click.IntRange(min=1), default=None, help="Training episodes per run (default: 80 quick, 1000 full).")
+@click.option("--jobs", type=click.IntRange(min=1), default=None, help="Parallel training processes (default: one per core; torch threads are split between them).")
+@click.option("--methods", default=None, help="Comma-separated subset, e.g. MoE-SAC,SAC,Random (default: all).")
+@config_option
+@set_option
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True, help="Output folder; re-running reuses finished runs and resumes interrupted ones.")
+def reproduce(mode: str, seeds: int | None, episodes: int | None, jobs: int | None, methods: str | None, config_path: Path | None, overrides: tuple[str, ...], out: Path) -> None:
+    """Train every method, evaluate the final policies, and write figures, tables and report.md into --out."""
+    from uavma.cli import UserError
+    from uavma.experiments.methods import method_by_name
+    from uavma.experiments.reproduce import reproduce as run
+
+    config = load_config(config_path, overrides)
+    chosen = None
+    if methods:
+        try:
+            chosen = tuple(method_by_name(m.strip()).name for m in methods.split(",") if m.strip())
+        except KeyError as exc:
+            from uavma.experiments.methods import METHODS
+
+            raise UserError(f"--methods: unknown method {exc.args[0]!r}; allowed: {', '.join(m.name for m in METHODS)}") from None
+    path = run(out, mode=mode, seeds=seeds, episodes=episodes, jobs=jobs, config=config, methods=chosen)
+    click.echo(f"report: {path / 'report.md'}")
+    click.echo((path / "results.md").read_text().rstrip())
+
+
+COMMANDS = [reproduce]

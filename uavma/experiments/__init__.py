@@ -1,0 +1,1 @@
+"""Experiments: the paper's reproduction, its figures, tables and report, and parameter sweeps."""

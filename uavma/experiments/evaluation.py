@@ -1,0 +1,43 @@
+"""Final-policy evaluation of every method through the one evaluation path (``run_episode``)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from uavma.baselines import RandomPolicy
+from uavma.config import Config
+from uavma.env import CovertWPTEnv
+from uavma.rollout import METRIC_COLUMNS, Episode, run_episode, save_episode
+
+__all__ = ["evaluate_run", "evaluate_random", "RANDOM_EVAL_EPISODES"]
+
+#: Random has no deterministic policy: its "final policy" metrics are the mean over this many episodes.
+RANDOM_EVAL_EPISODES = 20
+
+
+def evaluate_run(run_dir: str | Path, out_dir: str | Path | None = None, extra: dict[str, Any] | None = None) -> Episode:
+    """Run a trained run's deterministic policy for one episode; save to ``out_dir`` (default RUN_DIR/eval)."""
+    from uavma.training import load_policy
+
+    config, variant, policy = load_policy(run_dir)
+    env = CovertWPTEnv(config=config, variant=variant)
+    episode = run_episode(env, policy)
+    save_episode(episode, out_dir if out_dir is not None else Path(run_dir) / "eval", {"variant": variant, **(extra or {})})
+    return episode
+
+
+def evaluate_random(config: Config, seed: int, out_dir: str | Path, episodes: int = RANDOM_EVAL_EPISODES) -> dict[str, Any]:
+    """Mean metrics of ``episodes`` uniform-random episodes (seeded); the first episode's plan and trajectory are saved."""
+    env = CovertWPTEnv(config=config, variant="full")
+    policy = RandomPolicy(env.action_space, seed=10_000 + seed)
+    runs = [run_episode(env, policy, seed=seed) for _ in range(episodes)]
+    mean: dict[str, Any] = {k: float(np.mean([r.metrics[k] for r in runs])) for k in METRIC_COLUMNS}
+    mean["objective"] = float(np.mean([r.objective for r in runs]))
+    mean["feasible_fraction"] = float(np.mean([r.plan.feasible for r in runs]))
+    # METRIC_COLUMNS and objective are the means; plan.npz, trajectory.csv and the plan totals
+    # (total_harvested_energy, ...) describe the first of the episodes
+    save_episode(runs[0], out_dir, {"policy": "random", "seed": seed, "averaged_over_episodes": episodes, **mean})
+    return mean

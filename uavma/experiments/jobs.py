@@ -1,0 +1,197 @@
+"""Jobs of an experiment (train-and-evaluate one method with one seed on one config) and how to run
+many of them: in local processes or on a Ray cluster, reusing finished jobs and resuming
+interrupted ones.
+
+A job is finished when its folder holds the final policy's evaluation (``eval/metrics.json``; for
+the Planner ``metrics.json``).  A per-folder file lock guarantees one writer per run folder.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import ctypes
+import multiprocessing as mp
+import os
+import signal
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Iterable
+
+from uavma.config import Config
+from uavma.experiments.methods import method_by_name
+
+__all__ = ["Job", "job_status", "episodes_done", "run_job", "execute", "available_cores"]
+
+
+@dataclass(frozen=True)
+class Job:
+    method: str  # a name of uavma.experiments.methods.METHODS
+    seed: int
+    episodes: int
+    run_dir: str
+    config: dict[str, Any] = field(default_factory=dict, hash=False, compare=False)  # overrides of the preset (Config.to_dict())
+    planner_restarts: int | None = None
+
+    @property
+    def label(self) -> str:
+        return f"{self.method} s{self.seed}"
+
+    @property
+    def trains(self) -> bool:
+        return method_by_name(self.method).algo != "planner"
+
+
+def available_cores() -> int:
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
+def episodes_done(run_dir: str | Path) -> int:
+    """Rows in the run's ``progress.csv`` (0 when it has none yet)."""
+    path = Path(run_dir) / "progress.csv"
+    if not path.exists():
+        return 0
+    with path.open("rb") as fh:
+        return max(0, sum(1 for _ in fh) - 1)
+
+
+def job_status(job: Job) -> str:
+    """``finished`` (trained and evaluated), ``interrupted`` (some work saved) or ``pending``."""
+    run_dir = Path(job.run_dir)
+    if not job.trains:
+        return "finished" if (run_dir / "metrics.json").exists() else "pending"
+    if (run_dir / "eval" / "metrics.json").exists():
+        return "finished"
+    return "interrupted" if (run_dir / "run.json").exists() else "pending"
+
+
+def _die_with_parent() -> None:
+    """A killed experiment must not leave its trainings running (Linux: PR_SET_PDEATHSIG)."""
+    if sys.platform.startswith("linux"):
+        try:
+            ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)
+        except OSError:
+            pass
+
+
+def _worker_init(threads: int) -> None:
+    _die_with_parent()
+    import torch
+
+    torch.set_num_threads(threads)
+
+
+def run_job(job: Job, threads: int = 1) -> dict[str, Any]:
+    """Train (or plan) one job and evaluate its final policy; calling it again resumes or reuses it."""
+    import fcntl
+
+    import torch
+
+    torch.set_num_threads(threads)
+    config = Config.from_dict(job.config)
+    method = method_by_name(job.method)
+    run_dir = Path(job.run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    with open(run_dir / ".lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # one writer per run folder, even across experiments
+        if job_status(job) == "finished":
+            return {"job": asdict(job), "reused": True}
+        if method.algo == "planner":
+            from uavma.planner import plan, save_plan
+
+            kwargs: dict[str, Any] = {"seed": job.seed, "threads": threads, "progress": False}
+            if job.planner_restarts is not None:
+                kwargs["restarts"] = job.planner_restarts
+            save_plan(plan(config, variant=method.variant, **kwargs), run_dir)
+        else:
+            from uavma.experiments.evaluation import evaluate_random, evaluate_run
+            from uavma.training import train
+
+            train(method.algo, run_dir, variant=method.variant, episodes=job.episodes, seed=job.seed, config=config, resume=True, threads=threads, progress=False)
+            if method.algo == "random":
+                evaluate_random(config, job.seed, run_dir / "eval")
+            else:
+                evaluate_run(run_dir, extra={"method": method.name, "seed": job.seed})
+    return {"job": asdict(job), "reused": False, "wall_s": time.perf_counter() - t0}
+
+
+def _status_line(jobs: list[Job], finished: set[str]) -> str:
+    active = [f"{j.label} {episodes_done(j.run_dir)}/{j.episodes}" for j in jobs if j.run_dir not in finished and episodes_done(j.run_dir)]
+    return f"runs {len(finished)}/{len(jobs)} done" + (f" | {', '.join(active[:4])}" if active else "")
+
+
+def execute(
+    jobs: Iterable[Job],
+    n_jobs: int,
+    threads: int,
+    backend: str = "local",
+    address: str | None = None,
+    progress: bool = True,
+    desc: str = "runs",
+) -> None:
+    """Run every unfinished job, ``n_jobs`` at a time, with a progress bar over all episodes.
+
+    ``backend="local"``: worker processes on this machine.  ``backend="ray"``: Ray tasks on the
+    cluster at ``address`` (``None`` starts a local Ray instance with ``n_jobs`` CPUs).
+    Ctrl-C stops the workers; their checkpoints stay, so running again resumes.
+    """
+    from tqdm import tqdm
+
+    job_list = list(jobs)
+    finished = {j.run_dir for j in job_list if job_status(j) == "finished"}
+    # long jobs first, so that the last minutes are not one long job alone
+    todo = sorted((j for j in job_list if j.run_dir not in finished), key=lambda j: -j.episodes if j.trains else -10**9)
+    total = sum(j.episodes for j in job_list if j.trains)
+    bar = tqdm(total=total, unit="ep", desc=desc, disable=not progress, dynamic_ncols=True, smoothing=0.05)
+
+    def refresh() -> None:
+        bar.n = sum(min(episodes_done(j.run_dir), j.episodes) for j in job_list if j.trains)
+        bar.set_postfix_str(_status_line(job_list, finished), refresh=False)
+        bar.refresh()
+
+    try:
+        if backend == "local":
+            ctx = mp.get_context("forkserver" if sys.platform.startswith("linux") else "spawn")
+            with cf.ProcessPoolExecutor(max_workers=n_jobs, mp_context=ctx, initializer=_worker_init, initargs=(threads,)) as pool:
+                futures = {pool.submit(run_job, j, threads): j for j in todo}
+                pending = set(futures)
+                while pending:
+                    done, pending = cf.wait(pending, timeout=2.0)
+                    for fut in done:
+                        fut.result()  # re-raise a worker's error here
+                        finished.add(futures[fut].run_dir)
+                    refresh()
+        elif backend == "ray":
+            _execute_ray(todo, n_jobs, threads, address, finished, refresh)
+        else:
+            raise ValueError(f"backend: must be 'local' or 'ray', got {backend!r}")
+        refresh()
+    finally:
+        bar.close()
+
+
+def _execute_ray(todo: list[Job], n_jobs: int, threads: int, address: str | None, finished: set[str], refresh: Any) -> None:
+    try:
+        import ray
+    except ImportError:
+        from uavma.config import ConfigError
+
+        raise ConfigError("--backend ray: Ray is not installed; pip install -c constraints.txt 'uavma[ray]'") from None
+    started_here = not ray.is_initialized()
+    if started_here:
+        ray.init(address=address, num_cpus=None if address else n_jobs * threads, include_dashboard=False, log_to_driver=False)
+    try:
+        task = ray.remote(num_cpus=threads)(run_job)
+        refs = {task.remote(j, threads): j for j in todo}
+        pending = list(refs)
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1, timeout=2.0)
+            for ref in done:
+                ray.get(ref)
+                finished.add(refs[ref].run_dir)
+            refresh()
+    finally:
+        if started_here:
+            ray.shutdown()

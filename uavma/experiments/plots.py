@@ -1,0 +1,185 @@
+"""The three figures of SPEC §8, drawn from saved runs (PNG and PDF, sized for a paper).
+
+- ``approaches``: total harvested energy and sum rate of MoE-SAC vs FAP vs FT vs Random (and the
+  Planner when present), bars with error bars over seeds (paper Fig. performance comparison).
+- ``training``: six panels vs episode (paper Fig. training performance comparison).
+- ``trajectory``: the area with every entity and each method's deterministic path.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from uavma._io import atomic_path  # noqa: E402
+from uavma.config import Config  # noqa: E402
+from uavma.experiments.methods import DRL_ALGORITHMS, SYSTEM_BASELINES, method_by_name  # noqa: E402
+from uavma.experiments.results import RunRecord, mean_std  # noqa: E402
+
+__all__ = ["plot_all", "plot_approaches", "plot_training", "plot_trajectory", "smooth", "FIGURES"]
+
+FIGURES = ("approaches", "training", "trajectory")
+
+_STYLE = {
+    "font.size": 8,
+    "axes.titlesize": 8,
+    "axes.labelsize": 8,
+    "legend.fontsize": 7,
+    "xtick.labelsize": 7,
+    "ytick.labelsize": 7,
+    "axes.grid": True,
+    "grid.alpha": 0.3,
+    "grid.linewidth": 0.5,
+    "lines.linewidth": 1.2,
+    "axes.spines.top": False,
+    "axes.spines.right": False,
+    "savefig.bbox": "tight",
+    "savefig.dpi": 200,
+    "pdf.fonttype": 42,
+}
+
+
+def smooth(y: np.ndarray, window: int) -> np.ndarray:
+    """Trailing moving average (NaN-aware) over ``window`` episodes; same length as ``y``."""
+    y = np.asarray(y, dtype=float)
+    if window <= 1 or y.size == 0:
+        return y
+    ok = ~np.isnan(y)
+    csum = np.concatenate([[0.0], np.cumsum(np.where(ok, y, 0.0))])
+    ccount = np.concatenate([[0], np.cumsum(ok)])
+    idx = np.arange(1, y.size + 1)
+    lo = np.maximum(0, idx - window)
+    count = ccount[idx] - ccount[lo]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(count > 0, (csum[idx] - csum[lo]) / count, np.nan)
+
+
+def _save(fig: plt.Figure, out_dir: Path, name: str) -> list[Path]:
+    paths = []
+    for ext in ("png", "pdf"):
+        target = out_dir / f"{name}.{ext}"
+        with atomic_path(target) as tmp:
+            fig.savefig(tmp, format=ext)
+        paths.append(target)
+    plt.close(fig)
+    return paths
+
+
+def plot_approaches(groups: dict[str, list[RunRecord]], out_dir: Path) -> list[Path]:
+    names = [n for n in (*SYSTEM_BASELINES, "Planner") if n in groups]
+    panels = (("harvested_energy_J", 1e6, "total harvested energy (µJ)", "(a) harvested energy"), ("sum_rate", 1.0, "sum rate (bit/s/Hz)", "(b) sum achievable rate"))
+    with plt.rc_context(_STYLE):
+        fig, axes = plt.subplots(1, 2, figsize=(7.0, 2.5))
+        for ax, (key, scale, label, title) in zip(axes, panels):
+            stats = [mean_std(float(r.evaluation[key]) * scale for r in groups[n] if key in r.evaluation) for n in names]
+            means = [m for m, _ in stats]
+            stds = [s for _, s in stats]
+            colors = [method_by_name(n).color for n in names]
+            bars = ax.bar(names, means, yerr=stds, color=colors, capsize=3, edgecolor="black", linewidth=0.5, error_kw={"linewidth": 0.8})
+            for bar, m in zip(bars, means):
+                if math.isfinite(m):
+                    ax.annotate(f"{m:.3g}", (bar.get_x() + bar.get_width() / 2, bar.get_height()), ha="center", va="bottom", fontsize=6, xytext=(0, 2), textcoords="offset points")
+            ax.set_ylabel(label)
+            ax.set_title(title)
+            ax.grid(axis="x", visible=False)
+        seeds = max((len(groups[n]) for n in names), default=0)
+        fig.suptitle(f"Final deterministic policies; bars: mean, error bars: std over {seeds} seed(s)", fontsize=7, y=1.02)
+        return _save(fig, out_dir, "approaches")
+
+
+_TRAINING_PANELS = (
+    ("reward", 1.0, "episode reward", "(a) episode reward"),
+    ("harvested_energy_J", 1e6, "harvested energy (µJ)", "(b) total harvested energy"),
+    ("sum_rate", 1.0, "sum rate (bit/s/Hz)", "(c) sum achievable rate"),
+    ("propulsion_energy_J", 1e-3, "propulsion energy (kJ)", "(d) propulsion energy"),
+    ("covert_violations", 1.0, "violations per episode", "(e) covert constraint violations"),
+    ("arrival_ratio", 1.0, "ratio of arrivals", "(f) arrival ratio during training"),
+)
+
+
+def _curve(record: RunRecord, key: str) -> np.ndarray:
+    p = record.progress
+    if key == "arrival_ratio":
+        reached = np.nan_to_num(p.get("reached", np.array([])))
+        return np.cumsum(reached) / np.arange(1, reached.size + 1) if reached.size else reached
+    return p.get(key, np.array([]))
+
+
+def plot_training(groups: dict[str, list[RunRecord]], out_dir: Path, window: int | None = None) -> list[Path]:
+    names = [n for n in DRL_ALGORITHMS if n in groups and any(r.progress for r in groups[n])]
+    lengths = [len(_curve(r, "reward")) for n in names for r in groups[n]]
+    episodes = min(lengths) if lengths else 0
+    if window is None:
+        window = max(1, episodes // 40)
+    with plt.rc_context(_STYLE):
+        fig, axes = plt.subplots(2, 3, figsize=(7.2, 4.2), sharex=True)
+        for ax, (key, scale, label, title) in zip(axes.flat, _TRAINING_PANELS):
+            for name in names:
+                method = method_by_name(name)
+                curves = np.array([(smooth(_curve(r, key)[:episodes], window if key != "arrival_ratio" else 1)) * scale for r in groups[name]])
+                if curves.size == 0:
+                    continue
+                x = np.arange(1, episodes + 1)
+                mean = np.nanmean(curves, axis=0)
+                ax.plot(x, mean, color=method.color, label=name)
+                if len(curves) > 1:
+                    lo, hi = np.nanmin(curves, axis=0), np.nanmax(curves, axis=0)
+                    ax.fill_between(x, lo, hi, color=method.color, alpha=0.2, linewidth=0)
+            ax.set_title(title)
+            ax.set_ylabel(label)
+        for ax in axes[1]:
+            ax.set_xlabel("episode")
+        handles, labels = axes.flat[0].get_legend_handles_labels()
+        seeds = max((len(groups[n]) for n in names), default=0)
+        fig.legend(handles, labels, loc="upper center", ncol=len(labels), frameon=False, bbox_to_anchor=(0.5, 1.04))
+        fig.text(0.5, -0.01, f"lines: mean over {seeds} seed(s), moving average over {window} episode(s); bands: min–max over seeds", ha="center", fontsize=6)
+        fig.tight_layout()
+        return _save(fig, out_dir, "training")
+
+
+def plot_trajectory(groups: dict[str, list[RunRecord]], out_dir: Path, config: Config) -> list[Path]:
+    s = config.scenario
+    with plt.rc_context(_STYLE):
+        fig, ax = plt.subplots(figsize=(3.6, 3.6))
+        x0, x1, y0, y1 = s.area
+        ax.set_xlim(x0 - 0.03 * (x1 - x0), x1 + 0.03 * (x1 - x0))
+        ax.set_ylim(y0 - 0.03 * (y1 - y0), y1 + 0.03 * (y1 - y0))
+        ax.add_patch(plt.Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, linewidth=0.6, linestyle="--", color="grey"))
+        nodes = np.asarray(s.iot_nodes)
+        ax.scatter(nodes[:, 0], nodes[:, 1], marker="^", s=28, color="#009E73", edgecolor="black", linewidth=0.4, zorder=5, label="IoT nodes")
+        ax.scatter(*s.covert_user, marker="*", s=70, color="#0072B2", edgecolor="black", linewidth=0.4, zorder=5, label="covert user")
+        ax.scatter(*s.warden, marker="X", s=50, color="#D00000", edgecolor="black", linewidth=0.4, zorder=5, label="Warden")
+        ax.scatter(*s.start, marker="o", s=30, color="white", edgecolor="black", zorder=5, label="start")
+        ax.scatter(*s.destination, marker="s", s=30, color="black", zorder=5, label="destination")
+        ax.add_patch(plt.Circle(s.destination, s.arrival_radius, fill=False, linewidth=0.5, color="black"))
+        for name, records in groups.items():
+            rec = min(records, key=lambda r: r.seed)
+            if rec.trajectory is None:
+                continue
+            method = method_by_name(name)
+            xy = rec.trajectory[:, :2]
+            style: dict[str, Any] = {"color": method.color, "linewidth": 0.7 if name == "Random" else 1.1, "alpha": 0.6 if name == "Random" else 0.95}
+            ax.plot(xy[:, 0], xy[:, 1], label=f"{name} (seed {rec.seed})", **style)
+            idx = np.arange(len(xy) // 16, len(xy) - 1, max(1, len(xy) // 8))  # a few arrows along the path
+            d = xy[idx + 1] - xy[idx]
+            ax.quiver(xy[idx, 0], xy[idx, 1], d[:, 0], d[:, 1], color=method.color, angles="xy", scale_units="xy", scale=1, width=0.006, headwidth=4, headlength=5, alpha=style["alpha"], zorder=4)
+        ax.set_aspect("equal")
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("y (m)")
+        ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), frameon=False)
+        ax.set_title(f"UAV trajectories at {s.altitude:g} m altitude")
+        return _save(fig, out_dir, "trajectory")
+
+
+def plot_all(groups: dict[str, list[RunRecord]], out_dir: str | Path, config: Config) -> list[Path]:
+    """Draw every figure into ``out_dir``; returns the written files."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    return [*plot_approaches(groups, out), *plot_training(groups, out), *plot_trajectory(groups, out, config)]

@@ -1,0 +1,246 @@
+"""Tables (``results.csv``/``.md``, ``optimality_gap.csv``/``.md``), figures and ``report.md`` of a reproduction.
+
+The paper's qualitative claims are checked one by one against the measured numbers and marked
+*held* or *not held*; nothing here is tuned or filtered.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from uavma._io import atomic_write_text
+from uavma.config import Config
+from uavma.experiments.plots import plot_all
+from uavma.experiments.results import TABLE_METRICS, RunRecord, collect, mean_std, summarize
+
+__all__ = ["write_outputs", "results_markdown", "check_claims", "Claim", "optimality_gap"]
+
+
+def _fmt(m: float, s: float) -> str:
+    if not math.isfinite(m):
+        return "–"
+    return f"{m:.4g} ± {s:.2g}" if math.isfinite(s) else f"{m:.4g}"
+
+
+def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
+    buf = io.StringIO()
+    if rows:
+        writer = csv.DictWriter(buf, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    atomic_write_text(path, buf.getvalue())
+
+
+def results_markdown(rows: list[dict[str, Any]]) -> str:
+    head = ["method", "seeds", *(title for _, _, title, _ in TABLE_METRICS), "wall time (s)"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        cells = [r["method"], str(r["seeds"])]
+        cells += [_fmt(r[f"{out}_mean"], r[f"{out}_std"]) for _, out, _, _ in TABLE_METRICS]
+        cells.append(_fmt(r["wall_s_mean"], r["wall_s_std"]))
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def optimality_gap(groups: dict[str, list[RunRecord]]) -> list[dict[str, Any]]:
+    """Each method's episode objective (reward without shaping, penalties, bonus) against the Planner's."""
+    if "Planner" not in groups:
+        return []
+    ref, _ = mean_std(r.evaluation.get("objective", math.nan) for r in groups["Planner"])
+    rows = []
+    for name, records in groups.items():
+        m, s = mean_std(r.evaluation.get("objective", math.nan) for r in records)
+        w, ws = mean_std(r.wall_s for r in records)
+        rows.append(
+            {
+                "method": name,
+                "objective_mean": m,
+                "objective_std": s,
+                "fraction_of_planner": m / ref if ref > 0 else math.nan,
+                "gap_to_planner": ref - m,
+                "compute_s_mean": w,
+                "compute_s_std": ws,
+            }
+        )
+    return rows
+
+
+def _gap_markdown(rows: list[dict[str, Any]]) -> str:
+    lines = [
+        "| method | episode objective | fraction of Planner's | gap to Planner | compute time (s) |",
+        "|---|---|---|---|---|",
+    ]
+    for r in rows:
+        frac = f"{r['fraction_of_planner']:.3f}" if math.isfinite(r["fraction_of_planner"]) else "n/a (Planner's objective ≤ 0)"
+        lines.append(f"| {r['method']} | {_fmt(r['objective_mean'], r['objective_std'])} | {frac} | {r['gap_to_planner']:.4g} | {_fmt(r['compute_s_mean'], r['compute_s_std'])} |")
+    return "\n".join(lines) + "\n"
+
+
+@dataclass
+class Claim:
+    text: str
+    held: bool | None  # None: could not be checked (a method is missing)
+    evidence: str
+
+    @property
+    def verdict(self) -> str:
+        return "held" if self.held else ("not checked" if self.held is None else "**not held**")
+
+
+def _last_fraction(records: list[RunRecord], key: str, fraction: float = 0.1) -> float:
+    values = []
+    for r in records:
+        col = r.progress.get(key)
+        if col is None or not len(col):
+            continue
+        k = max(1, int(round(len(col) * fraction)))
+        values.append(float(np.nanmean(col[-k:])))
+    return float(np.mean(values)) if values else math.nan
+
+
+def check_claims(rows: list[dict[str, Any]], groups: dict[str, list[RunRecord]]) -> list[Claim]:
+    by = {r["method"]: r for r in rows}
+    drl = [n for n in ("MoE-SAC", "SAC", "TD3", "DDPG") if n in by]
+    claims: list[Claim] = []
+
+    def val(name: str, key: str) -> float:
+        return by[name][f"{key}_mean"] if name in by else math.nan
+
+    def listing(names: list[str], key: str, digits: str = ".4g") -> str:
+        return ", ".join(f"{n} {val(n, key):{digits}}" for n in names)
+
+    if "MoE-SAC" in by and len(drl) > 1:
+        best = max(drl, key=lambda n: val(n, "reward"))
+        claims.append(Claim("MoE-SAC attains the highest episode reward of the DRL algorithms (final deterministic policy)", best == "MoE-SAC", listing(drl, "reward")))
+        last = {n: _last_fraction(groups[n], "reward") for n in drl}
+        best_last = max(drl, key=lambda n: last[n])
+        claims.append(
+            Claim(
+                "MoE-SAC attains the highest training reward of the DRL algorithms (mean over the last 10% of episodes)",
+                best_last == "MoE-SAC",
+                ", ".join(f"{n} {last[n]:.4g}" for n in drl),
+            )
+        )
+        fewest = min(drl, key=lambda n: val(n, "covert_violations"))
+        ties = [n for n in drl if val(n, "covert_violations") == val(fewest, "covert_violations")]
+        claims.append(
+            Claim(
+                "MoE-SAC has the fewest covert violations of the DRL algorithms (final policy)",
+                "MoE-SAC" in ties,
+                listing(drl, "covert_violations", ".3g") + (f" (tie: {', '.join(ties)})" if len(ties) > 1 else ""),
+            )
+        )
+        train_v = {n: _last_fraction(groups[n], "covert_violations") for n in drl}
+        claims.append(
+            Claim(
+                "MoE-SAC has the fewest covert violations during training (mean over the last 10% of episodes)",
+                min(drl, key=lambda n: train_v[n]) == "MoE-SAC",
+                ", ".join(f"{n} {train_v[n]:.3g}" for n in drl),
+            )
+        )
+        arrival_last = _last_fraction(groups["MoE-SAC"], "reached")
+        final_arrival = val("MoE-SAC", "arrival")
+        claims.append(
+            Claim(
+                "MoE-SAC reaches the destination almost always (final policy on every seed, and ≥ 95% of the last 10% of training episodes)",
+                bool(final_arrival == 1.0 and arrival_last >= 0.95),
+                f"final policy arrival {final_arrival:.3g}; training arrival ratio (last 10%) {arrival_last:.3g}",
+            )
+        )
+    for key, what in (("harvested_energy_uJ", "total harvested energy"), ("sum_rate", "sum rate")):
+        names = [n for n in ("MoE-SAC", "FAP", "FT") if n in by]
+        if {"MoE-SAC", "FAP", "FT"} <= set(names):
+            ok = val("MoE-SAC", key) > max(val("FAP", key), val("FT", key))
+            claims.append(Claim(f"MoE-SAC beats FT and FAP on {what}", ok, listing(names, key)))
+    if "Random" in by and len(by) > 1:
+        others = [n for n in by if n != "Random"]
+        worst = min(by, key=lambda n: val(n, "reward"))
+        claims.append(Claim("Random is the worst method in episode reward", worst == "Random", listing(["Random", *others], "reward")))
+    if "Random" in by and "FAP" in by:
+        claims.append(
+            Claim(
+                "Random achieves a (slightly) higher sum rate than FAP, as the paper observes",
+                val("Random", "sum_rate") > val("FAP", "sum_rate"),
+                listing(["Random", "FAP"], "sum_rate"),
+            )
+        )
+    return claims
+
+
+def write_outputs(out_dir: str | Path, config: Config, record: dict[str, Any] | None = None) -> dict[str, Path]:
+    """Tables, figures and report of the reproduction in ``out_dir`` (redrawn from saved files)."""
+    out = Path(out_dir)
+    groups = collect([out])
+    rows = summarize(groups)
+    _write_csv(out / "results.csv", rows)
+    atomic_write_text(out / "results.md", results_markdown(rows))
+    gap = optimality_gap(groups)
+    if gap:
+        _write_csv(out / "optimality_gap.csv", gap)
+        atomic_write_text(out / "optimality_gap.md", _gap_markdown(gap))
+    figures = plot_all(groups, out / "figures", config)
+    claims = check_claims(rows, groups)
+    atomic_write_text(out / "report.md", _report(out, config, record or {}, rows, gap, claims))
+    return {"results": out / "results.csv", "report": out / "report.md", **{p.name: p for p in figures}}
+
+
+def _report(out: Path, config: Config, record: dict[str, Any], rows: list[dict[str, Any]], gap: list[dict[str, Any]], claims: list[Claim]) -> str:
+    wall = sum(s.get("wall_s", 0.0) for s in record.get("sessions", []))
+    held = sum(c.held is True for c in claims)
+    lines = [
+        "# Reproduction report",
+        "",
+        f"Mode `--{record.get('mode', '?')}`: {record.get('seeds', '?')} seed(s), {record.get('episodes', '?')} training episodes per run "
+        f"({record.get('episodes', 0) * config.scenario.slots:,} environment steps), all SAC variants with the same hyperparameters (SPEC §7 defaults).",
+        f"Machine: {record.get('machine', '?')}; {record.get('jobs', '?')} parallel job(s) with {record.get('threads_per_job', '?')} torch thread(s) each. "
+        f"Measured wall time: {wall / 60:.1f} min over {len(record.get('sessions', []))} session(s).",
+        f"Scenario: `config.yaml` in this folder ({'the paper preset' if config == Config() else 'modified from the paper preset'}).",
+        "",
+        "Metrics of the table and the bar chart are those of each run's **final deterministic policy** "
+        "(one episode; Random: the mean of 20 random episodes), mean ± std over seeds. Training curves are per training episode.",
+        "",
+        "## Results",
+        "",
+        results_markdown(rows),
+    ]
+    if gap:
+        lines += [
+            "## Optimality gap",
+            "",
+            "Episode objective = the reward without shaping, penalties and arrival bonus (`uavma.plan.plan_objective`); "
+            "the Planner optimizes the whole plan with gradients through the model (`uavma plan`). Compute time: training (or planning) wall time.",
+            "",
+            _gap_markdown(gap),
+        ]
+    lines += [
+        "## The paper's claims, checked",
+        "",
+        f"{held} of {len(claims)} held.",
+        "",
+        "| claim | verdict | measured |",
+        "|---|---|---|",
+        *[f"| {c.text} | {c.verdict} | {c.evidence} |" for c in claims],
+        "",
+        "## Figures",
+        "",
+        "![approaches](figures/approaches.png)",
+        "",
+        "*Total harvested energy and sum rate of MoE-SAC vs FAP vs FT vs Random (paper Fig. performance comparison).*",
+        "",
+        "![training](figures/training.png)",
+        "",
+        "*Training curves (paper Fig. training performance comparison).*",
+        "",
+        "![trajectory](figures/trajectory.png)",
+        "",
+        "*Deterministic trajectories (paper Fig. trajectory).*",
+        "",
+    ]
+    return "\n".join(lines)

@@ -1,0 +1,125 @@
+"""``uavma reproduce``: the paper's whole evaluation (SPEC §8, paper §VI) in one command.
+
+Layout of the output folder::
+
+    DIR/reproduce.json            budget, config, timings
+    DIR/config.yaml               the scenario every run used
+    DIR/runs/<method>/seed<k>/    one training run each (see uavma.training), with eval/ holding
+                                  the final deterministic policy's episode (metrics, plan, trajectory)
+    DIR/runs/planner/seed<k>/     the model-based planner's plan (plan.npz, metrics.json, trajectory.csv)
+    DIR/figures/{approaches,training,trajectory}.{png,pdf}
+    DIR/results.csv, results.md, optimality_gap.csv, optimality_gap.md, report.md
+
+Finished runs are reused and interrupted ones resumed from their last checkpoint, so re-running
+the same command after a crash or Ctrl-C loses no finished work.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from uavma._io import atomic_write_json
+from uavma.config import Config, ConfigError
+from uavma.experiments.jobs import Job, available_cores, execute
+from uavma.experiments.methods import METHODS, method_by_name
+
+__all__ = ["Budget", "QUICK", "FULL", "plan_jobs", "reproduce"]
+
+
+@dataclass(frozen=True)
+class Budget:
+    mode: str
+    seeds: int
+    episodes: int
+    planner_restarts: int | None = None  # None: the planner's default
+
+
+QUICK = Budget("quick", seeds=1, episodes=80, planner_restarts=2)
+FULL = Budget("full", seeds=3, episodes=1000, planner_restarts=None)
+
+
+def plan_jobs(out_dir: Path, budget: Budget, config: Config, methods: tuple[str, ...] | None = None) -> list[Job]:
+    """One job per method and seed, in ``out_dir/runs/<method>/seed<k>``."""
+    names = methods or tuple(m.name for m in METHODS)
+    jobs = []
+    for name in names:
+        m = method_by_name(name)
+        for seed in range(budget.seeds):
+            jobs.append(Job(m.name, seed, budget.episodes, str(out_dir / "runs" / m.slug / f"seed{seed}"), config.to_dict(), budget.planner_restarts))
+    return jobs
+
+
+def _check_budget(out_dir: Path, record: dict[str, Any]) -> None:
+    """Runs are reused only under the budget and config they were made with (more seeds are fine)."""
+    path = out_dir / "reproduce.json"
+    if not path.exists():
+        return
+    old = json.loads(path.read_text())
+    if old.get("episodes") != record["episodes"]:
+        raise ConfigError(f"--episodes: {out_dir} holds runs of {old.get('episodes')} episodes; use --episodes {old.get('episodes')} or a new --out")
+    if old.get("config") != record["config"]:
+        raise ConfigError(f"--config: {out_dir} holds runs of another config; use the same config or a new --out")
+
+
+def reproduce(
+    out_dir: str | Path,
+    mode: str = "quick",
+    seeds: int | None = None,
+    episodes: int | None = None,
+    jobs: int | None = None,
+    config: Config | None = None,
+    methods: tuple[str, ...] | None = None,
+    planner_restarts: int | None = -1,
+    progress: bool = True,
+) -> Path:
+    """Run (or resume) the whole evaluation into ``out_dir`` and write figures, tables and the report.
+
+    ``planner_restarts=-1`` keeps the mode's default.
+    """
+    from uavma.experiments.report import write_outputs
+
+    base = {"quick": QUICK, "full": FULL}[mode]
+    budget = Budget(mode, seeds or base.seeds, episodes or base.episodes, base.planner_restarts if planner_restarts == -1 else planner_restarts)
+    if budget.seeds < 1:
+        raise ConfigError(f"--seeds: must be >= 1, got {budget.seeds}")
+    if budget.episodes < 1:
+        raise ConfigError(f"--episodes: must be >= 1, got {budget.episodes}")
+    cores = available_cores()
+    n_jobs = jobs or cores
+    if n_jobs < 1:
+        raise ConfigError(f"--jobs: must be >= 1, got {n_jobs}")
+    threads = max(1, cores // n_jobs)
+    config = config or Config()
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    record: dict[str, Any] = {
+        "mode": budget.mode,
+        "seeds": budget.seeds,
+        "episodes": budget.episodes,
+        "planner_restarts": budget.planner_restarts,
+        "jobs": n_jobs,
+        "threads_per_job": threads,
+        "config": config.to_dict(),
+        "machine": f"{platform.processor() or platform.machine()}, {cores} cores, Python {platform.python_version()}",
+        "command": "uavma " + " ".join(sys.argv[1:]) if Path(sys.argv[0]).name == "uavma" else None,
+    }
+    _check_budget(out, record)
+    config.save(out / "config.yaml")
+    previous = json.loads((out / "reproduce.json").read_text()) if (out / "reproduce.json").exists() else {}
+    record["sessions"] = previous.get("sessions", []) + [{"started": time.strftime("%Y-%m-%dT%H:%M:%S")}]
+    atomic_write_json(out / "reproduce.json", record)
+
+    t0 = time.perf_counter()
+    try:
+        execute(plan_jobs(out, budget, config, methods), n_jobs, threads, progress=progress, desc=f"reproduce --{mode}")
+    finally:
+        record["sessions"][-1]["wall_s"] = time.perf_counter() - t0
+        atomic_write_json(out / "reproduce.json", record)
+    write_outputs(out, config, record)
+    return out

@@ -1,0 +1,214 @@
+"""``uavma sweep``: a grid over any config keys × methods × seeds, with plots of each metric
+against the swept key and a Pareto plot of harvested energy vs sum rate vs propulsion.
+
+Layout::
+
+    DIR/sweep.json                          grid, methods, seeds, episodes
+    DIR/points/<k>/point.json               the overrides of grid point k
+    DIR/points/<k>/<method>/seed<s>/        one job (as in a reproduction)
+    DIR/sweep.csv                           one row per grid point and method (mean, std over seeds)
+    DIR/sweep_<key>.{png,pdf}, DIR/pareto.{png,pdf}
+
+Finished grid points are reused: re-running the same command only runs what is missing.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import itertools
+import json
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from uavma._io import atomic_write_json, atomic_write_text
+from uavma.config import Config, ConfigError
+from uavma.experiments.jobs import Job, available_cores, execute
+from uavma.experiments.methods import method_by_name
+from uavma.experiments.results import TABLE_METRICS, load_run, mean_std
+
+__all__ = ["parse_grid", "grid_points", "sweep_jobs", "sweep", "summarize_sweep"]
+
+
+def parse_grid(items: list[str] | tuple[str, ...]) -> dict[str, list[Any]]:
+    """``["radio.covertness=0.01,0.05", "radio.antennas=2..8"]`` -> ``{key: [values]}`` (values parsed as YAML; ``a..b`` is an integer range)."""
+    import yaml
+
+    grid: dict[str, list[Any]] = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        key = key.strip()
+        if not sep or not key or not text.strip():
+            raise ConfigError(f"--grid: expected KEY=V1,V2,..., got {item!r}")
+        if ".." in text and "," not in text:
+            lo, hi = text.split("..", 1)
+            try:
+                values: list[Any] = list(range(int(lo), int(hi) + 1))
+            except ValueError:
+                raise ConfigError(f"--grid {key}: a range must be two integers a..b, got {text!r}") from None
+        else:
+            values = [yaml.safe_load(v) for v in text.split(",")]
+        if key in grid:
+            raise ConfigError(f"--grid: {key} given twice")
+        grid[key] = values
+    if not grid:
+        raise ConfigError("--grid: give at least one KEY=V1,V2,...")
+    return grid
+
+
+def grid_points(base: Config, grid: dict[str, list[Any]]) -> list[dict[str, Any]]:
+    """Every combination, each validated (a bad value fails before anything runs)."""
+    keys = list(grid)
+    points = [dict(zip(keys, combo)) for combo in itertools.product(*(grid[k] for k in keys))]
+    for p in points:
+        base.with_overrides(p)
+    return points
+
+
+def sweep_jobs(out_dir: Path, base: Config, grid: dict[str, list[Any]], methods: tuple[str, ...], seeds: int, episodes: int, planner_restarts: int | None = None) -> list[Job]:
+    jobs = []
+    for k, point in enumerate(grid_points(base, grid)):
+        point_dir = out_dir / "points" / f"{k:03d}"
+        point_dir.mkdir(parents=True, exist_ok=True)
+        if not (point_dir / "point.json").exists():
+            atomic_write_json(point_dir / "point.json", point)
+        config = base.with_overrides(point).to_dict()
+        for name in methods:
+            m = method_by_name(name)
+            for seed in range(seeds):
+                jobs.append(Job(m.name, seed, episodes, str(point_dir / m.slug / f"seed{seed}"), config, planner_restarts))
+    return jobs
+
+
+def summarize_sweep(out_dir: Path) -> list[dict[str, Any]]:
+    """One row per grid point and method: the point's values and mean/std over seeds of every metric."""
+    rows = []
+    for point_dir in sorted((out_dir / "points").iterdir()):
+        point = json.loads((point_dir / "point.json").read_text())
+        for method_dir in sorted(p for p in point_dir.iterdir() if p.is_dir()):
+            method = method_by_name(method_dir.name)
+            records = [load_run(d, method, int(d.name[4:])) for d in sorted(method_dir.glob("seed*"))]
+            records = [r for r in records if r.evaluation]
+            if not records:
+                continue
+            row: dict[str, Any] = {"point": point_dir.name, **point, "method": method.name, "seeds": len(records)}
+            for key, out, _, scale in TABLE_METRICS:
+                m, s = mean_std(float(r.evaluation[key]) * scale for r in records if key in r.evaluation)
+                row[f"{out}_mean"], row[f"{out}_std"] = m, s
+            row["wall_s_mean"], _ = mean_std(r.wall_s for r in records)
+            rows.append(row)
+    return rows
+
+
+def _plot_sweep(rows: list[dict[str, Any]], grid: dict[str, list[Any]], out_dir: Path) -> list[Path]:
+    import matplotlib.pyplot as plt
+
+    from uavma.experiments.plots import _STYLE, _save
+
+    written = []
+    panels = [(out, title) for _, out, title, _ in TABLE_METRICS]
+    methods = list(dict.fromkeys(r["method"] for r in rows))
+    for key in grid:
+        others = [k for k in grid if k != key]
+        with plt.rc_context(_STYLE):
+            fig, axes = plt.subplots(2, 4, figsize=(8.0, 3.8))
+            for ax, (out, title) in zip(axes.flat, panels):
+                for name in methods:
+                    method = method_by_name(name)
+                    combos = sorted({tuple(r[o] for o in others) for r in rows if r["method"] == name}, key=str)
+                    for ci, combo in enumerate(combos):
+                        sel = [r for r in rows if r["method"] == name and tuple(r[o] for o in others) == combo]
+                        sel.sort(key=lambda r: r[key])
+                        x = [r[key] for r in sel]
+                        y = np.array([r[f"{out}_mean"] for r in sel])
+                        e = np.array([r[f"{out}_std"] for r in sel])
+                        label = name + ("" if not others else " (" + ", ".join(f"{o}={v}" for o, v in zip(others, combo)) + ")")
+                        ax.errorbar(x, y, yerr=e, color=method.color, marker=method.marker, markersize=3, capsize=2, linestyle=["-", "--", ":", "-."][ci % 4], label=label)
+                ax.set_title(title)
+                ax.set_xlabel(key)
+            axes.flat[0].legend(loc="best", fontsize=5)
+            fig.tight_layout()
+            written += _save(fig, out_dir, f"sweep_{key.replace('.', '_')}")
+    return written
+
+
+def _pareto_mask(points: np.ndarray) -> np.ndarray:
+    """Non-dominated rows of (energy, rate, -propulsion), all to be maximized."""
+    keep = np.ones(len(points), dtype=bool)
+    for i, p in enumerate(points):
+        dominated = np.all(points >= p, axis=1) & np.any(points > p, axis=1)
+        keep[i] = not dominated.any()
+    return keep
+
+
+def _plot_pareto(rows: list[dict[str, Any]], out_dir: Path) -> list[Path]:
+    import matplotlib.pyplot as plt
+
+    from uavma.experiments.plots import _STYLE, _save
+
+    ok = [r for r in rows if all(math.isfinite(r[k]) for k in ("harvested_energy_uJ_mean", "sum_rate_mean", "propulsion_energy_kJ_mean"))]
+    if not ok:
+        return []
+    pts = np.array([[r["harvested_energy_uJ_mean"], r["sum_rate_mean"], -r["propulsion_energy_kJ_mean"]] for r in ok])
+    front = _pareto_mask(pts)
+    with plt.rc_context(_STYLE):
+        fig, ax = plt.subplots(figsize=(4.2, 3.2))
+        sc = None
+        for name in dict.fromkeys(r["method"] for r in ok):
+            idx = [i for i, r in enumerate(ok) if r["method"] == name]
+            method = method_by_name(name)
+            sc = ax.scatter(pts[idx, 0], pts[idx, 1], c=-pts[idx, 2], cmap="viridis", marker=method.marker, s=28, edgecolor=["red" if front[i] else "black" for i in idx], linewidth=[1.2 if front[i] else 0.3 for i in idx], label=name)
+        if sc is not None:
+            fig.colorbar(sc, ax=ax, label="propulsion energy (kJ)")
+        ax.set_xlabel("total harvested energy (µJ)")
+        ax.set_ylabel("sum rate (bit/s/Hz)")
+        ax.set_title("Grid points; red edge: Pareto-optimal (max energy, max rate, min propulsion)", fontsize=6)
+        ax.legend(loc="best")
+        return _save(fig, out_dir, "pareto")
+
+
+def sweep(
+    out_dir: str | Path,
+    grid: dict[str, list[Any]],
+    methods: tuple[str, ...] = ("MoE-SAC",),
+    seeds: int = 1,
+    episodes: int = 200,
+    base: Config | None = None,
+    jobs: int | None = None,
+    backend: str = "local",
+    address: str | None = None,
+    planner_restarts: int | None = None,
+    progress: bool = True,
+) -> Path:
+    """Run the grid (reusing finished points) and write ``sweep.csv`` and the plots."""
+    out = Path(out_dir)
+    base = base or Config()
+    out.mkdir(parents=True, exist_ok=True)
+    spec = {"grid": grid, "methods": list(methods), "seeds": seeds, "episodes": episodes, "base": base.to_dict()}
+    if (out / "sweep.json").exists():
+        old = json.loads((out / "sweep.json").read_text())
+        if {k: old.get(k) for k in ("grid", "base", "episodes")} != {k: spec[k] for k in ("grid", "base", "episodes")}:
+            raise ConfigError(f"--out: {out} holds a sweep with another grid, base config or episode budget; use a new --out")
+    atomic_write_json(out / "sweep.json", spec)
+    n_jobs = jobs or available_cores()
+    threads = max(1, available_cores() // n_jobs) if backend == "local" else 1
+    job_list = sweep_jobs(out, base, grid, methods, seeds, episodes, planner_restarts)
+    t0 = time.perf_counter()
+    execute(job_list, n_jobs, threads, backend=backend, address=address, progress=progress, desc="sweep")
+    spec["wall_s"] = time.perf_counter() - t0
+    spec["backend"] = backend
+    atomic_write_json(out / "sweep.json", spec)
+    rows = summarize_sweep(out)
+    buf = io.StringIO()
+    if rows:
+        writer = csv.DictWriter(buf, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    atomic_write_text(out / "sweep.csv", buf.getvalue())
+    _plot_sweep(rows, grid, out)
+    _plot_pareto(rows, out)
+    return out
