@@ -16,12 +16,11 @@ import pytest
 from uavma.experiments.methods import METHODS
 from uavma.experiments.reproduce import reproduce
 
-TINY_PLANNER = 1  # restarts
 
 
 @pytest.mark.slow
 def test_tiny_reproduction_writes_every_figure_and_table(tmp_path: Path) -> None:
-    out = reproduce(tmp_path / "rep", mode="quick", episodes=3, seeds=1, jobs=2, planner_restarts=TINY_PLANNER, progress=False)
+    out = reproduce(tmp_path / "rep", mode="quick", episodes=3, seeds=1, jobs=2, planner_restarts=1, planner_iterations=150, progress=False)
     for name in ("approaches", "training", "trajectory"):
         for ext in ("png", "pdf"):
             path = out / "figures" / f"{name}.{ext}"

@@ -32,7 +32,8 @@ class Job:
     episodes: int
     run_dir: str
     config: dict[str, Any] = field(default_factory=dict, hash=False, compare=False)  # overrides of the preset (Config.to_dict())
-    planner_restarts: int | None = None
+    planner_restarts: int | None = None  # None: the planner's defaults
+    planner_iterations: int | None = None
 
     @property
     def label(self) -> str:
@@ -101,7 +102,8 @@ def run_job(job: Job, threads: int = 1) -> dict[str, Any]:
         if method.algo == "planner":
             from uavma.planner import plan, save_plan
 
-            kwargs: dict[str, Any] = {"seed": job.seed, "threads": threads, "progress": False}
+            # out_dir keeps each finished restart, so an interrupted planning resumes
+            kwargs: dict[str, Any] = {"seed": job.seed, "threads": threads, "progress": False, "out_dir": run_dir, "iterations": job.planner_iterations}
             if job.planner_restarts is not None:
                 kwargs["restarts"] = job.planner_restarts
             save_plan(plan(config, variant=method.variant, **kwargs), run_dir)

@@ -116,35 +116,24 @@ def check_claims(rows: list[dict[str, Any]], groups: dict[str, list[RunRecord]])
     def listing(names: list[str], key: str, digits: str = ".4g") -> str:
         return ", ".join(f"{n} {val(n, key):{digits}}" for n in names)
 
+    def strictly(best_is_high: bool, values: dict[str, float]) -> tuple[bool, str]:
+        """MoE-SAC strictly best (a tie is not held); the evidence lists every value."""
+        others = [v for n, v in values.items() if n != "MoE-SAC"]
+        mine = values["MoE-SAC"]
+        ok = all(mine > v for v in others) if best_is_high else all(mine < v for v in others)
+        tie = any(mine == v for v in others)
+        text = ", ".join(f"{n} {v:.4g}" for n, v in values.items())
+        return ok, text + (" (tie)" if tie else "")
+
     if "MoE-SAC" in by and len(drl) > 1:
-        best = max(drl, key=lambda n: val(n, "reward"))
-        claims.append(Claim("MoE-SAC attains the highest episode reward of the DRL algorithms (final deterministic policy)", best == "MoE-SAC", listing(drl, "reward")))
-        last = {n: _last_fraction(groups[n], "reward") for n in drl}
-        best_last = max(drl, key=lambda n: last[n])
-        claims.append(
-            Claim(
-                "MoE-SAC attains the highest training reward of the DRL algorithms (mean over the last 10% of episodes)",
-                best_last == "MoE-SAC",
-                ", ".join(f"{n} {last[n]:.4g}" for n in drl),
-            )
-        )
-        fewest = min(drl, key=lambda n: val(n, "covert_violations"))
-        ties = [n for n in drl if val(n, "covert_violations") == val(fewest, "covert_violations")]
-        claims.append(
-            Claim(
-                "MoE-SAC has the fewest covert violations of the DRL algorithms (final policy)",
-                "MoE-SAC" in ties,
-                listing(drl, "covert_violations", ".3g") + (f" (tie: {', '.join(ties)})" if len(ties) > 1 else ""),
-            )
-        )
-        train_v = {n: _last_fraction(groups[n], "covert_violations") for n in drl}
-        claims.append(
-            Claim(
-                "MoE-SAC has the fewest covert violations during training (mean over the last 10% of episodes)",
-                min(drl, key=lambda n: train_v[n]) == "MoE-SAC",
-                ", ".join(f"{n} {train_v[n]:.3g}" for n in drl),
-            )
-        )
+        for text, high, values in (
+            ("MoE-SAC attains the highest episode reward of the DRL algorithms (final deterministic policy)", True, {n: val(n, "reward") for n in drl}),
+            ("MoE-SAC attains the highest training reward of the DRL algorithms (mean over the last 10% of episodes)", True, {n: _last_fraction(groups[n], "reward") for n in drl}),
+            ("MoE-SAC has the fewest covert violations of the DRL algorithms (final policy)", False, {n: val(n, "covert_violations") for n in drl}),
+            ("MoE-SAC has the fewest covert violations during training (mean over the last 10% of episodes)", False, {n: _last_fraction(groups[n], "covert_violations") for n in drl}),
+        ):
+            ok, evidence = strictly(high, values)
+            claims.append(Claim(text, ok, evidence))
         arrival_last = _last_fraction(groups["MoE-SAC"], "reached")
         final_arrival = val("MoE-SAC", "arrival")
         claims.append(

@@ -38,6 +38,7 @@ class Budget:
     seeds: int
     episodes: int
     planner_restarts: int | None = None  # None: the planner's default
+    planner_iterations: int | None = None
 
 
 QUICK = Budget("quick", seeds=1, episodes=80, planner_restarts=2)
@@ -51,7 +52,8 @@ def plan_jobs(out_dir: Path, budget: Budget, config: Config, methods: tuple[str,
     for name in names:
         m = method_by_name(name)
         for seed in range(budget.seeds):
-            jobs.append(Job(m.name, seed, budget.episodes, str(out_dir / "runs" / m.slug / f"seed{seed}"), config.to_dict(), budget.planner_restarts))
+            run_dir = str(out_dir / "runs" / m.slug / f"seed{seed}")
+            jobs.append(Job(m.name, seed, budget.episodes, run_dir, config.to_dict(), budget.planner_restarts, budget.planner_iterations))
     return jobs
 
 
@@ -76,16 +78,17 @@ def reproduce(
     config: Config | None = None,
     methods: tuple[str, ...] | None = None,
     planner_restarts: int | None = -1,
+    planner_iterations: int | None = None,
     progress: bool = True,
 ) -> Path:
     """Run (or resume) the whole evaluation into ``out_dir`` and write figures, tables and the report.
 
-    ``planner_restarts=-1`` keeps the mode's default.
+    ``planner_restarts=-1`` keeps the mode's default; ``planner_iterations=None`` the planner's.
     """
     from uavma.experiments.report import write_outputs
 
     base = {"quick": QUICK, "full": FULL}[mode]
-    budget = Budget(mode, seeds or base.seeds, episodes or base.episodes, base.planner_restarts if planner_restarts == -1 else planner_restarts)
+    budget = Budget(mode, seeds or base.seeds, episodes or base.episodes, base.planner_restarts if planner_restarts == -1 else planner_restarts, planner_iterations)
     if budget.seeds < 1:
         raise ConfigError(f"--seeds: must be >= 1, got {budget.seeds}")
     if budget.episodes < 1:
