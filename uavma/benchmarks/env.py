@@ -75,7 +75,20 @@ def bench_env(steps: int = 20000, batch: int = 100_000, seed: int = 0) -> dict[s
     b = proj(b_actions, xp=np_ns)
     lo, hi = np.array([0.0, 0.0]), np.array(env.config.scenario.area[1::2])
     xy = rng.uniform(lo, hi, size=(batch, 2))
-    batched = _rate(lambda: slot_metrics(env.system, xy, b.antenna_x, b.w_c, b.w_e, b.velocity, xp=np_ns), batch)
+    arrays = [np.ascontiguousarray(a) for a in (xy, b.antenna_x, b.w_c, b.w_e, b.velocity)]
+    batched = _rate(lambda: slot_metrics(env.system, *arrays, xp=np_ns), batch)
+    chunk = 4096  # keeps the (chunk, E, N) temporaries in the L2 cache
+
+    def chunked(arrs: list[Any], xp: Any) -> None:
+        for i in range(0, batch, chunk):
+            slot_metrics(env.system, *(a[i : i + chunk] for a in arrs), xp=xp)
+
+    batched_chunked = _rate(lambda: chunked(arrays, np_ns), batch)
+    import torch
+    from array_api_compat import array_namespace
+
+    tensors = [torch.from_numpy(a) for a in arrays]
+    batched_torch = _rate(lambda: chunked(tensors, array_namespace(tensors[0])), batch)
     batched_proj = _rate(lambda: proj(b_actions, xp=np_ns), batch)
     return {
         "machine": machine_line(),
@@ -87,6 +100,9 @@ def bench_env(steps: int = 20000, batch: int = 100_000, seed: int = 0) -> dict[s
         "split_us": split,
         "batch": batch,
         "slot_evals_per_s": batched,
+        "slot_evals_per_s_numpy_chunked": batched_chunked,
+        "slot_evals_per_s_torch_chunked": batched_torch,
+        "chunk": chunk,
         "projections_per_s": batched_proj,
     }
 
@@ -100,7 +116,9 @@ def report(result: dict[str, Any]) -> str:
     ]
     lines += [f"  {k:<14} {v:6.1f}" for k, v in result["split_us"].items()]
     lines += [
-        f"batched physics, {result['batch']:,} slots per call: {result['slot_evals_per_s']:,.0f} slot evaluations/s",
+        f"batched physics (float64), {result['batch']:,} slots: NumPy in one call {result['slot_evals_per_s']:,.0f} slot evaluations/s; "
+        f"NumPy in chunks of {result['chunk']} {result['slot_evals_per_s_numpy_chunked']:,.0f}/s; "
+        f"torch (1 thread) in chunks of {result['chunk']} {result['slot_evals_per_s_torch_chunked']:,.0f}/s",
         f"batched projection: {result['projections_per_s']:,.0f} actions/s",
     ]
     return "\n".join(lines)
