@@ -1,0 +1,226 @@
+"""Tests of the model-based reference optimizer (uavma.planner, ``uavma plan``)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from uavma import Config, evaluate_plan
+from uavma.baselines import RandomPolicy
+from uavma.env import CovertWPTEnv
+from uavma.physics import SystemModel, channels, max_covert_ratio
+from uavma.plan import plan_objective
+from uavma.planner import CheckpointMismatch, PlannerSettings, PlanProblem, plan, save_plan
+from uavma.projection import VARIANTS, straight_line_velocity, ula_positions
+from uavma.rollout import METRIC_COLUMNS, run_episode
+
+#: Test budget: 2 restarts of 400 evaluations (the default is 8 x 2000; docs/planner.md).
+TEST_RESTARTS, TEST_ITERATIONS = 2, 400
+
+
+def small_config(**scenario) -> Config:
+    """Three slots, destination reachable in them."""
+    return Config().with_overrides({"scenario.slots": 3, "scenario.destination": [60.0, 60.0], **{f"scenario.{k}": v for k, v in scenario.items()}})
+
+
+def hand_set_ft_plan(config: Config) -> dict[str, np.ndarray]:
+    """Straight line at constant speed, lambda/2 ULA, w_e (90 % of p_max) matched to the nearest IoT
+    node's channel, w_c matched to the covert user with at most 10 % of p_max and at most half the
+    power the Warden's covertness limit allows."""
+    s, r = config.scenario, config.radio
+    system = SystemModel.from_config(config)
+    t_slots, n = s.slots, r.antennas
+    velocity = np.tile(straight_line_velocity(config), (t_slots, 1))
+    xy = np.asarray(s.start) + np.vstack([np.zeros((1, 2)), np.cumsum(velocity * s.slot_duration, axis=0)])[:-1]
+    antenna_x = np.tile(ula_positions(n, r.wavelength), (t_slots, 1))
+    h = channels(system, xy, antenna_x, xp=np)  # (T, E, N)
+    nearest = np.argmin(np.linalg.norm(xy[:, None] - np.asarray(s.iot_nodes)[None], axis=-1), axis=1)
+    h_m = h[np.arange(t_slots), nearest]
+    w_e = np.sqrt(0.9 * r.max_power_w) * h_m / np.linalg.norm(h_m, axis=1, keepdims=True)
+    a_c = h[:, system.covert_index] / np.linalg.norm(h[:, system.covert_index], axis=1, keepdims=True)
+    h_w = h[:, system.warden_index]
+
+    def gain(h_i: np.ndarray, w: np.ndarray) -> np.ndarray:  # |h^H w|^2
+        return np.abs(np.sum(h_i.conj() * w, axis=-1)) ** 2
+
+    allowed = 0.5 * max_covert_ratio(r.covertness) * (gain(h_w, w_e) + system.noise_w) / gain(h_w, a_c)
+    w_c = np.sqrt(np.minimum(0.1 * r.max_power_w, allowed))[:, None] * a_c
+    return {"velocity": velocity, "w_c": w_c, "w_e": w_e, "antenna_x": antenna_x}
+
+
+@pytest.fixture(scope="module")
+def preset_result():
+    return plan(Config(), restarts=TEST_RESTARTS, iterations=TEST_ITERATIONS, progress=False)
+
+
+def test_planner_feasible_on_preset_and_beats_baselines(preset_result):
+    config = Config()
+    result = preset_result
+    assert result.feasible, result.violated_constraints
+    # the reported metrics are evaluate_plan's of exactly the returned plan
+    again = evaluate_plan(config, result.velocity, result.w_c, result.w_e, result.antenna_x)
+    assert again.feasible and again.covert_ok.all() and again.in_bounds.all() and again.reached
+    assert result.objective == pytest.approx(plan_objective(config, again), rel=1e-12)
+
+    env = CovertWPTEnv(config)
+    random_objectives = [run_episode(env, RandomPolicy(env.action_space, seed=k), seed=k).objective for k in range(5)]
+    ft = hand_set_ft_plan(config)
+    ft_metrics = evaluate_plan(config, **ft)
+    assert ft_metrics.feasible, ft_metrics.violated_constraints()  # a valid baseline
+    ft_objective = plan_objective(config, ft_metrics)
+    assert result.objective > max(random_objectives)
+    assert result.objective > ft_objective
+
+
+def test_replay_in_environment_matches_plan(preset_result):
+    """Replaying the planner's actions in the environment executes the same plan: same energy,
+    rate and propulsion, and the reward is objective + shaping + arrival bonus (no penalties)."""
+    result = preset_result
+    config = Config()
+    episode = result.episode()
+    assert episode.metrics["harvested_energy_J"] == pytest.approx(result.metrics.total_harvested_energy, rel=1e-9)
+    from uavma.planner import replay_episode
+
+    replay = replay_episode(config, "full", result.actions)
+    assert replay.plan.total_harvested_energy == pytest.approx(result.metrics.total_harvested_energy, rel=1e-9)
+    assert replay.plan.sum_rate == pytest.approx(result.metrics.sum_rate, rel=1e-9)
+    assert replay.plan.total_propulsion_energy == pytest.approx(result.metrics.total_propulsion_energy, rel=1e-9)
+    s, w = config.scenario, config.reward
+    progress = np.hypot(*np.subtract(s.start, s.destination)) - np.hypot(*(result.metrics.position[-1, :2] - np.asarray(s.destination)))
+    assert result.reward == pytest.approx(result.objective + w.w_shaping * progress + w.arrival_bonus, rel=1e-9)
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_planner_objective_is_the_environment_objective(variant):
+    """The torch objective of any z equals plan_objective of the projected plan (NumPy path)."""
+    config = small_config()
+    problem = PlanProblem(config, variant)
+    z = torch.tensor(np.random.default_rng(1).normal(0.0, 0.7, (problem.slots, problem.dim)))
+    terms = problem.terms(z)
+    act = problem.projection(terms.actions.numpy(), xp=np)
+    metrics = evaluate_plan(config, act.velocity, act.w_c, act.w_e, act.antenna_x)
+    assert float(terms.objective) == pytest.approx(plan_objective(config, metrics), rel=1e-10, abs=1e-12)
+    assert np.all(np.abs(terms.actions.numpy()) <= 1.0)  # actions stay inside the environment's box
+    # a slot whose covertness term holds (with the planner's margin) is covert for evaluate_plan
+    g = terms.constraints.numpy()[: problem.slots]
+    assert np.all(metrics.covert_ok[g <= 0])
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_augmented_lagrangian_gradient_matches_finite_differences(variant):
+    config = small_config()
+    problem = PlanProblem(config, variant)
+    rng = np.random.default_rng(7)
+    z0 = rng.normal(0.0, 0.7, (problem.slots, problem.dim))
+    with torch.no_grad():
+        g = problem.terms(torch.tensor(z0)).constraints
+    # multipliers on every constraint, so that active and inactive penalty terms both appear
+    multipliers = torch.tensor(rng.uniform(0.0, 2.0, g.shape))
+    penalty = 10.0
+
+    z = torch.tensor(z0, requires_grad=True)
+    problem.lagrangian(z, multipliers, penalty).backward()
+    analytic = z.grad.numpy()
+
+    def value(x: np.ndarray) -> float:
+        with torch.no_grad():
+            return float(problem.lagrangian(torch.tensor(x), multipliers, penalty))
+
+    h = 1e-6
+    numeric = np.zeros_like(z0)
+    for idx in np.ndindex(z0.shape):
+        step = np.zeros_like(z0)
+        step[idx] = h
+        numeric[idx] = (value(z0 + step) - value(z0 - step)) / (2 * h)
+    np.testing.assert_allclose(analytic, numeric, rtol=1e-5, atol=1e-6 * np.abs(numeric).max())
+
+
+def test_violated_covertness_is_reported_then_enforced():
+    """Warden standing on the covert user: no beam can hide w_c, so the start (whose w_c leaks 0.1 %
+    towards the Warden) is not covert; the augmented Lagrangian must enforce covertness itself."""
+    config = small_config(warden=[100.0, 230.0])
+    short = plan(config, restarts=1, iterations=1, progress=False)
+    assert not short.feasible
+    assert [v for v in short.violated_constraints if v.startswith("covertness")] == ["covertness violated in 3 slot(s), first at t=0"]
+    full = plan(config, restarts=1, iterations=200, progress=False)
+    assert full.feasible, full.violated_constraints
+    # the same channel at both: the covert user's SINR is the Warden's rho, so R_c <= log2(1 + rho_max)
+    assert np.all(full.metrics.covert_rate <= np.log2(1 + max_covert_ratio(config.radio.covertness)))
+
+
+def test_infeasible_plan_names_the_failing_constraints(monkeypatch):
+    """A start that leaves the area and never arrives, with no budget to repair it."""
+    config = small_config()
+    original = PlanProblem.initial_point
+
+    def away(self, restart, seed):
+        z = original(self, restart, seed)
+        z[:, 0:2] = -1.0  # fly towards (-x, -y): out of the area from the corner start
+        return z
+
+    monkeypatch.setattr(PlanProblem, "initial_point", away)
+    result = plan(config, restarts=1, iterations=1, progress=False)
+    assert not result.feasible
+    assert "area violated in 3 slot(s), first at t=1" in result.violated_constraints
+    assert result.violated_constraints[-1] == "destination not reached"
+
+
+def test_restarts_are_saved_reused_and_checked(tmp_path):
+    config = small_config()
+    first = plan(config, restarts=1, iterations=50, progress=False, out_dir=tmp_path)
+    assert (tmp_path / "restarts" / "restart_000.npz").exists()
+    second = plan(config, restarts=2, iterations=50, progress=False, out_dir=tmp_path)
+    assert second.restarts[0].reused and not second.restarts[1].reused
+    np.testing.assert_array_equal(second.restarts[0].actions, first.restarts[0].actions)
+    # recomputing restart 0 from scratch gives the same plan (restart k depends on (seed, k) only)
+    fresh = plan(config, restarts=1, iterations=50, progress=False)
+    np.testing.assert_allclose(fresh.restarts[0].actions, first.restarts[0].actions, rtol=0, atol=1e-12)
+    with pytest.raises(CheckpointMismatch, match="settings"):
+        plan(config, restarts=1, iterations=60, progress=False, out_dir=tmp_path)
+    with pytest.raises(CheckpointMismatch, match="config"):
+        plan(config.with_overrides({"radio.covertness": 0.2}), restarts=1, iterations=50, progress=False, out_dir=tmp_path)
+
+
+def test_save_plan_outputs(tmp_path):
+    config = small_config()
+    result = plan(config, variant="fixed_antenna", restarts=1, iterations=100, progress=False)
+    save_plan(result, tmp_path)
+    with np.load(tmp_path / "plan.npz") as data:
+        assert sorted(data.files) == ["antenna_x", "velocity", "w_c", "w_e"]
+        again = evaluate_plan(config, data["velocity"], data["w_c"], data["w_e"], data["antenna_x"])
+        np.testing.assert_allclose(data["antenna_x"], np.tile(ula_positions(5, 0.125), (3, 1)), rtol=0, atol=1e-15)
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert set(METRIC_COLUMNS) <= set(metrics)
+    assert metrics["method"] == "Planner" and metrics["variant"] == "fixed_antenna"
+    assert metrics["feasible"] is result.feasible and metrics["violated_constraints"] == result.violated_constraints
+    assert metrics["objective"] == pytest.approx(plan_objective(config, again))
+    assert metrics["wall_s"] > 0
+    rows = (tmp_path / "trajectory.csv").read_text().strip().splitlines()
+    assert rows[0] == "t,x_m,y_m,z_m" and len(rows) == config.scenario.slots + 2
+    assert Config.from_file(tmp_path / "config.yaml") == config
+
+
+def test_cli_plan_exit_codes(tmp_path, capsys):
+    from uavma.cli import main
+
+    base = ["plan", "--set", "scenario.slots=3", "--set", "scenario.destination=[60,60]", "--restarts", "1"]
+    assert main([*base, "--iterations", "200", "--out", str(tmp_path / "ok")]) == 0
+    assert json.loads((tmp_path / "ok" / "metrics.json").read_text())["feasible"] is True
+    bad = [*base, "--set", "scenario.warden=[100,230]", "--iterations", "1", "--out", str(tmp_path / "bad")]
+    assert main(bad) == 1
+    assert "covertness" in capsys.readouterr().err
+    metrics = json.loads((tmp_path / "bad" / "metrics.json").read_text())
+    assert metrics["feasible"] is False and metrics["violated_constraints"]
+    # another problem in the same folder: one-line user error, exit 2
+    assert main([*base, "--iterations", "7", "--out", str(tmp_path / "ok")]) == 2
+    assert "holds restarts of a different planning problem" in capsys.readouterr().err
+
+
+def test_settings_are_validated():
+    with pytest.raises(ValueError, match="iterations"):
+        PlannerSettings(iterations=0)
+    with pytest.raises(ValueError, match="restarts"):
+        plan(small_config(), restarts=0, progress=False)
