@@ -181,8 +181,8 @@ def beam_gains(gain: Array, phase: Array, w_c: Array, w_e: Array, xp: Any = None
     """
     xp = _ns(xp, phase)
     cos, sin = xp.cos(phase), xp.sin(phase)
-    w_re = xp.concat([xp.real(w_c)[..., None], xp.real(w_e)[..., None]], axis=-1)  # (..., N, 2)
-    w_im = xp.concat([xp.imag(w_c)[..., None], xp.imag(w_e)[..., None]], axis=-1)
+    w = xp.concat([w_c[..., None], w_e[..., None]], axis=-1)  # (..., N, 2)
+    w_re, w_im = xp.real(w), xp.imag(w)
     re = cos @ w_re + sin @ w_im  # (..., E, 2)
     im = cos @ w_im - sin @ w_re
     power = gain[..., None] * (re * re + im * im)

@@ -115,7 +115,7 @@ class ActionProjection:
         if self.has_velocity:
             v = self.max_speed * y[..., 0:2]
             # radial scaling onto the disc ||v|| <= v_max (identity inside it)
-            speed_sq = v[..., 0] ** 2 + v[..., 1] ** 2
+            speed_sq = (v * v).sum(-1)
             v = v * xp.sqrt(self.max_speed**2 / xp.maximum(speed_sq, self.max_speed**2))[..., None]
             i = 2
         else:
@@ -126,8 +126,9 @@ class ActionProjection:
         block = y[..., i : i + 4 * n]
         power = self.max_power_w * (block * block).sum(-1)
         block = block * (math.sqrt(self.max_power_w) * xp.sqrt(self.max_power_w / xp.maximum(power, self.max_power_w)))[..., None]
-        w_c = block[..., 0:n] + 1j * block[..., n : 2 * n]
-        w_e = block[..., 2 * n : 3 * n] + 1j * block[..., 3 * n : 4 * n]
+        parts = xp.reshape(block, (*batch, 2, 2, n))  # [c/e][re/im][n]
+        w = parts[..., 0, :] + 1j * parts[..., 1, :]  # (..., 2, N) complex
+        w_c, w_e = w[..., 0, :], w[..., 1, :]
         i += 4 * n
 
         if self.has_antennas:
