@@ -1,0 +1,124 @@
+"""Soft actor-critic (Haarnoja et al. 2018; paper §V-B; SPEC §7).
+
+Tanh-squashed Gaussian actor 2x256, twin critics 2x256 (one stacked network), automatic
+temperature with target entropy ``-D``.  Losses, in the order of :meth:`SAC.update`:
+
+- critics: ``1/2 sum_i E[(Q_i(s,a) - y)^2]``, ``y = r + gamma (1 - terminated) (min_i Qbar_i(s',a') - alpha log pi(a'|s'))``,
+  ``a' ~ pi(.|s')``;
+- actor: ``E[alpha log pi(a|s) - min_i Q_i(s,a)]``, ``a ~ pi(.|s)`` reparameterized, with the
+  critics' weights held constant (no weight gradients are computed for them);
+- temperature: ``E[-alpha (log pi(a|s) + target_entropy)]``;
+- Polyak update of the target critics with ``tau``.
+
+The actor and the temperature have disjoint parameters and use detached copies of each other's
+values, so one backward pass through their summed losses and one Adam step give exactly the two
+separate updates.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Callable, Mapping
+
+import numpy as np
+import torch
+
+from uavma.agents.base import Agent, Batch, SoftHP, make_adam, numpy_policy, soft_update, to_tensor
+from uavma.agents.networks import Critic, GaussianActor
+
+__all__ = ["SAC", "SACHP"]
+
+
+@dataclass(frozen=True)
+class SACHP(SoftHP):
+    """SAC's hyperparameters; everything it shares with MoE-SAC is inherited from :class:`SoftHP`."""
+
+    actor_hidden: tuple[int, ...] = (256, 256)
+
+
+class SAC(Agent):
+    name = "sac"
+    HP = SACHP
+    stat_names = ("critic_loss", "actor_loss", "alpha", "entropy", "q_mean")
+
+    def __init__(self, obs_dim: int, act_dim: int, hp: SACHP | Mapping[str, Any] | None = None, seed: int = 0) -> None:
+        super().__init__(obs_dim, act_dim, hp, seed)
+        hp, g = self.hp, self.generator
+        self.actor = self.make_actor()
+        self.critic = Critic(obs_dim, act_dim, 2, hp.critic_hidden, g)
+        self.critic_target = Critic(obs_dim, act_dim, 2, hp.critic_hidden, g)
+        self.critic_target.load_state_dict(self.critic.state_dict())
+        self.critic_target.requires_grad_(False)
+        self.log_alpha = torch.tensor(math.log(hp.init_alpha), requires_grad=True)
+        self.target_entropy = float(-act_dim if hp.target_entropy is None else hp.target_entropy)
+        self.critic_opt = make_adam(self.critic.parameters(), hp.lr)
+        self.actor_opt = make_adam([*self.actor.parameters(), self.log_alpha], hp.lr)
+
+    def make_actor(self) -> torch.nn.Module:
+        return GaussianActor(self.obs_dim, self.act_dim, self.hp.actor_hidden, self.generator)
+
+    # -- acting ---------------------------------------------------------------------------------
+    @torch.inference_mode()
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        return self.actor.sample(to_tensor(obs), self.generator)[0][0].numpy()
+
+    def policy(self) -> Callable[[np.ndarray], np.ndarray]:
+        return numpy_policy(self.actor.deterministic)
+
+    def sample_action(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``a ~ pi(.|s)`` (reparameterized) and ``log pi(a|s)``."""
+        return self.actor.sample(obs, self.generator)
+
+    # -- learning -------------------------------------------------------------------------------
+    def update(self, batch: Batch) -> None:
+        obs, act, reward, next_obs, terminated = batch
+        alpha = self.log_alpha.detach().exp()
+        q = self.critic_step(obs, act, reward, next_obs, terminated, alpha)
+        self.actor_step(obs, q.detach(), alpha)
+        soft_update(self.critic_target, self.critic, self.hp.tau)
+
+    def critic_step(self, obs, act, reward, next_obs, terminated, alpha) -> torch.Tensor:
+        """One Adam step on the soft Bellman residual; returns ``Q_i(s, a)`` ``(2, B)``."""
+        with torch.no_grad():
+            next_act, next_log_prob = self.sample_action(next_obs)
+            next_q = self.critic_target(next_obs, next_act).min(0).values - alpha * next_log_prob
+            target = reward + self.hp.gamma * (1.0 - terminated) * next_q
+        q = self.critic(obs, act)
+        critic_loss = 0.5 * (q - target).square().mean(1).sum()
+        self.critic_opt.zero_grad(set_to_none=True)
+        critic_loss.backward()
+        self.critic_opt.step()
+        self.log.add("critic_loss", critic_loss)
+        self.log.add("q_mean", q.mean())
+        return q
+
+    def actor_step(self, obs: torch.Tensor, q_data: torch.Tensor, alpha: torch.Tensor) -> None:
+        """One Adam step on the actor loss and the temperature loss (``q_data`` unused by SAC)."""
+        pi_act, log_prob = self.sample_action(obs)
+        q_pi = self.critic(obs, pi_act, detach=True).min(0).values
+        actor_loss = (alpha * log_prob - q_pi).mean()
+        alpha_loss = -(self.log_alpha.exp() * (log_prob.detach() + self.target_entropy)).mean()
+        self.actor_opt.zero_grad(set_to_none=True)
+        (actor_loss + alpha_loss).backward()
+        self.actor_opt.step()
+        self.log.add("actor_loss", actor_loss)
+        self.log.add("alpha", alpha)
+        self.log.add("entropy", -log_prob.detach().mean())
+
+    # -- persistence ----------------------------------------------------------------------------
+    def modules(self) -> dict[str, torch.nn.Module]:
+        return {"actor": self.actor, "critic": self.critic, "critic_target": self.critic_target}
+
+    def optimizers(self) -> dict[str, torch.optim.Optimizer]:
+        return {"actor": self.actor_opt, "critic": self.critic_opt}
+
+    def actor_module(self) -> torch.nn.Module:
+        return self.actor
+
+    def extra_state(self) -> dict[str, Any]:
+        return {"log_alpha": self.log_alpha.detach().clone()}
+
+    def load_extra_state(self, state: Mapping[str, Any]) -> None:
+        with torch.no_grad():
+            self.log_alpha.copy_(state["log_alpha"])
