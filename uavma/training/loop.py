@@ -1,0 +1,280 @@
+"""The one off-policy training loop of every agent (SPEC §7), with checkpoints and resume.
+
+Per environment step: act (uniform-random during the first ``learning_starts`` steps, then the
+agent's exploratory policy), step the environment, store ``(s, a, r, s', terminated)`` in the
+shared :class:`~uavma.agents.ReplayBuffer`, and, once the buffer holds ``learning_starts``
+transitions, do one gradient step on a batch from it.  Only ``terminated`` stops bootstrapping;
+a time-limit ``truncated`` (Pendulum's 200 steps) is bootstrapped.  CovertWPT episodes end with
+``terminated=True`` (SPEC §6).
+
+Every ``checkpoint_every`` episodes, and at the end, ``checkpoints/last.pt`` is written atomically
+with the networks, optimizers, replay buffer, every random generator, the episode and step
+counters and the CSV rows so far.  A run resumed from it continues exactly where the checkpoint
+was taken: with the same thread count on the same machine, it produces the same rows as the
+uninterrupted run (tested); the episodes after the checkpoint that an interruption cut off are
+run again.  ``wall_s`` is the exception: it counts training time, not the lost time.
+
+Seeding: one ``seed`` fixes the networks, the agent's sampling, the buffer's sampling, the warm-up
+actions and the environment (reset with a seed derived from ``(seed, episode)`` every episode, so
+no environment RNG state has to be saved).
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import time
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+import torch
+
+import uavma
+from uavma.agents import ReplayBuffer, hp_class, make_agent
+from uavma.agents.base import coerce_hp
+from uavma.config import Config
+from uavma.projection import VARIANTS
+from uavma.training._malloc import keep_freed_memory
+from uavma.training.logger import LOOP_COLUMNS, EpisodeLogger
+from uavma.training.rundir import CHECKPOINT_FORMAT, POLICY_FORMAT, RunDir, RunError, run_status
+
+__all__ = ["train", "make_training_env", "DEFAULT_EPISODES", "DEFAULT_CHECKPOINT_EVERY"]
+
+DEFAULT_EPISODES = 1000
+DEFAULT_CHECKPOINT_EVERY = 25
+
+
+def make_training_env(env_id: str = uavma.ENV_ID, config: Config | None = None, variant: str = "full") -> Any:
+    """The environment a run trains on, with actions in ``[-1, 1]^D``.
+
+    ``uavma/CovertWPT-v0`` is built raw (:func:`uavma.make_env`, fastest); any other Gymnasium id
+    is ``gymnasium.make(env_id)`` with its Box actions rescaled to ``[-1, 1]``.
+    """
+    if env_id == uavma.ENV_ID:
+        return uavma.make_env(config, variant)
+    import gymnasium as gym
+
+    if variant != "full":
+        raise RunError(f"variant: {variant!r} applies to {uavma.ENV_ID} only; {env_id} has variant 'full'")
+    try:
+        env = gym.make(env_id)
+    except gym.error.Error as exc:
+        raise RunError(f"env_id: cannot make {env_id!r} ({exc})") from None
+    space = env.action_space
+    if not isinstance(space, gym.spaces.Box):
+        raise RunError(f"env_id: {env_id} has a {type(space).__name__} action space; the agents need a Box")
+    if not (np.all(space.low == -1.0) and np.all(space.high == 1.0)):
+        ones = np.ones(space.shape, dtype=np.float32)
+        env = gym.wrappers.RescaleAction(env, -ones, ones)
+    return env
+
+
+def _episode_seed(seed: int, episode: int) -> int:
+    return int(np.random.SeedSequence([seed, 4, episode]).generate_state(1)[0])
+
+
+def _json_state(rng: np.random.Generator) -> str:
+    return json.dumps(rng.bit_generator.state)
+
+
+def _now() -> str:
+    return datetime.now(timezone.utc).isoformat(timespec="seconds")
+
+
+def train(
+    algo: str,
+    out_dir: str | Path,
+    *,
+    variant: str = "full",
+    episodes: int = DEFAULT_EPISODES,
+    seed: int = 0,
+    config: Config | None = None,
+    env_id: str = uavma.ENV_ID,
+    resume: bool = False,
+    threads: int | None = None,
+    progress: bool = True,
+    hp: Any | Mapping[str, Any] | None = None,
+    checkpoint_every: int = DEFAULT_CHECKPOINT_EVERY,
+) -> Path:
+    """Train agent ``algo`` for ``episodes`` episodes into ``out_dir``; returns the run directory.
+
+    Args:
+        algo: ``moe-sac``, ``sac``, ``td3``, ``ddpg`` or ``random``.
+        out_dir: the run directory (layout: :mod:`uavma.training.rundir`).
+        variant: CovertWPT variant (``full``, ``fixed_antenna``, ``fixed_trajectory``).
+        episodes: total episodes of the run (on resume: may be raised to extend a run).
+        seed: fixes every random draw (networks, agent, buffer, warm-up, environment).
+        config: scenario (None: the paper preset; on resume: the stored one).
+        env_id: a Gymnasium id; anything but ``uavma/CovertWPT-v0`` ignores ``config``.
+        resume: continue the run in ``out_dir`` from its last checkpoint (a missing run is started,
+            a finished run with ``episodes`` done is left alone).  ``algo``, ``variant``,
+            ``env_id`` and ``seed`` must match the stored run; ``config``/``hp`` must match it or
+            be None.
+        threads: ``torch.set_num_threads`` for the run (None: 1); restored afterwards.
+        progress: show the tqdm bar.
+        hp: the agent's hyperparameters (None: SPEC §7 defaults; a mapping overrides fields).
+        checkpoint_every: episodes between checkpoints.
+
+    Raises:
+        RunError (a ConfigError): an unusable run directory or arguments that contradict it.
+    """
+    if not isinstance(episodes, int) or isinstance(episodes, bool) or episodes < 1:
+        raise RunError(f"episodes: must be an integer >= 1, got {episodes!r}")
+    if not isinstance(checkpoint_every, int) or checkpoint_every < 1:
+        raise RunError(f"checkpoint_every: must be an integer >= 1, got {checkpoint_every!r}")
+    if threads is not None and (not isinstance(threads, int) or threads < 1):
+        raise RunError(f"threads: must be an integer >= 1, got {threads!r}")
+    if variant not in VARIANTS:
+        raise RunError(f"variant: must be one of {', '.join(VARIANTS)}, got {variant!r}")
+    hp_cls = hp_class(algo)  # rejects an unknown algo
+    run = RunDir(out_dir)
+    status = run_status(run.path)
+
+    if status != "missing":
+        if not resume:
+            raise RunError(f"{str(run.path)!r} already holds a {status} run; resume it (uavma train --resume DIR) or choose another --out")
+        meta = run.read_meta()
+        for key, value in (("algo", algo), ("variant", variant), ("env_id", env_id), ("seed", seed)):
+            if meta.get(key) != value:
+                raise RunError(f"{key}: the run in {str(run.path)!r} has {meta.get(key)!r}, got {value!r}")
+        stored_config = Config.from_file(run.config)
+        if config is not None and Config.coerce(config) != stored_config:
+            raise RunError(f"config: differs from the run's own {run.config}; pass config=None to resume with it")
+        config = stored_config
+        stored_hp = coerce_hp(hp_cls, meta["hp"])
+        if hp is not None and coerce_hp(hp_cls, hp) != stored_hp:
+            raise RunError(f"hp: differs from the run's hyperparameters {meta['hp']}; pass hp=None to resume with them")
+        hp = stored_hp
+        if status == "finished" and meta["episodes_done"] >= episodes:
+            return run.path  # nothing to do
+    else:
+        config = Config.coerce(config)
+        hp = coerce_hp(hp_cls, hp)
+        meta = None
+
+    threads = 1 if threads is None else threads
+    keep_freed_memory()
+    previous_threads = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        return _run(algo, run, meta, variant=variant, episodes=episodes, seed=seed, config=config, env_id=env_id,
+                    threads=threads, progress=progress, hp=hp, checkpoint_every=checkpoint_every)
+    finally:
+        torch.set_num_threads(previous_threads)
+
+
+def _run(algo: str, run: RunDir, meta: dict[str, Any] | None, *, variant: str, episodes: int, seed: int, config: Config,
+         env_id: str, threads: int, progress: bool, hp: Any, checkpoint_every: int) -> Path:
+    env = make_training_env(env_id, config, variant)
+    obs_dim = int(np.prod(env.observation_space.shape))
+    act_dim = int(np.prod(env.action_space.shape))
+    agent = make_agent(algo, obs_dim, act_dim, hp, seed)
+    hp = agent.hp
+    buffer = ReplayBuffer(obs_dim, act_dim, hp.buffer_size, seed) if agent.learns else None
+    learning_starts = hp.learning_starts if agent.learns else 0
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 3]))
+    columns = (*LOOP_COLUMNS, *agent.pop_stats().keys())
+
+    rows: list[list[Any]] = []
+    done_episodes, steps, updates, wall_offset = 0, 0, 0, 0.0
+    if meta is not None and run.checkpoint.exists():
+        ckpt = run.load(run.checkpoint, CHECKPOINT_FORMAT)
+        if ckpt["algo"] != algo or tuple(ckpt["columns"]) != columns:
+            raise RunError(f"{run.checkpoint}: written by a different agent or version (columns differ)")
+        agent.load_state_dict(ckpt["agent"])
+        if buffer is not None:
+            buffer.load_state_dict(ckpt["buffer"])
+        rng.bit_generator.state = json.loads(ckpt["rng"])
+        rows = json.loads(ckpt["rows"])
+        done_episodes, steps, updates, wall_offset = ckpt["episodes_done"], ckpt["steps"], ckpt["updates"], ckpt["wall_s"]
+    started = meta["started"] if meta else _now()
+
+    run.path.mkdir(parents=True, exist_ok=True)
+    config.save(run.config)
+    meta = {
+        "algo": algo,
+        "variant": variant,
+        "env_id": env_id,
+        "seed": seed,
+        "episodes": episodes,
+        "episodes_done": done_episodes,
+        "steps": steps,
+        "status": "running",
+        "wall_s": wall_offset,
+        "threads": threads,
+        "checkpoint_every": checkpoint_every,
+        "obs_dim": obs_dim,
+        "act_dim": act_dim,
+        "hp": agent.hp_dict(),
+        "started": started,
+        "updated": _now(),
+        "versions": {"uavma": uavma.__version__, "torch": torch.__version__, "numpy": np.__version__, "python": platform.python_version()},
+        "machine": platform.machine(),
+    }
+    run.write_meta(meta)
+
+    def checkpoint(wall: float) -> None:
+        run.save(run.checkpoint, {
+            "format": CHECKPOINT_FORMAT,
+            "algo": algo,
+            "columns": list(columns),
+            "episodes_done": done_episodes,
+            "steps": steps,
+            "updates": updates,
+            "wall_s": wall,
+            "agent": agent.state_dict(),
+            "buffer": buffer.state_dict() if buffer is not None else None,
+            "rng": _json_state(rng),
+            "rows": json.dumps(rows),
+        })
+        meta.update(episodes_done=done_episodes, steps=steps, wall_s=wall, updated=_now())
+        run.write_meta(meta)
+
+    logger = EpisodeLogger(run.progress, columns, rows, episodes, f"{algo} {variant if env_id == uavma.ENV_ID else env_id} seed {seed}", progress)
+    t0 = time.perf_counter()
+    try:
+        while done_episodes < episodes:
+            obs, _ = env.reset(seed=_episode_seed(seed, done_episodes))
+            episode_reward, episode_steps, done, info = 0.0, 0, False, {}
+            while not done:
+                if steps < learning_starts:
+                    action = rng.uniform(-1.0, 1.0, act_dim).astype(np.float32)
+                else:
+                    action = agent.act(obs)
+                next_obs, reward, terminated, truncated, info = env.step(action)
+                if buffer is not None:
+                    buffer.add(obs, action, reward, next_obs, terminated)
+                obs = next_obs
+                episode_reward += float(reward)
+                steps += 1
+                episode_steps += 1
+                if buffer is not None and steps >= learning_starts:
+                    agent.update(buffer.sample(hp.batch_size))
+                    updates += 1
+                done = terminated or truncated
+            row: dict[str, Any] = dict(info.get("episode_metrics", {"reward": episode_reward}))
+            row.update(agent.pop_stats())
+            wall = wall_offset + time.perf_counter() - t0
+            row.update(episode=done_episodes, wall_s=wall, steps=steps, updates=updates, episode_steps=episode_steps)
+            done_episodes += 1
+            logger.log(row)
+            if done_episodes % checkpoint_every == 0 or done_episodes == episodes:
+                checkpoint(wall)
+    finally:
+        logger.close()
+        env.close()
+
+    actor = agent.actor_module()
+    run.save(run.policy, {
+        "format": POLICY_FORMAT,
+        "algo": algo,
+        "obs_dim": obs_dim,
+        "act_dim": act_dim,
+        "hp": agent.hp_dict(),
+        "actor": actor.state_dict() if actor is not None else None,
+    })
+    meta.update(status="finished", updated=_now())
+    run.write_meta(meta)
+    return run.path
