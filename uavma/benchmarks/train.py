@@ -1,0 +1,232 @@
+"""``uavma bench train``: training steps/s of our agents vs Stable-Baselines3's SAC, side by side.
+
+What is measured: environment steps per second of *training* on ``uavma/CovertWPT-v0`` (preset,
+``full`` variant) after the warm-up, i.e. per step one action of the policy, one environment step,
+one buffer insert and one gradient step on a batch of 256 (critics 2x256, SPEC §7 defaults).  Our
+agents are timed through the real training loop (:func:`uavma.training.train`, its CSV's
+``wall_s`` and ``steps``); SB3's SAC (``net_arch=[256, 256]``, ``batch_size=256``,
+``learning_starts=1000``, ``train_freq=1``, ``gradient_steps=1``, automatic entropy) through
+``model.learn`` with a callback that starts the clock when the warm-up ends.  Each thread count
+is measured in the same process, one after the other, with ``--repeats`` alternating rounds (the
+median is reported), because other jobs may share the machine.
+
+The fraction of the machine's limit: the FLOPs of one update (forward and backward of every
+network involved, counted by ``torch.utils.flop_counter`` on the agent's real ``update``; matmuls
+only, which are all but a few percent of the arithmetic) times the updates per second, divided by
+the float32 matmul throughput measured here with the same threads.
+
+Stable-Baselines3 is the optional ``[bench]`` extra; without it only our agents are measured.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import statistics
+import tempfile
+import time
+from typing import Any
+
+import click
+import numpy as np
+
+from uavma.benchmarks import machine_line, pin_to_cores
+
+__all__ = ["COMMAND", "bench_train", "update_flops", "matmul_gflops"]
+
+
+def matmul_gflops(threads: int, size: int = 1024, seconds: float = 1.0) -> float:
+    """Measured float32 ``size^3`` matmul throughput (GFLOP/s) with ``threads`` torch threads."""
+    import torch
+
+    torch.set_num_threads(threads)
+    a, b = torch.randn(size, size), torch.randn(size, size)
+    for _ in range(3):
+        a @ b
+    n, t0 = 0, time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        a @ b
+        n += 1
+    return 2 * size**3 * n / (time.perf_counter() - t0) / 1e9
+
+
+def update_flops(algo: str, obs_dim: int, act_dim: int, hp: dict[str, Any] | None = None) -> int:
+    """FLOPs of one ``agent.update`` on a batch (forward + backward of every network; matmuls),
+    counted by ``torch.utils.flop_counter.FlopCounterMode``.  TD3's is the mean over its
+    ``policy_delay`` cycle."""
+    import torch
+    from torch.utils.flop_counter import FlopCounterMode
+
+    from uavma.agents import ReplayBuffer, make_agent
+
+    agent = make_agent(algo, obs_dim, act_dim, hp, seed=0)
+    buffer = ReplayBuffer(obs_dim, act_dim, 1024, seed=0)
+    rng = np.random.default_rng(0)
+    for _ in range(1024):
+        buffer.add(rng.uniform(-1, 1, obs_dim), rng.uniform(-1, 1, act_dim), 0.0, rng.uniform(-1, 1, obs_dim), False)
+    cycle = getattr(agent.hp, "policy_delay", 1)
+    counter = FlopCounterMode(display=False)
+    with counter:
+        for _ in range(cycle):
+            agent.update(buffer.sample(agent.hp.batch_size))
+    return int(counter.get_total_flops() // cycle)
+
+
+def _ours(algo: str, threads: int, episodes: int) -> float:
+    from uavma.training import train
+
+    with tempfile.TemporaryDirectory(prefix="uavma-bench-") as tmp:
+        warmup_episodes = -(-1000 // 40)
+        train(algo, tmp, episodes=warmup_episodes + episodes, seed=0, threads=threads, progress=False, checkpoint_every=10**9)
+        import csv
+
+        with open(f"{tmp}/progress.csv", encoding="utf-8") as fh:
+            rows = list(csv.DictReader(fh))
+    first, last = rows[warmup_episodes - 1], rows[-1]
+    return (int(last["steps"]) - int(first["steps"])) / (float(last["wall_s"]) - float(first["wall_s"]))
+
+
+def _sb3(threads: int, episodes: int) -> float:
+    import torch
+    from stable_baselines3 import SAC
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    import uavma
+
+    torch.set_num_threads(threads)
+    learning_starts = 1000
+
+    class Clock(BaseCallback):
+        t0 = 0.0
+
+        def _on_step(self) -> bool:
+            if self.num_timesteps == learning_starts:
+                self.t0 = time.perf_counter()
+            return True
+
+    env = uavma.make_env()
+    model = SAC("MlpPolicy", env, learning_rate=3e-4, buffer_size=1_000_000, learning_starts=learning_starts, batch_size=256,
+                tau=0.005, gamma=0.99, train_freq=1, gradient_steps=1, policy_kwargs={"net_arch": [256, 256]}, seed=0, device="cpu", verbose=0)
+    clock = Clock()
+    steps = 40 * episodes
+    model.learn(learning_starts + steps, callback=clock, progress_bar=False)
+    return steps / (time.perf_counter() - clock.t0)
+
+
+def bench_train(algos: tuple[str, ...] = ("sac", "moe-sac"), threads: tuple[int, ...] = (1, 2), episodes: int = 20, repeats: int = 1, sb3: bool = True,
+                progress: bool = True) -> dict[str, Any]:
+    """Median training steps/s per agent and thread count (see the module docstring)."""
+    import torch
+
+    import uavma
+    from uavma.env import observation_dim
+    from uavma.projection import ActionProjection
+
+    if sb3:
+        try:
+            import stable_baselines3  # noqa: F401
+        except ImportError:
+            click.echo("stable-baselines3 is not installed (pip install -c constraints.txt '.[bench]'); measuring our agents only", err=True)
+            sb3 = False
+    config = uavma.Config()
+    obs_dim, act_dim = observation_dim(config), ActionProjection.from_config(config, "full").dim
+    flops = {a: update_flops(a, obs_dim, act_dim) for a in algos}
+    results: dict[str, Any] = {"machine": machine_line(), "torch": torch.__version__, "obs_dim": obs_dim, "act_dim": act_dim,
+                               "episodes": episodes, "repeats": repeats, "flops_per_update": flops, "by_threads": {}}
+    if sb3:
+        import stable_baselines3
+
+        results["sb3"] = stable_baselines3.__version__
+    from tqdm.auto import tqdm
+
+    previous, affinity = torch.get_num_threads(), _affinity()
+    names = (*algos, *(["sb3-sac"] if sb3 else []))
+    bar = tqdm(total=len(threads) * repeats * len(names), desc="bench train", unit="run", disable=not progress)
+    try:
+        for t in threads:
+            _set_affinity(affinity)
+            cores = pin_to_cores(t)
+            samples: dict[str, list[float]] = {name: [] for name in names}
+            load = [os.getloadavg()[0]]
+            for _ in range(repeats):
+                for name in samples:
+                    bar.set_postfix_str(f"{name}, {t} thread(s)")
+                    samples[name].append(_sb3(t, episodes) if name == "sb3-sac" else _ours(name, t, episodes))
+                    load.append(os.getloadavg()[0])
+                    bar.update(1)
+            peak = matmul_gflops(t)
+            entry: dict[str, Any] = {"cores": cores, "matmul_gflops": peak, "load_average_1min": load, "steps_per_s": {k: statistics.median(v) for k, v in samples.items()},
+                                     "samples": samples}
+            sps = entry["steps_per_s"]
+            if sb3:
+                entry["ratio_to_sb3"] = {a: sps[a] / sps["sb3-sac"] for a in algos}
+            entry["fraction_of_matmul_peak"] = {a: flops[a] * sps[a] / (peak * 1e9) for a in algos}
+            results["by_threads"][str(t)] = entry
+    finally:
+        bar.close()
+        torch.set_num_threads(previous)
+        _set_affinity(affinity)
+    return results
+
+
+def _affinity() -> set[int] | None:
+    try:
+        return os.sched_getaffinity(0)
+    except (AttributeError, OSError):
+        return None
+
+
+def _set_affinity(cores: set[int] | None) -> None:
+    if cores is not None:
+        try:
+            os.sched_setaffinity(0, cores)
+        except OSError:
+            pass
+
+
+def report(result: dict[str, Any]) -> str:
+    lines = [f"machine: {result['machine']}; torch {result['torch']}" + (f"; stable-baselines3 {result['sb3']}" if "sb3" in result else ""),
+             f"uavma/CovertWPT-v0 (obs {result['obs_dim']}, act {result['act_dim']}), batch 256, critics 2x256, one gradient step per env step; "
+             f"{result['episodes']} training episodes after the 1000-step warm-up, median of {result['repeats']}"]
+    for a, f in result["flops_per_update"].items():
+        lines.append(f"FLOPs per update ({a}): {f / 1e6:.1f} MFLOP")
+    for t, entry in result["by_threads"].items():
+        lines.append(f"-- {t} thread(s), cores {entry['cores']}; measured fp32 matmul peak {entry['matmul_gflops']:.1f} GFLOP/s; "
+                     f"1-min load average {min(entry['load_average_1min']):.1f}..{max(entry['load_average_1min']):.1f} (ours included)")
+        for name, sps in entry["steps_per_s"].items():
+            extra = ""
+            if name in entry.get("ratio_to_sb3", {}):
+                extra += f"  x{entry['ratio_to_sb3'][name]:.2f} SB3"
+            if name in entry["fraction_of_matmul_peak"]:
+                extra += f"  {100 * entry['fraction_of_matmul_peak'][name]:.0f}% of matmul peak"
+            lines.append(f"  {name:<8} {sps:7.1f} steps/s{extra}")
+    return "\n".join(lines)
+
+
+@click.command("train")
+@click.option("--algos", default="sac,moe-sac", show_default=True, help="Comma-separated agents to time (any of moe-sac,sac,td3,ddpg).")
+@click.option("--threads", "threads_", default="1,2", show_default=True, help="Comma-separated torch thread counts.")
+@click.option("--episodes", type=click.IntRange(min=1), default=20, show_default=True, help="Timed training episodes (40 steps each) after the warm-up.")
+@click.option("--repeats", type=click.IntRange(min=1), default=1, show_default=True, help="Alternating rounds; the median is reported.")
+@click.option("--sb3/--no-sb3", default=True, show_default=True, help="Also time Stable-Baselines3's SAC (the [bench] extra).")
+@click.option("--json", "as_json", is_flag=True, help="Print the raw numbers as JSON.")
+def bench_train_cmd(algos: str, threads_: str, episodes: int, repeats: int, sb3: bool, as_json: bool) -> None:
+    """Training steps/s of SAC and MoE-SAC vs Stable-Baselines3's SAC on uavma/CovertWPT-v0."""
+    from uavma.agents import ALGORITHMS
+    from uavma.cli import UserError
+
+    names = tuple(a.strip() for a in algos.split(",") if a.strip())
+    bad = [a for a in names if a not in ALGORITHMS or a == "random"]
+    if bad or not names:
+        raise UserError(f"--algos: unknown or untimed {', '.join(bad) or '(none)'}; allowed: moe-sac, sac, td3, ddpg")
+    try:
+        counts = tuple(int(t) for t in threads_.split(","))
+    except ValueError:
+        raise UserError(f"--threads: expected comma-separated integers, got {threads_!r}") from None
+    if any(t < 1 for t in counts):
+        raise UserError(f"--threads: every count must be >= 1, got {threads_!r}")
+    result = bench_train(names, counts, episodes, repeats, sb3)
+    click.echo(json.dumps(result, indent=2) if as_json else report(result))
+
+
+COMMAND = bench_train_cmd
