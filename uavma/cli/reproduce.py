@@ -15,7 +15,7 @@ __all__ = ["COMMANDS"]
 @click.option("--quick", "mode", flag_value="quick", default=True, help="Every method, 1 seed, few episodes (default; ≤ 10 min on 2 cores).")
 @click.option("--full", "mode", flag_value="full", help="The paper's budget: 3 seeds, 1000 episodes per run.")
 @click.option("--seeds", type=click.IntRange(min=1), default=None, help="Seeds per method (default: 1 quick, 3 full).")
-@click.option("--episodes", type=click.IntRange(min=1), default=None, help="Training episodes per run (default: 80 quick, 1000 full).")
+@click.option("--episodes", type=click.IntRange(min=1), default=None, help="Training episodes per run (default: 150 quick, 1000 full).")
 @click.option("--jobs", type=click.IntRange(min=1), default=None, help="Parallel training processes (default: one per core; torch threads are split between them).")
 @click.option("--methods", default=None, help="Comma-separated subset, e.g. MoE-SAC,SAC,Random (default: all).")
 @config_option

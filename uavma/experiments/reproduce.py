@@ -41,7 +41,7 @@ class Budget:
     planner_iterations: int | None = None
 
 
-QUICK = Budget("quick", seeds=1, episodes=80, planner_restarts=2)
+QUICK = Budget("quick", seeds=1, episodes=150, planner_restarts=2)
 FULL = Budget("full", seeds=3, episodes=1000, planner_restarts=None)
 
 

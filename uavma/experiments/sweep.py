@@ -161,12 +161,13 @@ def _plot_pareto(rows: list[dict[str, Any]], out_dir: Path) -> list[Path]:
         for name in dict.fromkeys(r["method"] for r in ok):
             idx = [i for i, r in enumerate(ok) if r["method"] == name]
             method = method_by_name(name)
-            sc = ax.scatter(pts[idx, 0], pts[idx, 1], c=-pts[idx, 2], cmap="viridis", marker=method.marker, s=28, edgecolor=["red" if front[i] else "black" for i in idx], linewidth=[1.2 if front[i] else 0.3 for i in idx], label=name)
+            sc = ax.scatter(pts[idx, 0], pts[idx, 1], c=-pts[idx, 2], cmap="viridis", marker=method.marker, s=28, label=name)
+        ax.scatter(pts[front, 0], pts[front, 1], s=110, facecolors="none", edgecolors="red", linewidths=0.9, label="Pareto-optimal")
         if sc is not None:
             fig.colorbar(sc, ax=ax, label="propulsion energy (kJ)")
         ax.set_xlabel("total harvested energy (µJ)")
         ax.set_ylabel("sum rate (bit/s/Hz)")
-        ax.set_title("Grid points; red edge: Pareto-optimal (max energy, max rate, min propulsion)", fontsize=6)
+        ax.set_title("Grid points; red rings: Pareto-optimal (max energy, max rate, min propulsion)", fontsize=6)
         ax.legend(loc="best")
         return _save(fig, out_dir, "pareto")
 
