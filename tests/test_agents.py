@@ -27,13 +27,7 @@ from uavma.agents.networks import Critic, GaussianActor, StackedLinear
 from uavma.config import ConfigError
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    """One torch thread: deterministic, and not slowed down by other jobs on the other core."""
-    previous = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(previous)
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 # -- hyperparameters ----------------------------------------------------------------------------

@@ -14,12 +14,7 @@ from uavma.agents.moe_sac import mixture_actor_loss
 from uavma.agents.networks import MoEActor, dense_weights, load_balancing_loss, mixture_log_prob, top_k_router
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    previous = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(previous)
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 # -- router -------------------------------------------------------------------------------------

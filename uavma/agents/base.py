@@ -204,6 +204,21 @@ class Agent:
         return {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(self.hp).items()}
 
 
+def fit_critic(agent: "Agent", obs: Tensor, act: Tensor, target: Tensor) -> Tensor:
+    """One Adam step of ``agent.critic`` on ``1/2 sum_i E[(Q_i(s, a) - y)^2]``; returns ``Q_i(s, a)`` ``(n_critics, B)``.
+
+    The regression every agent's critic update shares (SAC, MoE-SAC, TD3, DDPG differ only in the target ``y``).
+    """
+    q = agent.critic(obs, act)
+    critic_loss = 0.5 * (q - target).square().mean(1).sum()
+    agent.critic_opt.zero_grad(set_to_none=True)
+    critic_loss.backward()
+    agent.critic_opt.step()
+    agent.log.add("critic_loss", critic_loss)
+    agent.log.add("q_mean", q.mean())
+    return q
+
+
 def make_adam(params: Sequence[Any], lr: float) -> torch.optim.Adam:
     """Adam with the fused CPU kernel (the fastest of torch's three implementations here)."""
     return torch.optim.Adam(params, lr=lr, fused=True)

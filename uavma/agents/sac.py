@@ -24,7 +24,7 @@ from typing import Any, Callable, Mapping
 import numpy as np
 import torch
 
-from uavma.agents.base import Agent, Batch, SoftHP, make_adam, numpy_policy, soft_update, to_tensor
+from uavma.agents.base import Agent, Batch, SoftHP, fit_critic, make_adam, numpy_policy, soft_update, to_tensor
 from uavma.agents.networks import Critic, GaussianActor
 
 __all__ = ["SAC", "SACHP"]
@@ -84,14 +84,7 @@ class SAC(Agent):
             next_act, next_log_prob = self.sample_action(next_obs)
             next_q = self.critic_target(next_obs, next_act).min(0).values - alpha * next_log_prob
             target = reward + self.hp.gamma * (1.0 - terminated) * next_q
-        q = self.critic(obs, act)
-        critic_loss = 0.5 * (q - target).square().mean(1).sum()
-        self.critic_opt.zero_grad(set_to_none=True)
-        critic_loss.backward()
-        self.critic_opt.step()
-        self.log.add("critic_loss", critic_loss)
-        self.log.add("q_mean", q.mean())
-        return q
+        return fit_critic(self, obs, act, target)
 
     def actor_step(self, obs: torch.Tensor, q_data: torch.Tensor, alpha: torch.Tensor) -> None:
         """One Adam step on the actor loss and the temperature loss (``q_data`` unused by SAC)."""

@@ -18,7 +18,7 @@ from typing import Any, Callable, Mapping
 import numpy as np
 import torch
 
-from uavma.agents.base import Agent, Batch, OffPolicyHP, _check, make_adam, numpy_policy, soft_update, to_tensor
+from uavma.agents.base import Agent, Batch, OffPolicyHP, _check, fit_critic, make_adam, numpy_policy, soft_update, to_tensor
 from uavma.agents.networks import Critic, DeterministicActor
 
 __all__ = ["TD3", "TD3HP"]
@@ -80,13 +80,7 @@ class TD3(Agent):
                 noise = torch.randn(next_act.shape, generator=self.generator) * hp.target_noise
                 next_act = (next_act + noise.clamp_(-hp.noise_clip, hp.noise_clip)).clamp_(-1.0, 1.0)
             target = reward + hp.gamma * (1.0 - terminated) * self.critic_target(next_obs, next_act).min(0).values
-        q = self.critic(obs, act)
-        critic_loss = 0.5 * (q - target).square().mean(1).sum()
-        self.critic_opt.zero_grad(set_to_none=True)
-        critic_loss.backward()
-        self.critic_opt.step()
-        self.log.add("critic_loss", critic_loss)
-        self.log.add("q_mean", q.mean())
+        fit_critic(self, obs, act, target)
 
         self.updates += 1
         if self.updates % hp.policy_delay == 0:
