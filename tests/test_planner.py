@@ -17,9 +17,6 @@ from uavma.planner import CheckpointMismatch, PlannerSettings, PlanProblem, plan
 from uavma.projection import VARIANTS, straight_line_velocity, ula_positions
 from uavma.rollout import METRIC_COLUMNS, run_episode
 
-#: Test budget: 2 restarts of 400 evaluations (the default is 8 x 2000; docs/planner.md).
-TEST_RESTARTS, TEST_ITERATIONS = 2, 400
-
 
 def small_config(**scenario) -> Config:
     """Three slots, destination reachable in them."""
@@ -53,7 +50,8 @@ def hand_set_ft_plan(config: Config) -> dict[str, np.ndarray]:
 
 @pytest.fixture(scope="module")
 def preset_result():
-    return plan(Config(), restarts=TEST_RESTARTS, iterations=TEST_ITERATIONS, progress=False)
+    """The planner on the preset with its default budget (about 2 minutes on one core)."""
+    return plan(Config(), progress=False)
 
 
 def test_planner_feasible_on_preset_and_beats_baselines(preset_result):
