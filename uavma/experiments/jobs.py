@@ -119,9 +119,18 @@ def run_job(job: Job, threads: int = 1) -> dict[str, Any]:
     return {"job": asdict(job), "reused": False, "wall_s": time.perf_counter() - t0}
 
 
-def _status_line(jobs: list[Job], finished: set[str]) -> str:
-    active = [f"{j.label} {episodes_done(j.run_dir)}/{j.episodes}" for j in jobs if j.run_dir not in finished and episodes_done(j.run_dir)]
-    return f"runs {len(finished)}/{len(jobs)} done" + (f" | {', '.join(active[:4])}" if active else "")
+def _status_line(jobs: list[Job], finished: set[str], started: set[str]) -> str:
+    """Every run's state, grouped by method: ``+`` finished, ``NN%`` running (``~`` planning), ``.`` waiting."""
+    groups: dict[str, list[str]] = {}
+    for j in jobs:
+        if j.run_dir in finished:
+            mark = "+"
+        elif j.run_dir in started:
+            mark = f"{100 * episodes_done(j.run_dir) // j.episodes}%" if j.trains else "~"
+        else:
+            mark = "."
+        groups.setdefault(j.method, []).append(mark)
+    return f"{len(finished)}/{len(jobs)} done | " + " ".join(f"{m}[{' '.join(marks)}]" for m, marks in groups.items())
 
 
 def execute(
@@ -148,9 +157,12 @@ def execute(
     total = sum(j.episodes for j in job_list if j.trains)
     bar = tqdm(total=total, unit="ep", desc=desc, disable=not progress, dynamic_ncols=True, smoothing=0.05)
 
+    started: set[str] = set()
+
     def refresh() -> None:
         bar.n = sum(min(episodes_done(j.run_dir), j.episodes) for j in job_list if j.trains)
-        bar.set_postfix_str(_status_line(job_list, finished), refresh=False)
+        started.update(j.run_dir for j in todo if (Path(j.run_dir) / ".lock").exists())
+        bar.set_postfix_str(_status_line(job_list, finished, started), refresh=False)
         bar.refresh()
 
     try:
