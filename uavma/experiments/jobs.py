@@ -119,6 +119,16 @@ def run_job(job: Job, threads: int = 1) -> dict[str, Any]:
     return {"job": asdict(job), "reused": False, "wall_s": time.perf_counter() - t0}
 
 
+#: Rough training cost per episode relative to MoE-SAC (measured steps/s, docs/benchmarks.md).
+_RELATIVE_COST = {"moe-sac": 1.0, "sac": 0.6, "td3": 0.45, "ddpg": 0.4, "random": 0.02}
+
+
+def _cost(job: Job) -> float:
+    """Estimated run time in MoE-SAC episodes (the Planner: about 150 of them)."""
+    algo = method_by_name(job.method).algo
+    return 150.0 if algo == "planner" else job.episodes * _RELATIVE_COST.get(algo, 1.0)
+
+
 def _status_line(jobs: list[Job], finished: set[str], started: set[str]) -> str:
     """Every run's state, grouped by method: ``+`` finished, ``NN%`` running (``~`` planning), ``.`` waiting."""
     groups: dict[str, list[str]] = {}
@@ -152,8 +162,8 @@ def execute(
 
     job_list = list(jobs)
     finished = {j.run_dir for j in job_list if job_status(j) == "finished"}
-    # long jobs first, so that the last minutes are not one long job alone
-    todo = sorted((j for j in job_list if j.run_dir not in finished), key=lambda j: -j.episodes if j.trains else -10**9)
+    # longest first, so that the last minutes are not one long job alone
+    todo = sorted((j for j in job_list if j.run_dir not in finished), key=lambda j: -_cost(j))
     total = sum(j.episodes for j in job_list if j.trains)
     bar = tqdm(total=total, unit="ep", desc=desc, disable=not progress, dynamic_ncols=True, smoothing=0.05)
 
