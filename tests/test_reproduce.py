@@ -49,18 +49,21 @@ def test_tiny_reproduction_writes_every_figure_and_table(tmp_path: Path) -> None
 @pytest.mark.slow
 def test_killed_reproduction_resumes_and_reuses_finished_runs(tmp_path: Path) -> None:
     out = tmp_path / "rep"
-    cmd = [sys.executable, "-m", "uavma", "reproduce", "--episodes", "40", "--methods", "Random,SAC", "--jobs", "1", "--out", str(out)]
+    cmd = [sys.executable, "-m", "uavma", "reproduce", "--episodes", "60", "--methods", "Random,SAC", "--jobs", "2", "--out", str(out)]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     random_eval = out / "runs" / "random" / "seed0" / "eval" / "metrics.json"
     sac_progress = out / "runs" / "sac" / "seed0" / "progress.csv"
+    sac_checkpoint = out / "runs" / "sac" / "seed0" / "checkpoints" / "last.pt"
     deadline = time.time() + 240
     try:
-        # wait until Random is finished and SAC has trained past its first checkpoint
+        # two workers: the short Random run finishes while SAC trains; kill as soon as Random is
+        # done and SAC has written its first checkpoint (episode 25 of 60), so the kill lands
+        # mid-run however fast the machine is
         while time.time() < deadline:
-            if random_eval.exists() and sac_progress.exists() and sum(1 for _ in sac_progress.open()) > 30:
+            if random_eval.exists() and sac_checkpoint.exists():
                 break
             assert proc.poll() is None, "reproduction ended before it could be killed"
-            time.sleep(0.2)
+            time.sleep(0.02)
         else:
             pytest.fail("reproduction made no progress")
     finally:
@@ -73,5 +76,5 @@ def test_killed_reproduction_resumes_and_reuses_finished_runs(tmp_path: Path) ->
     assert (out / "runs" / "random" / "seed0" / "progress.csv").stat().st_mtime_ns == random_mtime  # reused, untouched
     with sac_progress.open() as fh:
         episodes = [int(r["episode"]) for r in csv.DictReader(fh)]
-    assert episodes == list(range(1, 41)) or episodes == list(range(40))  # resumed: no gap, no duplicate
+    assert episodes == list(range(1, 61)) or episodes == list(range(60))  # resumed: no gap, no duplicate
     assert (out / "report.md").exists()
