@@ -90,6 +90,7 @@ def _sb3(threads: int, episodes: int) -> float:
     import torch
     from stable_baselines3 import SAC
     from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.logger import Logger
 
     import uavma
 
@@ -107,6 +108,7 @@ def _sb3(threads: int, episodes: int) -> float:
     env = uavma.make_env()
     model = SAC("MlpPolicy", env, learning_rate=3e-4, buffer_size=1_000_000, learning_starts=learning_starts, batch_size=256,
                 tau=0.005, gamma=0.99, train_freq=1, gradient_steps=1, policy_kwargs={"net_arch": [256, 256]}, seed=0, device="cpu", verbose=0)
+    model.set_logger(Logger(folder=None, output_formats=[]))  # else SB3 leaves an empty SB3-<date> dir in /tmp
     clock = Clock()
     steps = 40 * episodes
     model.learn(learning_starts + steps, callback=clock, progress_bar=False)

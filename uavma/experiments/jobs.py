@@ -165,12 +165,17 @@ def execute(
     # longest first, so that the last minutes are not one long job alone
     todo = sorted((j for j in job_list if j.run_dir not in finished), key=lambda j: -_cost(j))
     total = sum(j.episodes for j in job_list if j.trains)
-    bar = tqdm(total=total, unit="ep", desc=desc, disable=not progress, dynamic_ncols=True, smoothing=0.05)
+
+    def episodes_so_far() -> int:
+        return sum(min(episodes_done(j.run_dir), j.episodes) for j in job_list if j.trains)
+
+    # `initial`: the rate and ETA count only the episodes trained by this call, not those reused
+    bar = tqdm(total=total, initial=episodes_so_far(), unit="ep", desc=desc, disable=not progress, dynamic_ncols=True)
 
     started: set[str] = set()
 
     def refresh() -> None:
-        bar.n = sum(min(episodes_done(j.run_dir), j.episodes) for j in job_list if j.trains)
+        bar.n = episodes_so_far()
         started.update(j.run_dir for j in todo if (Path(j.run_dir) / ".lock").exists())
         bar.set_postfix_str(_status_line(job_list, finished, started), refresh=False)
         bar.refresh()
