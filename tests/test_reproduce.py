@@ -41,9 +41,9 @@ def test_tiny_reproduction_writes_every_figure_and_table(tmp_path: Path) -> None
     # redrawing from the saved files gives the same table
     from uavma.cli import main
 
-    before = (out / "results.csv").read_text()
+    before = {name: (out / name).read_text() for name in ("results.csv", "report.md")}
     assert main(["plot", str(out)]) == 0
-    assert (out / "results.csv").read_text() == before
+    assert {name: (out / name).read_text() for name in before} == before
 
 
 @pytest.mark.slow

@@ -17,7 +17,7 @@ import sys
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any, Callable, Iterable
 
 from uavma.config import Config
 from uavma.experiments.methods import method_by_name
@@ -151,12 +151,13 @@ def execute(
     address: str | None = None,
     progress: bool = True,
     desc: str = "runs",
+    on_refresh: Callable[[], None] | None = None,
 ) -> None:
     """Run every unfinished job, ``n_jobs`` at a time, with a progress bar over all episodes.
 
     ``backend="local"``: worker processes on this machine.  ``backend="ray"``: Ray tasks on the
     cluster at ``address`` (``None`` starts a local Ray instance with ``n_jobs`` CPUs).
-    Ctrl-C stops the workers; their checkpoints stay, so running again resumes.
+    ``on_refresh`` is called with every progress update (about every 2 s).  Ctrl-C stops the workers; their checkpoints stay, so running again resumes.
     """
     from tqdm import tqdm
 
@@ -179,6 +180,8 @@ def execute(
         started.update(j.run_dir for j in todo if (Path(j.run_dir) / ".lock").exists())
         bar.set_postfix_str(_status_line(job_list, finished, started), refresh=False)
         bar.refresh()
+        if on_refresh is not None:
+            on_refresh()
 
     try:
         if backend == "local":

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -164,8 +165,13 @@ def check_claims(rows: list[dict[str, Any]], groups: dict[str, list[RunRecord]])
 
 
 def write_outputs(out_dir: str | Path, config: Config, record: dict[str, Any] | None = None) -> dict[str, Path]:
-    """Tables, figures and report of the reproduction in ``out_dir`` (redrawn from saved files)."""
+    """Tables, figures and report of the reproduction in ``out_dir`` (redrawn from saved files).
+
+    ``record``: the budget and timings; ``None`` reads them from ``out_dir/reproduce.json``.
+    """
     out = Path(out_dir)
+    if record is None and (out / "reproduce.json").exists():
+        record = json.loads((out / "reproduce.json").read_text())
     groups = collect([out])
     rows = summarize(groups)
     _write_csv(out / "results.csv", rows)

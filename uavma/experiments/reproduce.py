@@ -119,10 +119,20 @@ def reproduce(
     atomic_write_json(out / "reproduce.json", record)
 
     t0 = time.perf_counter()
+    saved = t0
+
+    def save_wall(final: bool = False) -> None:
+        # at least once a minute, so that a session killed with -9 still counts (to its last minute)
+        nonlocal saved
+        now = time.perf_counter()
+        if final or now - saved >= 60.0:
+            record["sessions"][-1]["wall_s"] = now - t0
+            atomic_write_json(out / "reproduce.json", record)
+            saved = now
+
     try:
-        execute(plan_jobs(out, budget, config, methods), n_jobs, threads, progress=progress, desc=f"reproduce --{mode}")
+        execute(plan_jobs(out, budget, config, methods), n_jobs, threads, progress=progress, desc=f"reproduce --{mode}", on_refresh=save_wall)
     finally:
-        record["sessions"][-1]["wall_s"] = time.perf_counter() - t0
-        atomic_write_json(out / "reproduce.json", record)
+        save_wall(final=True)
     write_outputs(out, config, record)
     return out
