@@ -147,6 +147,7 @@ def _pareto_mask(points: np.ndarray) -> np.ndarray:
 
 def _plot_pareto(rows: list[dict[str, Any]], out_dir: Path) -> list[Path]:
     import matplotlib.pyplot as plt
+    from matplotlib.colors import Normalize
 
     from uavma.experiments.plots import _STYLE, _save
 
@@ -155,13 +156,15 @@ def _plot_pareto(rows: list[dict[str, Any]], out_dir: Path) -> list[Path]:
         return []
     pts = np.array([[r["harvested_energy_uJ_mean"], r["sum_rate_mean"], -r["propulsion_energy_kJ_mean"]] for r in ok])
     front = _pareto_mask(pts)
+    # one colour scale for all methods (each scatter would otherwise scale to its own range)
+    norm = Normalize(vmin=float(-pts[:, 2].max()), vmax=float(-pts[:, 2].min()))
     with plt.rc_context(_STYLE):
         fig, ax = plt.subplots(figsize=(4.2, 3.2))
         sc = None
         for name in dict.fromkeys(r["method"] for r in ok):
             idx = [i for i, r in enumerate(ok) if r["method"] == name]
             method = method_by_name(name)
-            sc = ax.scatter(pts[idx, 0], pts[idx, 1], c=-pts[idx, 2], cmap="viridis", marker=method.marker, s=28, label=name)
+            sc = ax.scatter(pts[idx, 0], pts[idx, 1], c=-pts[idx, 2], cmap="viridis", norm=norm, marker=method.marker, s=28, label=name)
         ax.scatter(pts[front, 0], pts[front, 1], s=110, facecolors="none", edgecolors="red", linewidths=0.9, label="Pareto-optimal")
         if sc is not None:
             fig.colorbar(sc, ax=ax, label="propulsion energy (kJ)")
