@@ -129,14 +129,14 @@ def _cost(job: Job) -> float:
     return 150.0 if algo == "planner" else job.episodes * _RELATIVE_COST.get(algo, 1.0)
 
 
-def _status_line(jobs: list[Job], finished: set[str], started: set[str]) -> str:
+def _status_line(jobs: list[Job], finished: set[str], started: set[str], counts: dict[str, int]) -> str:
     """Every run's state, grouped by method: ``+`` finished, ``NN%`` running (``~`` planning), ``.`` waiting."""
     groups: dict[str, list[str]] = {}
     for j in jobs:
         if j.run_dir in finished:
             mark = "+"
         elif j.run_dir in started:
-            mark = f"{100 * episodes_done(j.run_dir) // j.episodes}%" if j.trains else "~"
+            mark = f"{100 * counts[j.run_dir] // j.episodes}%" if j.trains else "~"
         else:
             mark = "."
         groups.setdefault(j.method, []).append(mark)
@@ -157,7 +157,8 @@ def execute(
 
     ``backend="local"``: worker processes on this machine.  ``backend="ray"``: Ray tasks on the
     cluster at ``address`` (``None`` starts a local Ray instance with ``n_jobs`` CPUs).
-    ``on_refresh`` is called with every progress update (about every 2 s).  Ctrl-C stops the workers; their checkpoints stay, so running again resumes.
+    ``on_refresh`` is called with every progress update (about every 2 s).
+    Ctrl-C stops the workers; their checkpoints stay, so running again resumes.
     """
     from tqdm import tqdm
 
@@ -167,18 +168,20 @@ def execute(
     todo = sorted((j for j in job_list if j.run_dir not in finished), key=lambda j: -_cost(j))
     total = sum(j.episodes for j in job_list if j.trains)
 
-    def episodes_so_far() -> int:
-        return sum(min(episodes_done(j.run_dir), j.episodes) for j in job_list if j.trains)
+    def episode_counts() -> dict[str, int]:
+        # a finished run holds all its episodes; only the others need their CSV read
+        return {j.run_dir: j.episodes if j.run_dir in finished else min(episodes_done(j.run_dir), j.episodes) for j in job_list if j.trains}
 
     # `initial`: the rate and ETA count only the episodes trained by this call, not those reused
-    bar = tqdm(total=total, initial=episodes_so_far(), unit="ep", desc=desc, disable=not progress, dynamic_ncols=True)
+    bar = tqdm(total=total, initial=sum(episode_counts().values()), unit="ep", desc=desc, disable=not progress, dynamic_ncols=True)
 
     started: set[str] = set()
 
     def refresh() -> None:
-        bar.n = episodes_so_far()
+        counts = episode_counts()
+        bar.n = sum(counts.values())
         started.update(j.run_dir for j in todo if (Path(j.run_dir) / ".lock").exists())
-        bar.set_postfix_str(_status_line(job_list, finished, started), refresh=False)
+        bar.set_postfix_str(_status_line(job_list, finished, started, counts), refresh=False)
         bar.refresh()
         if on_refresh is not None:
             on_refresh()
