@@ -20,6 +20,7 @@ Stable-Baselines3 is the optional ``[bench]`` extra; without it only our agents 
 
 from __future__ import annotations
 
+import csv
 import json
 import os
 import statistics
@@ -73,13 +74,14 @@ def update_flops(algo: str, obs_dim: int, act_dim: int, hp: dict[str, Any] | Non
 
 
 def _ours(algo: str, threads: int, episodes: int) -> float:
+    from uavma.agents import hp_class
+    from uavma.config import Config
     from uavma.training import train
 
+    # the clock starts after the episodes that hold the uniform-random warm-up steps
+    warmup_episodes = -(-hp_class(algo)().learning_starts // Config().scenario.slots)
     with tempfile.TemporaryDirectory(prefix="uavma-bench-") as tmp:
-        warmup_episodes = -(-1000 // 40)
         train(algo, tmp, episodes=warmup_episodes + episodes, seed=0, threads=threads, progress=False, checkpoint_every=10**9)
-        import csv
-
         with open(f"{tmp}/progress.csv", encoding="utf-8") as fh:
             rows = list(csv.DictReader(fh))
     first, last = rows[warmup_episodes - 1], rows[-1]
