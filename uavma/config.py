@@ -1,7 +1,7 @@
 """Configuration of a scenario: the ``paper`` preset, YAML/TOML files and validation (SPEC §3–§4).
 
-A :class:`Config` is an immutable tree of four sections (``scenario``, ``radio``, ``uav_power``,
-``reward``).  ``Config()`` is the paper preset; every key of a file is optional and overrides the
+A :class:`Config` is an immutable tree of five sections (``scenario``, ``radio``, ``uav_power``,
+``reward``, ``action``).  ``Config()`` is the paper preset; every key of a file is optional and overrides the
 preset.  Anything impossible is rejected with a :class:`ConfigError` whose message names the
 dotted key and the allowed range, e.g. ``radio.covertness: must be in (0, 1), got 1.5``.
 
@@ -19,7 +19,7 @@ from typing import Any, Mapping
 
 import yaml
 
-__all__ = ["Config", "ConfigError", "Scenario", "Radio", "PathlossExponent", "UavPower", "Reward"]
+__all__ = ["Config", "ConfigError", "Scenario", "Radio", "PathlossExponent", "UavPower", "Reward", "Action", "ACTION_LAYERS", "BEAM_FRAMES"]
 
 
 class ConfigError(ValueError):
@@ -108,7 +108,30 @@ class Reward:
     arrival_bonus: float = 10.0
 
 
-_SECTIONS = {"scenario": Scenario, "radio": Radio, "uav_power": UavPower, "reward": Reward}
+#: Values of ``action.layer`` and ``action.beam_frame`` (SPEC §10).
+ACTION_LAYERS = ("paper", "feasible")
+BEAM_FRAMES = ("raw", "channel")
+
+
+@dataclass(frozen=True)
+class Action:
+    """How a normalized action becomes a physical one (SPEC §10; docs/action-layer.md).
+
+    ``layer``: ``paper`` is the paper's projection (SPEC §6) alone; ``feasible`` adds the exact
+    covert, interference and arrival projections, so that every slot is covert and every episode
+    arrives whatever the agent does.  ``projection_penalty`` is subtracted from the reward per unit
+    of normalized distance the feasible layer moved the action (velocity over ``v_max``, precoders
+    over ``sqrt(p_max)``).  ``beam_frame: channel`` reads the precoder entries as coefficients on the
+    current channel directions of the covert user and the IoT nodes instead of per-antenna values.
+    """
+
+    layer: str = "paper"
+    null_energy_at_user: bool = True  # feasible layer: w_e onto the complement of h_c
+    projection_penalty: float = 0.0
+    beam_frame: str = "raw"
+
+
+_SECTIONS = {"scenario": Scenario, "radio": Radio, "uav_power": UavPower, "reward": Reward, "action": Action}
 
 
 @dataclass(frozen=True)
@@ -119,6 +142,7 @@ class Config:
     radio: Radio = field(default_factory=Radio)
     uav_power: UavPower = field(default_factory=UavPower)
     reward: Reward = field(default_factory=Reward)
+    action: Action = field(default_factory=Action)
 
     def __post_init__(self) -> None:
         _validate(self)
@@ -262,7 +286,7 @@ def _point(key: str, value: Any) -> Point:
 
 
 def _build(d: dict[str, Any]) -> Config:
-    s, r, u, w = d["scenario"], d["radio"], d["uav_power"], d["reward"]
+    s, r, u, w, a = d["scenario"], d["radio"], d["uav_power"], d["reward"], d["action"]
     area = s["area"]
     if isinstance(area, (str, bytes)) or not hasattr(area, "__len__") or len(area) != 4:
         raise ConfigError(f"scenario.area: expected [x_min, x_max, y_min, y_max], got {area!r}")
@@ -301,7 +325,18 @@ def _build(d: dict[str, Any]) -> Config:
     )
     uav_power = UavPower(**{k: _number(f"uav_power.{k}", v) for k, v in u.items()})
     reward = Reward(**{k: _number(f"reward.{k}", v) for k, v in w.items()})
-    return Config(scenario=scenario, radio=radio, uav_power=uav_power, reward=reward)
+    for key, allowed in (("layer", ACTION_LAYERS), ("beam_frame", BEAM_FRAMES)):
+        if a[key] not in allowed:
+            raise ConfigError(f"action.{key}: must be one of {', '.join(repr(v) for v in allowed)}, got {a[key]!r}")
+    if not isinstance(a["null_energy_at_user"], bool):
+        raise ConfigError(f"action.null_energy_at_user: expected true or false, got {a['null_energy_at_user']!r}")
+    action = Action(
+        layer=a["layer"],
+        null_energy_at_user=a["null_energy_at_user"],
+        projection_penalty=_number("action.projection_penalty", a["projection_penalty"]),
+        beam_frame=a["beam_frame"],
+    )
+    return Config(scenario=scenario, radio=radio, uav_power=uav_power, reward=reward, action=action)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -371,3 +406,12 @@ def _validate(c: Config) -> None:
 
     for k in ("boundary_penalty", "covert_penalty", "arrival_bonus"):
         _require(getattr(w, k) >= 0, f"reward.{k}", "must be >= 0", getattr(w, k))
+
+    a = c.action
+    _require(a.layer in ACTION_LAYERS, "action.layer", f"must be one of {', '.join(ACTION_LAYERS)}", a.layer)
+    _require(a.beam_frame in BEAM_FRAMES, "action.beam_frame", f"must be one of {', '.join(BEAM_FRAMES)}", a.beam_frame)
+    _require(isinstance(a.null_energy_at_user, bool), "action.null_energy_at_user", "must be true or false", a.null_energy_at_user)
+    _require(a.projection_penalty >= 0, "action.projection_penalty", "must be >= 0", a.projection_penalty)
+    if a.layer == "feasible":
+        # a radius of 0 asks for q_T == q_d exactly, which floating-point flight cannot guarantee
+        _require(s.arrival_radius > 0, "scenario.arrival_radius", "must be > 0 m with action.layer: feasible (it guarantees arrival within the radius)", s.arrival_radius)

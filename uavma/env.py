@@ -20,6 +20,13 @@ terms; the last step adds ``reached`` and ``episode_metrics`` (the SPEC §8 epis
 
 The executed velocity is ``(q_{t+1} - q_t)/delta`` after the boundary clip, so that
 ``evaluate_plan`` on the executed actions reproduces every slot of the episode exactly.
+
+With ``action.layer: feasible`` the :class:`~uavma.projection.FeasibleLayer` follows the paper's
+projection: every slot is covert, the UAV never leaves the area and every episode ends within the
+arrival radius, whatever the action.  ``info["layer_moved"]`` says how far each of its projections
+moved the action (``covert``, ``interference`` in sqrt(W); ``arrival`` in m/s; zeros under
+``paper``), and ``action.projection_penalty`` times the normalized distance is subtracted from the
+reward (``reward_terms["projection"]``).
 """
 
 from __future__ import annotations
@@ -42,12 +49,15 @@ from uavma.physics import (
     speed_feasible,
     steering_phase,
 )
-from uavma.projection import VARIANTS, ActionProjection, ula_positions
+from uavma.projection import VARIANTS, ActionProjection, FeasibleLayer, ula_positions
 from uavma.reward import RewardModel
 
 __all__ = ["CovertWPTEnv", "observation_dim", "ENV_ID"]
 
 ENV_ID = "uavma/CovertWPT-v0"
+
+#: ``info["layer_moved"]`` under ``action.layer: paper``: nothing moves.
+_NOT_MOVED = {"covert": 0.0, "interference": 0.0, "arrival": 0.0}
 
 
 def observation_dim(config: Config) -> int:
@@ -75,6 +85,8 @@ class CovertWPTEnv(gym.Env[np.ndarray, np.ndarray]):
         self.system = SystemModel.from_config(self.config)
         self.projection = ActionProjection.from_config(self.config, variant)
         self.reward_model = RewardModel.from_config(self.config)
+        # action.layer: feasible -- exact covert / interference / arrival projections after the paper's
+        self.layer = FeasibleLayer.from_config(self.config) if self.config.action.layer == "feasible" else None
         s, r = self.config.scenario, self.config.radio
         self.horizon = s.slots
         self.action_space = spaces.Box(-1.0, 1.0, shape=(self.projection.dim,), dtype=np.float32)
@@ -115,7 +127,11 @@ class CovertWPTEnv(gym.Env[np.ndarray, np.ndarray]):
             raise ValueError(f"action: expected shape {self._action_shape}, got {y.shape}")
         if not np.isfinite(y).all():
             raise ValueError(f"action: contains NaN or inf at index {np.flatnonzero(~np.isfinite(y)).tolist()}")
-        act = self.projection(np.minimum(np.maximum(y, -1.0), 1.0), xp=NUMPY)
+        act = self.projection(np.minimum(np.maximum(y, -1.0), 1.0), xp=NUMPY, cosine=self._geom[1])
+        moved = dict(_NOT_MOVED)
+        if self.layer is not None:
+            act, layer_moves = self.layer(act, self._q, self.horizon - self._t - 1, *self._geom, xp=NUMPY)
+            moved = {name: float(value) for name, value in layer_moves._asdict().items()}
         delta = self.system.slot_duration
 
         q = self._q
@@ -141,6 +157,10 @@ class CovertWPTEnv(gym.Env[np.ndarray, np.ndarray]):
         reached = dist_after <= self.config.scenario.arrival_radius
         r_terminal = rm.terminal(reached) if terminated else 0.0
         reward = r_objective - r_penalty + r_shaping + r_terminal
+        r_projection = 0.0
+        if self.layer is not None:
+            r_projection = rm.projection_penalty(moved["arrival"], moved["covert"] + moved["interference"])
+            reward -= r_projection
 
         self._q = q_next
         self._dist = dist_after
@@ -174,7 +194,8 @@ class CovertWPTEnv(gym.Env[np.ndarray, np.ndarray]):
             "in_bounds": not left_area,
             "left_area": left_area,
             "distance_to_destination": dist_after,
-            "reward_terms": {"objective": r_objective, "penalty": -r_penalty, "shaping": r_shaping, "terminal": r_terminal},
+            "layer_moved": moved,
+            "reward_terms": {"objective": r_objective, "penalty": -r_penalty, "shaping": r_shaping, "terminal": r_terminal, "projection": -r_projection},
         }
         if terminated:
             info["reached"] = reached

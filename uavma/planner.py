@@ -41,6 +41,7 @@ See docs/planner.md.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import time
@@ -51,7 +52,7 @@ from typing import Any, NamedTuple
 import numpy as np
 import torch
 
-from uavma.config import Config
+from uavma.config import Action, Config
 from uavma.physics import SystemModel, channels, max_covert_ratio, slot_metrics
 from uavma.plan import PlanMetrics, evaluate_plan, plan_objective
 from uavma.projection import VARIANTS, ActionProjection
@@ -71,6 +72,7 @@ __all__ = [
     "zero_forcing_precoders",
     "PLANNER_METHOD",
     "CheckpointMismatch",
+    "planning_config",
 ]
 
 #: Method name under which plots and tables show the planner.
@@ -127,7 +129,7 @@ class PlanProblem:
     def __init__(self, config: Config, variant: str = "full", settings: PlannerSettings | None = None) -> None:
         if variant not in VARIANTS:
             raise ValueError(f"variant: must be one of {', '.join(VARIANTS)}, got {variant!r}")
-        self.config = config
+        self.config = config = planning_config(config)
         self.variant = variant
         self.settings = settings or PlannerSettings()
         self.system = SystemModel.from_config(config)
@@ -233,6 +235,14 @@ class PlanProblem:
         y[:, self.action_dim] = st.covert_leak
         z = np.arctanh(np.clip(y, -0.999, 0.999))
         return torch.tensor(z, dtype=torch.float64)
+
+
+def planning_config(config: Config) -> Config:
+    """``config`` with the default ``action`` section: the Planner searches the physical plan itself
+    (its own parameterization, constraints by the augmented Lagrangian), so how a policy's action is
+    read (``action.beam_frame``) or corrected (``action.layer``) does not apply to it, and its plan
+    is replayed under the paper's projection, where it is executed exactly."""
+    return dataclasses.replace(config, action=Action())
 
 
 def _null_steer(r: torch.Tensor, h: torch.Tensor, leak: torch.Tensor) -> torch.Tensor:
@@ -570,9 +580,11 @@ def plan(
 ) -> PlanResult:
     """Optimize the whole plan of ``config`` (the paper preset by default) for ``variant``.
 
+    The ``action`` section of ``config`` is ignored (:func:`planning_config`).
+
     Args:
         restarts: number of restarts (restart 0 is the straight-line warm start).
-        iterations: Adam steps per restart (overrides ``settings.iterations``).
+        iterations: objective+gradient evaluations per restart (overrides ``settings.iterations``).
         seed: seeds the random restarts; restart k depends only on ``(seed, k)``.
         threads: ``torch.set_num_threads`` during the optimization (restored afterwards).
         progress: show a tqdm bar (restart, iteration, objective, max constraint violation).
@@ -585,7 +597,7 @@ def plan(
     """
     from tqdm.auto import tqdm
 
-    config = Config.coerce(config)
+    config = planning_config(Config.coerce(config))
     if restarts < 1:
         raise ValueError(f"restarts: must be >= 1, got {restarts!r}")
     if threads < 1:

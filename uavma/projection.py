@@ -10,6 +10,14 @@ Layout of ``y`` for the ``full`` variant (N antennas): velocity (2) | Re w_c (N)
 Re w_e (N) | Im w_e (N) | total span (1) | spacing logits (N-1).  ``fixed_antenna`` drops the last
 N entries (the array stays the lambda/2 ULA); ``fixed_trajectory`` drops the velocity (the UAV flies
 the straight line start -> destination at constant speed).
+
+``action.beam_frame: channel`` reads the two precoder blocks as coefficients on the unit channel
+directions of the covert user and the IoT nodes at ``q_t`` (with this slot's antennas), so that
+aiming a beam at one of them is one coordinate instead of 2N (:meth:`ActionProjection.channel_frame`).
+
+``action.layer: feasible`` adds :class:`FeasibleLayer` after this projection: three exact
+closed-form Euclidean projections (interference, covert, arrival) that make every slot covert and
+every episode arrive, whatever the action.  See docs/action-layer.md.
 """
 
 from __future__ import annotations
@@ -21,8 +29,25 @@ from typing import Any, NamedTuple
 import numpy as np
 from uavma._array import const, namespace
 from uavma.config import Config
+from uavma.physics import max_covert_ratio, steering_vector
 
-__all__ = ["VARIANTS", "SPACING_TEMPERATURE", "PhysicalAction", "ActionProjection", "ula_positions", "straight_line_velocity"]
+__all__ = [
+    "VARIANTS",
+    "SPACING_TEMPERATURE",
+    "PhysicalAction",
+    "ActionProjection",
+    "ula_positions",
+    "straight_line_velocity",
+    "FeasibleLayer",
+    "LayerMoves",
+    "project_onto_slab",
+    "project_onto_complement",
+    "project_velocity_reachable",
+    "COVERT_MARGIN",
+    "ARRIVAL_MARGIN",
+    "AREA_MARGIN",
+    "feasible_plan",
+]
 
 VARIANTS = ("full", "fixed_antenna", "fixed_trajectory")
 #: kappa of ``softmax(kappa * y)`` for the spacing ratios (SPEC §6, §9).
@@ -64,12 +89,15 @@ class ActionProjection:
     fixed_velocity: np.ndarray  # used by fixed_trajectory
     fixed_antenna_x: np.ndarray  # used by fixed_antenna
     cumsum_matrix: np.ndarray  # (N-1, N) 0/1 with (spacing @ M)[n] = sum_{j<n} spacing[j]
+    beam_frame: str = "raw"
+    frame_entities: tuple[int, ...] = ()  # channel frame: entity rows (covert user, IoT nodes), at most N
 
     @classmethod
     def from_config(cls, config: Config, variant: str = "full") -> "ActionProjection":
         if variant not in VARIANTS:
             raise ValueError(f"variant: must be one of {', '.join(VARIANTS)}, got {variant!r}")
         r = config.radio
+        m = config.num_iot
         return cls(
             variant=variant,
             num_antennas=r.antennas,
@@ -80,6 +108,9 @@ class ActionProjection:
             fixed_velocity=straight_line_velocity(config),
             fixed_antenna_x=ula_positions(r.antennas, r.wavelength),
             cumsum_matrix=np.triu(np.ones((r.antennas - 1, r.antennas)), k=1),
+            beam_frame=config.action.beam_frame,
+            # entity order of physics.SystemModel: IoT nodes 0..M-1, covert user M, Warden M+1
+            frame_entities=(m, *range(m))[: r.antennas],
         )
 
     @property
@@ -106,8 +137,12 @@ class ActionProjection:
             names += ["span"] + [f"spacing_logit[{i}]" for i in range(n - 1)]
         return names
 
-    def __call__(self, y: Array, xp: Any = None) -> PhysicalAction:
-        """Project ``y`` (..., D) with entries in [-1, 1] to a feasible :class:`PhysicalAction`."""
+    def __call__(self, y: Array, xp: Any = None, cosine: Array | None = None) -> PhysicalAction:
+        """Project ``y`` (..., D) with entries in [-1, 1] to a feasible :class:`PhysicalAction`.
+
+        ``cosine`` (..., E): the direction cosines at ``q_t`` (:func:`uavma.physics.geometry`),
+        needed by the ``channel`` beam frame only.
+        """
         xp = namespace(xp, y)
         n = self.num_antennas
         i = 0
@@ -120,17 +155,24 @@ class ActionProjection:
             i = 2
         else:
             v = xp.zeros((*batch, 2), dtype=y.dtype) + const(xp, self.fixed_velocity, y)  # a fresh array
+        antenna_x = self._antennas(y, i + 4 * n, xp)
 
-        # precoders: sqrt(p_max) y per real/imaginary part, then the Euclidean projection onto the
-        # ball ||w_c||^2 + ||w_e||^2 <= p_max (scale by sqrt(p_max / P) when P > p_max)
         block = y[..., i : i + 4 * n]
-        power = self.max_power_w * (block * block).sum(-1)
-        block = block * (math.sqrt(self.max_power_w) * xp.sqrt(self.max_power_w / xp.maximum(power, self.max_power_w)))[..., None]
-        parts = xp.reshape(block, (*batch, 2, 2, n))  # [c/e][re/im][n]
-        w = parts[..., 0, :] + 1j * parts[..., 1, :]  # (..., 2, N) complex
-        w_c, w_e = w[..., 0, :], w[..., 1, :]
-        i += 4 * n
+        if self.beam_frame == "channel":
+            w_c, w_e = self._channel_precoders(block, antenna_x, cosine, xp)
+        else:
+            # precoders: sqrt(p_max) y per real/imaginary part, then the Euclidean projection onto the
+            # ball ||w_c||^2 + ||w_e||^2 <= p_max (scale by sqrt(p_max / P) when P > p_max)
+            power = self.max_power_w * (block * block).sum(-1)
+            block = block * (math.sqrt(self.max_power_w) * xp.sqrt(self.max_power_w / xp.maximum(power, self.max_power_w)))[..., None]
+            parts = xp.reshape(block, (*batch, 2, 2, n))  # [c/e][re/im][n]
+            w = parts[..., 0, :] + 1j * parts[..., 1, :]  # (..., 2, N) complex
+            w_c, w_e = w[..., 0, :], w[..., 1, :]
+        return PhysicalAction(velocity=v, w_c=w_c, w_e=w_e, antenna_x=antenna_x)
 
+    def _antennas(self, y: Array, i: int, xp: Any) -> Array:
+        """Antenna positions from the span and spacing logits at column ``i`` of ``y``."""
+        n = self.num_antennas
         if self.has_antennas:
             span = (y[..., i] + 1.0) / 2.0
             free = self.array_length - (n - 1) * self.wavelength / 2.0
@@ -139,7 +181,316 @@ class ActionProjection:
             ratios = e / e.sum(-1)[..., None]
             spacing = ratios * (span * free)[..., None] + self.wavelength / 2.0
             # x_1 = 0, x_{n+1} = x_n + delta_n: a cumulative sum, as a product with a 0/1 matrix
-            antenna_x = spacing @ const(xp, self.cumsum_matrix, y)
-        else:
-            antenna_x = xp.zeros((*batch, n), dtype=y.dtype) + const(xp, self.fixed_antenna_x, y)
-        return PhysicalAction(velocity=v, w_c=w_c, w_e=w_e, antenna_x=antenna_x)
+            return spacing @ const(xp, self.cumsum_matrix, y)
+        return xp.zeros((*y.shape[:-1], n), dtype=y.dtype) + const(xp, self.fixed_antenna_x, y)
+
+    def channel_frame(self, antenna_x: Array, cosine: Array, xp: Any = None) -> Array:
+        """The ``channel`` beam frame (..., N, N): its columns are the unit channel directions
+        ``a_i / sqrt(N)`` from antennas ``antenna_x`` (..., N) of the covert user and IoT nodes
+        1..N-1, in that order (at most N of them; ``cosine`` (..., E) as from
+        :func:`uavma.physics.geometry`), followed, when there are fewer than N entities, by the unit
+        vectors ``e_k`` of the remaining single antennas.  Precoders are ``w = frame @ c``."""
+        xp = namespace(xp, antenna_x)
+        n, k = self.num_antennas, len(self.frame_entities)
+        rows = xp.take(cosine, const(xp, np.asarray(self.frame_entities)), axis=cosine.ndim - 1)
+        directions = steering_vector(antenna_x, rows, self.wavelength, xp) / math.sqrt(n)  # (..., k, N)
+        frame = xp.matrix_transpose(directions)
+        if k < n:
+            eye = const(xp, np.eye(n, dtype=np.complex128)[:, k:], frame)
+            frame = xp.concat([frame, xp.zeros((*frame.shape[:-1], n - k), dtype=frame.dtype) + eye], axis=-1)
+        return frame
+
+    def _channel_precoders(self, block: Array, antenna_x: Array, cosine: Array | None, xp: Any) -> tuple[Array, Array]:
+        """``w = sqrt(p_max) frame @ c`` for the coefficients ``c`` of ``block`` (..., 4N), then the
+        Euclidean projection onto the power ball, as in the raw frame."""
+        if cosine is None:
+            raise ValueError("cosine: action.beam_frame 'channel' needs the direction cosines at the UAV's position")
+        n = self.num_antennas
+        parts = xp.reshape(block, (*block.shape[:-1], 2, 2, n))  # [c/e][re/im][n]
+        coefficients = parts[..., 0, :] + 1j * parts[..., 1, :]  # (..., 2, N)
+        frame = self.channel_frame(antenna_x, cosine, xp)
+        w = math.sqrt(self.max_power_w) * (frame[..., None, :, :] @ coefficients[..., None])[..., 0]  # (..., 2, N)
+        power = (xp.real(w) ** 2 + xp.imag(w) ** 2).sum(-1).sum(-1)
+        w = w * xp.sqrt(self.max_power_w / xp.maximum(power, self.max_power_w))[..., None, None]
+        return w[..., 0, :], w[..., 1, :]
+
+
+# ---------------------------------------------------------------------------------------------
+# action.layer: feasible -- exact closed-form projections after the paper's (SPEC §10)
+
+#: The covert projection aims for ``rho <= (1 - COVERT_MARGIN) rho_max``, so that rounding in the
+#: physics' own evaluation of rho never flips the covert flag.
+COVERT_MARGIN = 1e-6
+#: The arrival projection aims for ``||q_T - q_d|| <= (1 - ARRIVAL_MARGIN) arrival_radius``.
+ARRIVAL_MARGIN = 1e-6
+#: The arrival projection keeps way-points this fraction of the area's larger side inside the
+#: area, so that ``q + v delta`` never lands a rounding error outside it (and gets clipped).
+AREA_MARGIN = 1e-9
+
+
+class LayerMoves(NamedTuple):
+    """How far each projection of :class:`FeasibleLayer` moved the action (0 where it did nothing)."""
+
+    covert: Array  # (...,) ||w_c' - w_c||, sqrt(W)
+    interference: Array  # (...,) ||w_e' - w_e||, sqrt(W)
+    arrival: Array  # (...,) ||v' - v||, m/s
+
+
+def project_onto_complement(w: Array, a: Array, xp: Any = None) -> Array:
+    """Closest point to ``w`` (..., N) with ``a^H w = 0``: ``w - a (a^H w) / ||a||^2``."""
+    xp = namespace(xp, w)
+    along = (xp.conj(a) * w).sum(-1) / (xp.real(a) ** 2 + xp.imag(a) ** 2).sum(-1)
+    return w - along[..., None] * a
+
+
+def project_onto_slab(w: Array, a: Array, bound: Array, xp: Any = None) -> Array:
+    """Closest point to ``w`` (..., N) of the convex set ``{|a^H w| <= bound}``.
+
+    Outside it, only the component along ``a`` shrinks, to modulus ``bound`` (one rank-one
+    correction): ``w - (1 - bound/|s|) s a / ||a||^2`` with ``s = a^H w``; identity inside.
+    """
+    xp = namespace(xp, w)
+    s = (xp.conj(a) * w).sum(-1)
+    modulus = xp.abs(s)
+    # 1 - bound/|s| where |s| > bound, else 0 (the max keeps 0/0 away from the unused branch)
+    shrink = xp.where(modulus > bound, 1.0 - bound / xp.maximum(modulus, bound + 1e-300), 0.0)
+    return w - (shrink * s / (xp.real(a) ** 2 + xp.imag(a) ** 2).sum(-1))[..., None] * a
+
+
+def project_velocity_reachable(
+    velocity: Array,
+    uav_xy: Array,
+    destination: Array,
+    reach_radius: Array,
+    max_speed: float,
+    slot_duration: float,
+    lo: Array,
+    hi: Array,
+    xp: Any = None,
+) -> Array:
+    """Closest velocity to ``velocity`` (..., 2) with ``||v|| <= max_speed``, the next way-point
+    ``p = q + v delta`` inside the box ``[lo, hi]`` and ``||p - destination|| <= reach_radius`` (...,).
+
+    The set is the intersection of two discs and a box (convex).  In the plane, the closest point
+    of such an intersection is the point itself, the projection onto one of the sets, or a point
+    where two of the boundaries cross (two active constraints suffice in 2-D, by Carathéodory's
+    theorem on the normal cone).  All 29 such candidates (and full speed towards the destination) are formed in closed form and the closest
+    feasible one is taken; when the set is empty (the destination was already out of reach), the
+    least violating candidate.  Batched over leading axes; NumPy or torch.
+    """
+    xp = namespace(xp, velocity)
+    delta = slot_duration
+    p = uav_xy + velocity * delta
+    step = max_speed * delta
+    lo_, hi_ = const(xp, np.asarray(lo, dtype=np.float64), p), const(xp, np.asarray(hi, dtype=np.float64), p)
+    dest = const(xp, np.asarray(destination, dtype=np.float64), p) + xp.zeros_like(p)
+    r2 = reach_radius + xp.zeros_like(p[..., 0])
+    inside = (_norm(p - dest, xp) <= r2) & xp.all((p >= lo_) & (p <= hi_), axis=-1) & ((velocity * velocity).sum(-1) <= max_speed**2)
+    if bool(xp.all(inside)):  # the common case, and exactly the identity
+        return velocity
+    r1 = step + xp.zeros_like(r2)
+    # the last of the first four is not a KKT point but the best try when the set is empty:
+    # full speed towards the destination
+    candidates = [p, _onto_disc(p, uav_xy, r1, xp), _onto_disc(p, dest, r2, xp), _onto_disc(dest, uav_xy, r1, xp)]
+    invalid = [xp.zeros_like(r1)] * 4
+    for axis in (0, 1):  # single half-planes x >= lo, x <= hi, y >= lo, y <= hi
+        for bound in (lo_[axis], hi_[axis]):
+            c = xp.stack([bound + 0 * p[..., 0], p[..., 1]], axis=-1) if axis == 0 else xp.stack([p[..., 0], bound + 0 * p[..., 1]], axis=-1)
+            candidates.append(c)
+            invalid.append(xp.zeros_like(r1))
+    for c, bad in _circle_circle(uav_xy, r1, dest, r2, xp):
+        candidates.append(c)
+        invalid.append(bad)
+    for center, radius in ((uav_xy, r1), (dest, r2)):
+        for c, bad in _circle_lines(center, radius, lo_, hi_, xp):
+            candidates.append(c)
+            invalid.append(bad)
+    for x in (lo_[0], hi_[0]):
+        for y in (lo_[1], hi_[1]):
+            candidates.append(xp.stack([x + 0 * p[..., 0], y + 0 * p[..., 1]], axis=-1))
+            invalid.append(xp.zeros_like(r1))
+    cand = xp.stack(candidates, axis=-2)  # (..., K, 2)
+    bad = xp.stack(invalid, axis=-1) > 0  # (..., K)
+    scale = max(step, float(np.max(np.asarray(hi, dtype=np.float64) - np.asarray(lo, dtype=np.float64))))
+    violation = xp.maximum(
+        xp.maximum(_norm(cand - uav_xy[..., None, :], xp) - r1[..., None], _norm(cand - dest[..., None, :], xp) - r2[..., None]),
+        xp.maximum(xp.max(lo_ - cand, axis=-1), xp.max(cand - hi_, axis=-1)),
+    )
+    violation = xp.where(bad | xp.isnan(violation), xp.inf, violation)
+    gap = cand - p[..., None, :]
+    distance_sq = (gap * gap).sum(-1)
+    key = xp.where(violation <= 1e-9 * scale, distance_sq, 1e30 * (1.0 + xp.maximum(violation, 0.0)))
+    pick = xp.argmin(key, axis=-1)
+    chosen = (cand * xp.astype(xp.arange(cand.shape[-2]) == pick[..., None], cand.dtype)[..., None]).sum(-2)
+    chosen = xp.minimum(xp.maximum(chosen, lo_), hi_)
+    v = (chosen - uav_xy) / delta
+    # exact speed limit (the candidates meet it up to rounding)
+    speed_sq = (v * v).sum(-1)
+    return v * xp.sqrt(max_speed**2 / xp.maximum(speed_sq, max_speed**2))[..., None]
+
+
+def _norm(x: Array, xp: Any) -> Array:
+    return xp.sqrt((x * x).sum(-1))
+
+
+def _onto_disc(p: Array, center: Array, radius: Array, xp: Any) -> Array:
+    d = p - center
+    length = _norm(d, xp)
+    scale = xp.where(length > radius, radius / xp.maximum(length, 1e-300), 1.0)
+    return center + d * scale[..., None]
+
+
+def _circle_circle(c1: Array, r1: Array, c2: Array, r2: Array, xp: Any) -> list[tuple[Array, Array]]:
+    """The two crossing points of two circles, each with an 'invalid' mask (concentric circles).
+
+    Where the circles do not cross (or rounding says so for touching ones), both points fall on the
+    line of centres at ``a`` from ``c1``; the violation check of the caller then judges them.
+    """
+    d = c2 - c1
+    dist = _norm(d, xp)
+    safe = xp.maximum(dist, 1e-300)
+    a = (r1 * r1 - r2 * r2 + dist * dist) / (2.0 * safe)
+    bad = xp.astype(dist <= 1e-12 * (r1 + r2), r1.dtype)
+    a = xp.where(bad > 0, 0.0, a)
+    h = xp.sqrt(xp.maximum(r1 * r1 - a * a, 0.0))
+    u = d / safe[..., None]
+    perp = xp.stack([-u[..., 1], u[..., 0]], axis=-1)
+    base = c1 + a[..., None] * u
+    return [(base + h[..., None] * perp, bad), (base - h[..., None] * perp, bad)]
+
+
+def _circle_lines(center: Array, radius: Array, lo: Array, hi: Array, xp: Any) -> list[tuple[Array, Array]]:
+    """Crossing points of a circle with the four lines x = lo_x, x = hi_x, y = lo_y, y = hi_y."""
+    out = []
+    for axis in (0, 1):
+        other = 1 - axis
+        for bound in (lo[axis], hi[axis]):
+            off = bound - center[..., axis]
+            # a line that misses the circle gives its foot point, which the caller's check judges
+            rest = xp.sqrt(xp.maximum(radius * radius - off * off, 0.0))
+            bad = xp.zeros_like(rest)
+            for sign in (1.0, -1.0):
+                along = center[..., other] + sign * rest
+                fixed = bound + 0 * along
+                point = xp.stack([fixed, along], axis=-1) if axis == 0 else xp.stack([along, fixed], axis=-1)
+                out.append((point, bad))
+    return out
+
+
+@dataclass(frozen=True)
+class FeasibleLayer:
+    """``action.layer: feasible``: after :class:`ActionProjection`, in this order,
+
+    1. interference (``action.null_energy_at_user``): ``w_e`` onto the orthogonal complement of the
+       covert user's channel ``h_c``, so the energy beam adds no interference to the covert SINR;
+    2. covert: ``w_c`` onto ``{|h_w^H w_c|^2 <= rho_max (1-m) (|h_w^H w_e|^2 + sigma^2)}`` (a slab,
+       :func:`project_onto_slab`), with ``h_w`` the Warden's channel at ``q_t`` from this slot's
+       antennas and ``w_e`` the (projected) energy beam: every slot is covert;
+    3. arrival: the velocity closest to the commanded one from which the destination stays
+       reachable in the remaining slots, inside the speed disc and the area
+       (:func:`project_velocity_reachable`): every episode ends within the arrival radius.
+
+    Each step is the Euclidean projection onto a convex set (identity on an action inside it), and
+    none of them increases ``||w_c||`` or ``||w_e||``, so the power constraint still holds.  The
+    booleans ``covert``, ``interference`` and ``arrival`` switch steps off for ablations.
+    """
+
+    rho_target: float  # rho_max (1 - COVERT_MARGIN)
+    noise_w: float
+    wavelength: float
+    covert_index: int
+    warden_index: int
+    max_speed: float
+    slot_duration: float
+    destination: np.ndarray  # (2,) m
+    final_radius: float  # arrival_radius (1 - ARRIVAL_MARGIN), m
+    lo: np.ndarray  # (2,) the area shrunk by AREA_MARGIN
+    hi: np.ndarray
+    covert: bool = True
+    interference: bool = True
+    arrival: bool = True
+
+    @classmethod
+    def from_config(cls, config: Config, covert: bool = True, arrival: bool = True) -> "FeasibleLayer":
+        s, r = config.scenario, config.radio
+        x0, x1, y0, y1 = s.area
+        margin = AREA_MARGIN * max(x1 - x0, y1 - y0)
+        m = config.num_iot
+        return cls(
+            rho_target=max_covert_ratio(r.covertness) * (1.0 - COVERT_MARGIN),
+            noise_w=r.noise_power_w,
+            wavelength=float(r.wavelength),
+            covert_index=m,
+            warden_index=m + 1,
+            max_speed=float(s.max_speed),
+            slot_duration=float(s.slot_duration),
+            destination=np.asarray(s.destination, dtype=np.float64),
+            final_radius=float(s.arrival_radius) * (1.0 - ARRIVAL_MARGIN),
+            lo=np.array([x0 + margin, y0 + margin]),
+            hi=np.array([x1 - margin, y1 - margin]),
+            covert=covert,
+            interference=config.action.null_energy_at_user,
+            arrival=arrival,
+        )
+
+    def reach_radius(self, slots_after: Array) -> Array:
+        """How far from the destination the next way-point may be with ``slots_after`` slots left after it (m)."""
+        return slots_after * (self.max_speed * self.slot_duration) + self.final_radius
+
+    def __call__(
+        self, act: PhysicalAction, uav_xy: Array, slots_after: Array, gain: Array, cosine: Array, xp: Any = None
+    ) -> tuple[PhysicalAction, LayerMoves]:
+        """Apply the layer to ``act`` taken at ``uav_xy`` (..., 2) with ``slots_after`` (...,) slots
+        left after this one; ``gain, cosine = physics.geometry(system, uav_xy)`` (..., E)."""
+        xp = namespace(xp, uav_xy)
+        c, w = self.covert_index, self.warden_index
+        # unit-modulus steering vectors of the covert user and the Warden: (..., 2, N)
+        a = steering_vector(act.antenna_x, cosine[..., c : w + 1], self.wavelength, xp)
+        a_c, a_w = a[..., 0, :], a[..., 1, :]
+        w_c, w_e, v = act.w_c, act.w_e, act.velocity
+        zero = xp.zeros_like(gain[..., 0])
+        moved_e = moved_c = moved_v = zero
+        if self.interference:
+            w_e = project_onto_complement(act.w_e, a_c, xp)
+            moved_e = _norm_c(w_e - act.w_e, xp)
+        if self.covert:
+            # |h_w^H w|^2 = g_w |a_w^H w|^2: the slab in the unit-modulus a_w with bound / sqrt(g_w)
+            leak_e = xp.abs((xp.conj(a_w) * w_e).sum(-1)) ** 2
+            bound = xp.sqrt(self.rho_target * (leak_e + self.noise_w / gain[..., w]))
+            w_c = project_onto_slab(act.w_c, a_w, bound, xp)
+            moved_c = _norm_c(w_c - act.w_c, xp)
+        if self.arrival:
+            v = project_velocity_reachable(
+                act.velocity, uav_xy, self.destination, self.reach_radius(slots_after), self.max_speed, self.slot_duration, self.lo, self.hi, xp
+            )
+            moved_v = _norm(v - act.velocity, xp)
+        return PhysicalAction(velocity=v, w_c=w_c, w_e=w_e, antenna_x=act.antenna_x), LayerMoves(moved_c, moved_e, moved_v)
+
+
+def _norm_c(x: Array, xp: Any) -> Array:
+    return xp.sqrt((xp.real(x) ** 2 + xp.imag(x) ** 2).sum(-1))
+
+
+def feasible_plan(config: Config, velocity: Any, w_c: Any, w_e: Any, antenna_x: Any, layer: FeasibleLayer | None = None) -> tuple[PhysicalAction, LayerMoves]:
+    """A whole physical plan (the arguments of :func:`uavma.evaluate_plan`, each (T, ...)) passed
+    slot by slot through the feasible layer, as the environment would execute it.
+
+    The plan should already satisfy the paper's constraints (speed, power, antennas; e.g. the
+    output of :class:`ActionProjection`).  Returns the corrected plan and, per slot, how far each
+    projection moved it; ``evaluate_plan`` on the result is covert in every slot and arrives.
+    """
+    from uavma.physics import SystemModel, geometry
+
+    layer = layer or FeasibleLayer.from_config(config)
+    system = SystemModel.from_config(config)
+    s = config.scenario
+    q = np.asarray(s.start, dtype=np.float64)
+    out, moves = [], []
+    for t in range(s.slots):
+        act = PhysicalAction(np.asarray(velocity[t], np.float64), np.asarray(w_c[t], np.complex128), np.asarray(w_e[t], np.complex128), np.asarray(antenna_x[t], np.float64))
+        act, moved = layer(act, q, s.slots - t - 1, *geometry(system, q, xp=np), xp=np)
+        q = q + act.velocity * s.slot_duration
+        out.append(act)
+        moves.append(moved)
+    stack = lambda rows: np.stack([np.asarray(r) for r in rows])  # noqa: E731
+    return PhysicalAction(*(stack(f) for f in zip(*out))), LayerMoves(*(stack(f) for f in zip(*moves)))

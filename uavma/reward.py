@@ -27,6 +27,9 @@ class RewardModel:
     energy_ref: float  # J per slot
     rate_ref: float  # bit/s/Hz
     propulsion_ref: float  # J per slot (hover)
+    speed_ref: float = 1.0  # v_max, m/s
+    amplitude_ref: float = 1.0  # sqrt(p_max), sqrt(W)
+    layer_penalty: float = 0.0  # action.projection_penalty
 
     @classmethod
     def from_config(cls, config: Config) -> "RewardModel":
@@ -37,6 +40,9 @@ class RewardModel:
             energy_ref=r.eh_efficiency * s.slot_duration * n_p_beta * s.altitude ** (-r.pathloss_exponent.iot),
             rate_ref=math.log2(1.0 + n_p_beta * s.altitude ** (-r.pathloss_exponent.covert) / r.noise_power_w),
             propulsion_ref=hover_power(config.uav_power) * s.slot_duration,
+            speed_ref=float(s.max_speed),
+            amplitude_ref=math.sqrt(r.max_power_w),
+            layer_penalty=config.action.projection_penalty,
         )
 
     def objective(self, total_energy: Array, covert_rate: Array, propulsion_energy: Array) -> Array:
@@ -52,6 +58,11 @@ class RewardModel:
         """``boundary_penalty [left the area] + covert_penalty [xi* < 1 - xi]`` (to be subtracted)."""
         w = self.weights
         return w.boundary_penalty * left_area + w.covert_penalty * covert_violation
+
+    def projection_penalty(self, velocity_moved: Array, precoders_moved: Array) -> Array:
+        """``projection_penalty (||dv|| / v_max + (||dw_c|| + ||dw_e||) / sqrt(p_max))``: how far the
+        feasible action layer moved the action, normalized like the action box (to be subtracted)."""
+        return self.layer_penalty * (velocity_moved / self.speed_ref + precoders_moved / self.amplitude_ref)
 
     def shaping(self, distance_before: Array, distance_after: Array) -> Array:
         """``w_shaping (||q_t - q_d|| - ||q_{t+1} - q_d||)``: progress towards the destination, per metre."""
