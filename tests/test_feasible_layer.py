@@ -380,3 +380,21 @@ def test_action_section_round_trips(tmp_path) -> None:
     config = Config().with_overrides({"action.layer": "feasible", "action.beam_frame": "channel", "action.projection_penalty": 0.25, "action.null_energy_at_user": False})
     config.save(tmp_path / "c.yaml")
     assert Config.from_file(tmp_path / "c.yaml") == config
+
+
+def test_layer_steps_switch_projections_for_ablations() -> None:
+    rng = np.random.default_rng(4)
+    actions = rng.uniform(-1, 1, (40, 27))
+    env = uavma.make_env(Config(), layer_steps=("covert",))  # the paper's config, covert projection only
+    rows = iter(actions)
+    episode = run_episode(env, lambda obs: next(rows))
+    assert episode.metrics["covert_violations"] == 0
+    assert not episode.plan.reached  # arrival is not projected
+    # no interference null: the energy beam still reaches the covert user
+    system = SystemModel.from_config(Config())
+    gain, cosine = geometry(system, episode.plan.position[:-1, :2], xp=np)
+    a_c = np.exp(1j * 2 * np.pi / 0.125 * cosine[:, system.covert_index, None] * episode.antenna_x)
+    assert np.abs(np.sum(a_c.conj() * episode.w_e, axis=-1)).min() > 1e-6
+    with pytest.raises(ValueError, match="steps: must be a subset"):
+        FeasibleLayer.from_config(Config(), ("shield",))
+    assert uavma.make_env(FEASIBLE, layer_steps=()).layer is None

@@ -22,20 +22,34 @@ from uavma.experiments.reproduce import reproduce
 def test_tiny_reproduction_writes_every_figure_and_table(tmp_path: Path) -> None:
     out = reproduce(tmp_path / "rep", mode="quick", episodes=3, seeds=1, jobs=2, planner_restarts=1, planner_iterations=150, progress=False)
     for name in ("approaches", "training", "trajectory"):
-        for ext in ("png", "pdf"):
-            path = out / "figures" / f"{name}.{ext}"
-            assert path.exists() and path.stat().st_size > 1000, path
+        for layer in ("paper", "feasible"):
+            for ext in ("png", "pdf"):
+                path = out / "figures" / f"{name}_{layer}.{ext}"
+                assert path.exists() and path.stat().st_size > 1000, path
     with (out / "results.csv").open() as fh:
         rows = list(csv.DictReader(fh))
-    assert [r["method"] for r in rows] == [m.name for m in METHODS]
+    # one row per method and layer, the Planner once
+    learned = [m.name for m in METHODS if m.name != "Planner"]
+    assert [(r["method"], r["layer"]) for r in rows] == [(n, "paper") for n in learned] + [(n, "feasible") for n in learned] + [("Planner", "none")]
     for r in rows:
         for key in ("reward_mean", "harvested_energy_uJ_mean", "sum_rate_mean", "covert_sum_rate_mean", "propulsion_energy_kJ_mean", "covert_violations_mean", "arrival_mean", "wall_s_mean"):
             assert math.isfinite(float(r[key])), (r["method"], key)
+    # the feasible layer guarantees covertness and arrival, whatever the (barely trained) policy does
+    for r in rows:
+        if r["layer"] == "feasible":
+            assert float(r["covert_violations_mean"]) == 0 and float(r["arrival_mean"]) == 1, r["method"]
     report = (out / "report.md").read_text()
-    assert "![training](figures/training.png)" in report and "| claim | verdict | measured |" in report
-    assert (out / "optimality_gap.md").exists() and "Planner" in (out / "optimality_gap.md").read_text()
-    # every training run wrote the SPEC §8 columns for each episode
-    with (out / "runs" / "moe_sac" / "seed0" / "progress.csv").open() as fh:
+    for layer in ("paper", "feasible"):
+        assert f"![training](figures/training_{layer}.png)" in report and f"### Under the `{layer}` layer" in report
+    assert report.count("| claim | verdict | measured |") == 2
+    with (out / "optimality_gap.csv").open() as fh:
+        gap = list(csv.DictReader(fh))
+    assert [(r["method"], r["layer"]) for r in gap] == [(r["method"], r["layer"]) for r in rows]
+    assert float(gap[-1]["fraction_of_planner"]) == 1.0 and "reward_mean" in gap[0]
+    # every training run wrote the SPEC §8 columns for each episode, under its own layer
+    with (out / "runs" / "feasible" / "moe_sac" / "seed0" / "config.yaml").open() as fh:
+        assert "layer: feasible" in fh.read()
+    with (out / "runs" / "paper" / "moe_sac" / "seed0" / "progress.csv").open() as fh:
         header = next(csv.reader(fh))
     assert header[:9] == ["episode", "reward", "harvested_energy_J", "sum_rate", "covert_sum_rate", "propulsion_energy_J", "covert_violations", "reached", "wall_s"]
     # redrawing from the saved files gives the same table
@@ -49,11 +63,12 @@ def test_tiny_reproduction_writes_every_figure_and_table(tmp_path: Path) -> None
 @pytest.mark.slow
 def test_killed_reproduction_resumes_and_reuses_finished_runs(tmp_path: Path) -> None:
     out = tmp_path / "rep"
-    cmd = [sys.executable, "-m", "uavma", "reproduce", "--episodes", "60", "--methods", "Random,SAC", "--jobs", "2", "--out", str(out)]
+    cmd = [sys.executable, "-m", "uavma", "reproduce", "--episodes", "60", "--methods", "Random,SAC", "--layers", "paper", "--jobs", "2", "--out", str(out)]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
-    random_eval = out / "runs" / "random" / "seed0" / "eval" / "metrics.json"
-    sac_progress = out / "runs" / "sac" / "seed0" / "progress.csv"
-    sac_checkpoint = out / "runs" / "sac" / "seed0" / "checkpoints" / "last.pt"
+    runs = out / "runs" / "paper"
+    random_eval = runs / "random" / "seed0" / "eval" / "metrics.json"
+    sac_progress = runs / "sac" / "seed0" / "progress.csv"
+    sac_checkpoint = runs / "sac" / "seed0" / "checkpoints" / "last.pt"
     deadline = time.time() + 240
     try:
         # two workers: the short Random run finishes while SAC trains; kill as soon as Random is
@@ -69,11 +84,11 @@ def test_killed_reproduction_resumes_and_reuses_finished_runs(tmp_path: Path) ->
     finally:
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()
-    assert not (out / "runs" / "sac" / "seed0" / "eval" / "metrics.json").exists()
-    random_mtime = (out / "runs" / "random" / "seed0" / "progress.csv").stat().st_mtime_ns
+    assert not (runs / "sac" / "seed0" / "eval" / "metrics.json").exists()
+    random_mtime = (runs / "random" / "seed0" / "progress.csv").stat().st_mtime_ns
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr[-2000:]
-    assert (out / "runs" / "random" / "seed0" / "progress.csv").stat().st_mtime_ns == random_mtime  # reused, untouched
+    assert (runs / "random" / "seed0" / "progress.csv").stat().st_mtime_ns == random_mtime  # reused, untouched
     with sac_progress.open() as fh:
         episodes = [int(r["episode"]) for r in csv.DictReader(fh)]
     assert episodes == list(range(1, 61)) or episodes == list(range(60))  # resumed: no gap, no duplicate

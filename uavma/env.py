@@ -32,7 +32,7 @@ reward (``reward_terms["projection"]``).
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, Collection
 
 import gymnasium as gym
 import numpy as np
@@ -73,11 +73,14 @@ class CovertWPTEnv(gym.Env[np.ndarray, np.ndarray]):
         config: a :class:`~uavma.config.Config`, a mapping of overrides, a YAML/TOML path, or None
             for the paper preset.
         variant: ``full``, ``fixed_antenna`` (FAP) or ``fixed_trajectory`` (FT).
+        layer_steps: for ablations only: which projections of the feasible layer apply (a subset of
+            ``interference``, ``covert``, ``arrival``), whatever ``action.layer`` says; None (the
+            default) follows the config.
     """
 
     metadata = {"render_modes": []}
 
-    def __init__(self, config: Config | dict | str | None = None, variant: str = "full") -> None:
+    def __init__(self, config: Config | dict | str | None = None, variant: str = "full", layer_steps: Collection[str] | None = None) -> None:
         if variant not in VARIANTS:
             raise ValueError(f"variant: must be one of {', '.join(VARIANTS)}, got {variant!r}")
         self.config = Config.coerce(config)
@@ -86,7 +89,10 @@ class CovertWPTEnv(gym.Env[np.ndarray, np.ndarray]):
         self.projection = ActionProjection.from_config(self.config, variant)
         self.reward_model = RewardModel.from_config(self.config)
         # action.layer: feasible -- exact covert / interference / arrival projections after the paper's
-        self.layer = FeasibleLayer.from_config(self.config) if self.config.action.layer == "feasible" else None
+        if layer_steps is None:
+            self.layer = FeasibleLayer.from_config(self.config) if self.config.action.layer == "feasible" else None
+        else:
+            self.layer = FeasibleLayer.from_config(self.config, layer_steps) if layer_steps else None
         s, r = self.config.scenario, self.config.radio
         self.horizon = s.slots
         self.action_space = spaces.Box(-1.0, 1.0, shape=(self.projection.dim,), dtype=np.float32)

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, NamedTuple
+from typing import Any, Collection, NamedTuple
 
 import numpy as np
 from uavma._array import const, namespace
@@ -46,6 +46,7 @@ __all__ = [
     "COVERT_MARGIN",
     "ARRIVAL_MARGIN",
     "AREA_MARGIN",
+    "LAYER_STEPS",
     "feasible_plan",
 ]
 
@@ -226,6 +227,8 @@ ARRIVAL_MARGIN = 1e-6
 #: The arrival projection keeps way-points this fraction of the area's larger side inside the
 #: area, so that ``q + v delta`` never lands a rounding error outside it (and gets clipped).
 AREA_MARGIN = 1e-9
+#: The projections of the feasible layer, in the order they apply.
+LAYER_STEPS = ("interference", "covert", "arrival")
 
 
 class LayerMoves(NamedTuple):
@@ -411,7 +414,13 @@ class FeasibleLayer:
     arrival: bool = True
 
     @classmethod
-    def from_config(cls, config: Config, covert: bool = True, arrival: bool = True) -> "FeasibleLayer":
+    def from_config(cls, config: Config, steps: Collection[str] | None = None) -> "FeasibleLayer":
+        """The layer of ``config``; ``steps`` (a subset of :data:`LAYER_STEPS`) overrides which
+        projections apply, for ablations (default: covert and arrival, and interference when
+        ``action.null_energy_at_user``)."""
+        if steps is not None and not set(steps) <= set(LAYER_STEPS):
+            raise ValueError(f"steps: must be a subset of {', '.join(LAYER_STEPS)}, got {sorted(steps)}")
+        chosen = set(steps) if steps is not None else {"covert", "arrival"} | ({"interference"} if config.action.null_energy_at_user else set())
         s, r = config.scenario, config.radio
         x0, x1, y0, y1 = s.area
         margin = AREA_MARGIN * max(x1 - x0, y1 - y0)
@@ -428,9 +437,9 @@ class FeasibleLayer:
             final_radius=float(s.arrival_radius) * (1.0 - ARRIVAL_MARGIN),
             lo=np.array([x0 + margin, y0 + margin]),
             hi=np.array([x1 - margin, y1 - margin]),
-            covert=covert,
-            interference=config.action.null_energy_at_user,
-            arrival=arrival,
+            covert="covert" in chosen,
+            interference="interference" in chosen,
+            arrival="arrival" in chosen,
         )
 
     def reach_radius(self, slots_after: Array) -> Array:

@@ -34,10 +34,16 @@ class Job:
     config: dict[str, Any] = field(default_factory=dict, hash=False, compare=False)  # overrides of the preset (Config.to_dict())
     planner_restarts: int | None = None  # None: the planner's defaults
     planner_iterations: int | None = None
+    layer: str = ""  # action layer of the run ("" when it does not apply: the Planner, sweeps)
 
     @property
     def label(self) -> str:
-        return f"{self.method} s{self.seed}"
+        return f"{self.group} s{self.seed}"
+
+    @property
+    def group(self) -> str:
+        """The method, and its action layer when the experiment has several."""
+        return f"{self.method}/{self.layer}" if self.layer else self.method
 
     @property
     def trains(self) -> bool:
@@ -139,7 +145,7 @@ def _status_line(jobs: list[Job], finished: set[str], started: set[str], counts:
             mark = f"{100 * counts[j.run_dir] // j.episodes}%" if j.trains else "~"
         else:
             mark = "."
-        groups.setdefault(j.method, []).append(mark)
+        groups.setdefault(j.group, []).append(mark)
     return f"{len(finished)}/{len(jobs)} done | " + " ".join(f"{m}[{' '.join(marks)}]" for m, marks in groups.items())
 
 

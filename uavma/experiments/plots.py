@@ -72,7 +72,15 @@ def _save(fig: plt.Figure, out_dir: Path, name: str) -> list[Path]:
     return paths
 
 
-def plot_approaches(groups: dict[str, list[RunRecord]], out_dir: Path) -> list[Path]:
+def _tagged(name: str, tag: str | None) -> str:
+    return f"{name}_{tag}" if tag else name
+
+
+def _layer_title(tag: str | None) -> str:
+    return f" — action layer: {tag}" if tag and tag != "none" else ""
+
+
+def plot_approaches(groups: dict[str, list[RunRecord]], out_dir: Path, tag: str | None = None) -> list[Path]:
     names = [n for n in (*SYSTEM_BASELINES, "Planner") if n in groups]
     panels = (("harvested_energy_J", 1e6, "total harvested energy (µJ)", "(a) harvested energy"), ("sum_rate", 1.0, "sum rate (bit/s/Hz)", "(b) sum achievable rate"))
     with plt.rc_context(_STYLE):
@@ -90,8 +98,8 @@ def plot_approaches(groups: dict[str, list[RunRecord]], out_dir: Path) -> list[P
             ax.set_title(title)
             ax.grid(axis="x", visible=False)
         seeds = max((len(groups[n]) for n in names), default=0)
-        fig.suptitle(f"Final deterministic policies; bars: mean, error bars: std over {seeds} seed(s)", fontsize=7, y=1.02)
-        return _save(fig, out_dir, "approaches")
+        fig.suptitle(f"Final deterministic policies; bars: mean, error bars: std over {seeds} seed(s){_layer_title(tag)}", fontsize=7, y=1.02)
+        return _save(fig, out_dir, _tagged("approaches", tag))
 
 
 _TRAINING_PANELS = (
@@ -112,7 +120,7 @@ def _curve(record: RunRecord, key: str) -> np.ndarray:
     return p.get(key, np.array([]))
 
 
-def plot_training(groups: dict[str, list[RunRecord]], out_dir: Path, window: int | None = None) -> list[Path]:
+def plot_training(groups: dict[str, list[RunRecord]], out_dir: Path, window: int | None = None, tag: str | None = None) -> list[Path]:
     names = [n for n in DRL_ALGORITHMS if n in groups and any(r.progress for r in groups[n])]
     lengths = [len(_curve(r, "reward")) for n in names for r in groups[n]]
     episodes = min(lengths) if lengths else 0
@@ -139,12 +147,12 @@ def plot_training(groups: dict[str, list[RunRecord]], out_dir: Path, window: int
         handles, labels = axes.flat[0].get_legend_handles_labels()
         seeds = max((len(groups[n]) for n in names), default=0)
         fig.legend(handles, labels, loc="upper center", ncol=len(labels), frameon=False, bbox_to_anchor=(0.5, 1.04))
-        fig.text(0.5, -0.01, f"lines: mean over {seeds} seed(s), moving average over {window} episode(s); bands: min–max over seeds", ha="center", fontsize=6)
+        fig.text(0.5, -0.01, f"lines: mean over {seeds} seed(s), moving average over {window} episode(s); bands: min–max over seeds{_layer_title(tag)}", ha="center", fontsize=6)
         fig.tight_layout()
-        return _save(fig, out_dir, "training")
+        return _save(fig, out_dir, _tagged("training", tag))
 
 
-def plot_trajectory(groups: dict[str, list[RunRecord]], out_dir: Path, config: Config) -> list[Path]:
+def plot_trajectory(groups: dict[str, list[RunRecord]], out_dir: Path, config: Config, tag: str | None = None) -> list[Path]:
     s = config.scenario
     with plt.rc_context(_STYLE):
         fig, ax = plt.subplots(figsize=(3.6, 3.6))
@@ -174,12 +182,13 @@ def plot_trajectory(groups: dict[str, list[RunRecord]], out_dir: Path, config: C
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
         ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), frameon=False)
-        ax.set_title(f"UAV trajectories at {s.altitude:g} m altitude")
-        return _save(fig, out_dir, "trajectory")
+        ax.set_title(f"UAV trajectories at {s.altitude:g} m altitude{_layer_title(tag)}")
+        return _save(fig, out_dir, _tagged("trajectory", tag))
 
 
-def plot_all(groups: dict[str, list[RunRecord]], out_dir: str | Path, config: Config) -> list[Path]:
-    """Draw every figure into ``out_dir``; returns the written files."""
+def plot_all(groups: dict[str, list[RunRecord]], out_dir: str | Path, config: Config, tag: str | None = None) -> list[Path]:
+    """Draw every figure into ``out_dir`` (named ``<figure>_<tag>`` when ``tag``, e.g. the action
+    layer, is given); returns the written files."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    return [*plot_approaches(groups, out), *plot_training(groups, out), *plot_trajectory(groups, out, config)]
+    return [*plot_approaches(groups, out, tag), *plot_training(groups, out, tag=tag), *plot_trajectory(groups, out, config, tag)]

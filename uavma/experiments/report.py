@@ -19,9 +19,9 @@ import numpy as np
 from uavma._io import atomic_write_text
 from uavma.config import Config
 from uavma.experiments.plots import plot_all
-from uavma.experiments.results import TABLE_METRICS, RunRecord, collect, mean_std, summarize
+from uavma.experiments.results import PLANNER_LAYER, TABLE_METRICS, RunRecord, collect_layers, layer_groups, mean_std, summarize, summarize_layers
 
-__all__ = ["write_outputs", "results_markdown", "check_claims", "Claim", "optimality_gap"]
+__all__ = ["write_outputs", "results_markdown", "check_claims", "Claim", "optimality_gap", "optimality_gap_layers"]
 
 
 def _fmt(m: float, s: float) -> str:
@@ -40,28 +40,36 @@ def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
 
 
 def results_markdown(rows: list[dict[str, Any]]) -> str:
-    head = ["method", "seeds", *(title for _, _, title, _ in TABLE_METRICS), "wall time (s)"]
+    layered = bool(rows) and "layer" in rows[0]
+    head = ["method", *(["layer"] if layered else []), "seeds", *(title for _, _, title, _ in TABLE_METRICS), "wall time (s)"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
-        cells = [r["method"], str(r["seeds"])]
+        cells = [r["method"], *([r["layer"]] if layered else []), str(r["seeds"])]
         cells += [_fmt(r[f"{out}_mean"], r[f"{out}_std"]) for _, out, _, _ in TABLE_METRICS]
         cells.append(_fmt(r["wall_s_mean"], r["wall_s_std"]))
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 
-def optimality_gap(groups: dict[str, list[RunRecord]]) -> list[dict[str, Any]]:
-    """Each method's episode objective (reward without shaping, penalties, bonus) against the Planner's."""
+def optimality_gap(groups: dict[str, list[RunRecord]], layer: str | None = None) -> list[dict[str, Any]]:
+    """Each method's episode reward and objective (reward without shaping, penalties, bonus) against
+    the Planner's objective.  With ``layer``, rows get a ``layer`` column and the Planner's own row
+    is left out (see :func:`optimality_gap_layers`)."""
     if "Planner" not in groups:
         return []
     ref, _ = mean_std(r.evaluation.get("objective", math.nan) for r in groups["Planner"])
     rows = []
     for name, records in groups.items():
+        if layer is not None and name == "Planner":
+            continue
         m, s = mean_std(r.evaluation.get("objective", math.nan) for r in records)
+        rm, rs = mean_std(r.evaluation.get("reward", math.nan) for r in records)
         w, ws = mean_std(r.wall_s for r in records)
-        rows.append(
+        row: dict[str, Any] = {"method": name} if layer is None else {"method": name, "layer": layer}
+        row.update(
             {
-                "method": name,
+                "reward_mean": rm,
+                "reward_std": rs,
                 "objective_mean": m,
                 "objective_std": s,
                 "fraction_of_planner": m / ref if ref > 0 else math.nan,
@@ -70,17 +78,33 @@ def optimality_gap(groups: dict[str, list[RunRecord]]) -> list[dict[str, Any]]:
                 "compute_s_std": ws,
             }
         )
+        rows.append(row)
     return rows
 
 
+def optimality_gap_layers(layers: dict[str, dict[str, list[RunRecord]]]) -> list[dict[str, Any]]:
+    """One row per layer and method, then the Planner's once (layer ``none``)."""
+    planner = layers.get(PLANNER_LAYER, {})
+    if "Planner" not in planner:
+        return []
+    rows = [row for layer in layers if layer != PLANNER_LAYER for row in optimality_gap(layer_groups(layers, layer), layer)]
+    rows.append({**optimality_gap(planner)[0], "layer": PLANNER_LAYER})
+    return [{"method": r["method"], "layer": r["layer"], **{k: v for k, v in r.items() if k not in ("method", "layer")}} for r in rows]
+
+
 def _gap_markdown(rows: list[dict[str, Any]]) -> str:
+    layered = bool(rows) and "layer" in rows[0]
     lines = [
-        "| method | episode objective | fraction of Planner's | gap to Planner | compute time (s) |",
-        "|---|---|---|---|---|",
+        "| method |" + (" layer |" if layered else "") + " episode reward | episode objective | fraction of Planner's | gap to Planner | compute time (s) |",
+        "|---|" + ("---|" if layered else "") + "---|---|---|---|---|",
     ]
     for r in rows:
         frac = f"{r['fraction_of_planner']:.3f}" if math.isfinite(r["fraction_of_planner"]) else "n/a (Planner's objective ≤ 0)"
-        lines.append(f"| {r['method']} | {_fmt(r['objective_mean'], r['objective_std'])} | {frac} | {r['gap_to_planner']:.4g} | {_fmt(r['compute_s_mean'], r['compute_s_std'])} |")
+        layer = f" {r['layer']} |" if layered else ""
+        lines.append(
+            f"| {r['method']} |{layer} {_fmt(r['reward_mean'], r['reward_std'])} | {_fmt(r['objective_mean'], r['objective_std'])} | {frac} | "
+            f"{r['gap_to_planner']:.4g} | {_fmt(r['compute_s_mean'], r['compute_s_std'])} |"
+        )
     return "\n".join(lines) + "\n"
 
 
@@ -164,31 +188,45 @@ def check_claims(rows: list[dict[str, Any]], groups: dict[str, list[RunRecord]])
     return claims
 
 
+#: What each action layer means, for the report.
+_LAYER_TEXT = {
+    "paper": "the paper's action projection and penalties (SPEC §6)",
+    "feasible": "the feasible action layer after the paper's projection: covert, interference and arrival projections (SPEC §10, docs/action-layer.md)",
+}
+
+
 def write_outputs(out_dir: str | Path, config: Config, record: dict[str, Any] | None = None) -> dict[str, Path]:
     """Tables, figures and report of the reproduction in ``out_dir`` (redrawn from saved files).
 
     ``record``: the budget and timings; ``None`` reads them from ``out_dir/reproduce.json``.
+    Tables have one row per method and action layer (the Planner once); figures and the paper's
+    claims are drawn and checked per layer (``figures/<figure>_<layer>.png``).
     """
     out = Path(out_dir)
     if record is None and (out / "reproduce.json").exists():
         record = json.loads((out / "reproduce.json").read_text())
-    groups = collect([out])
-    rows = summarize(groups)
+    layers = collect_layers([out])
+    rows = summarize_layers(layers)
     _write_csv(out / "results.csv", rows)
     atomic_write_text(out / "results.md", results_markdown(rows))
-    gap = optimality_gap(groups)
+    gap = optimality_gap_layers(layers)
     if gap:
         _write_csv(out / "optimality_gap.csv", gap)
         atomic_write_text(out / "optimality_gap.md", _gap_markdown(gap))
-    figures = plot_all(groups, out / "figures", config)
-    claims = check_claims(rows, groups)
-    atomic_write_text(out / "report.md", _report(out, config, record or {}, rows, gap, claims))
+    figures: list[Path] = []
+    claims: dict[str, list[Claim]] = {}
+    for layer in [name for name in layers if name != PLANNER_LAYER] or [PLANNER_LAYER]:
+        groups = layer_groups(layers, layer)
+        figures += plot_all(groups, out / "figures", config, tag=layer)
+        if layer != PLANNER_LAYER:
+            claims[layer] = check_claims(summarize(groups), groups)
+    atomic_write_text(out / "report.md", _report(config, record or {}, rows, gap, claims))
     return {"results": out / "results.csv", "report": out / "report.md", **{p.name: p for p in figures}}
 
 
-def _report(out: Path, config: Config, record: dict[str, Any], rows: list[dict[str, Any]], gap: list[dict[str, Any]], claims: list[Claim]) -> str:
+def _report(config: Config, record: dict[str, Any], rows: list[dict[str, Any]], gap: list[dict[str, Any]], claims: dict[str, list[Claim]]) -> str:
     wall = sum(s.get("wall_s", 0.0) for s in record.get("sessions", []))
-    held = sum(c.held is True for c in claims)
+    layers = list(claims) or [PLANNER_LAYER]
     lines = [
         "# Reproduction report",
         "",
@@ -197,6 +235,11 @@ def _report(out: Path, config: Config, record: dict[str, Any], rows: list[dict[s
         f"Machine: {record.get('machine', '?')}; {record.get('jobs', '?')} parallel job(s) with {record.get('threads_per_job', '?')} torch thread(s) each. "
         f"Measured wall time: {wall / 60:.1f} min over {len(record.get('sessions', []))} session(s).",
         f"Scenario: `config.yaml` in this folder ({'the paper preset' if config == Config() else 'modified from the paper preset'}).",
+        "",
+        "Action layers (`action.layer`), each method trained and evaluated under each:",
+        "",
+        *[f"- `{layer}`: {_LAYER_TEXT.get(layer, layer)}." for layer in claims],
+        f"- `{PLANNER_LAYER}`: the Planner optimizes the physical plan itself (the same for every layer).",
         "",
         "Metrics of the table and the bar chart are those of each run's **final deterministic policy** "
         "(one episode; Random: the mean of 20 random episodes), mean ± std over seeds. Training curves are per training episode.",
@@ -209,33 +252,40 @@ def _report(out: Path, config: Config, record: dict[str, Any], rows: list[dict[s
         lines += [
             "## Optimality gap",
             "",
-            "Episode objective = the reward without shaping, penalties and arrival bonus (`uavma.plan.plan_objective`); "
-            "the Planner optimizes the whole plan with gradients through the model (`uavma plan`). Compute time: training (or planning) wall time.",
+            "Episode objective = the reward without shaping, penalties and arrival bonus (`uavma.plan.plan_objective`), "
+            "the same physical quantity under every layer; the Planner optimizes the whole plan with gradients through the model (`uavma plan`). "
+            "Compute time: training (or planning) wall time.",
             "",
             _gap_markdown(gap),
         ]
-    lines += [
-        "## The paper's claims, checked",
-        "",
-        f"{held} of {len(claims)} held.",
-        "",
-        "| claim | verdict | measured |",
-        "|---|---|---|",
-        *[f"| {c.text} | {c.verdict} | {c.evidence} |" for c in claims],
-        "",
-        "## Figures",
-        "",
-        "![approaches](figures/approaches.png)",
-        "",
-        "*Total harvested energy and sum rate of MoE-SAC vs FAP vs FT vs Random (paper Fig. performance comparison).*",
-        "",
-        "![training](figures/training.png)",
-        "",
-        "*Training curves (paper Fig. training performance comparison).*",
-        "",
-        "![trajectory](figures/trajectory.png)",
-        "",
-        "*Deterministic trajectories (paper Fig. trajectory).*",
-        "",
-    ]
+    lines += ["## The paper's claims, checked", ""]
+    for layer, checked in claims.items():
+        held = sum(c.held is True for c in checked)
+        lines += [
+            f"### Under the `{layer}` layer",
+            "",
+            f"{held} of {len(checked)} held.",
+            "",
+            "| claim | verdict | measured |",
+            "|---|---|---|",
+            *[f"| {c.text} | {c.verdict} | {c.evidence} |" for c in checked],
+            "",
+        ]
+    lines += ["## Figures", ""]
+    for layer in layers:
+        title = f" (`{layer}` layer)" if layer != PLANNER_LAYER else ""
+        lines += [
+            f"![approaches](figures/approaches_{layer}.png)",
+            "",
+            f"*Total harvested energy and sum rate of MoE-SAC vs FAP vs FT vs Random{title} (paper Fig. performance comparison).*",
+            "",
+            f"![training](figures/training_{layer}.png)",
+            "",
+            f"*Training curves{title} (paper Fig. training performance comparison).*",
+            "",
+            f"![trajectory](figures/trajectory_{layer}.png)",
+            "",
+            f"*Deterministic trajectories{title} (paper Fig. trajectory).*",
+            "",
+        ]
     return "\n".join(lines)

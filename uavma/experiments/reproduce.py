@@ -4,10 +4,12 @@ Layout of the output folder::
 
     DIR/reproduce.json            budget, config, timings
     DIR/config.yaml               the scenario every run used
-    DIR/runs/<method>/seed<k>/    one training run each (see uavma.training), with eval/ holding
-                                  the final deterministic policy's episode (metrics, plan, trajectory)
-    DIR/runs/planner/seed<k>/     the model-based planner's plan (plan.npz, metrics.json, trajectory.csv)
-    DIR/figures/{approaches,training,trajectory}.{png,pdf}
+    DIR/runs/<layer>/<method>/seed<k>/  one training run each (see uavma.training) under action
+                                        layer <layer> (paper, feasible), with eval/ holding the final
+                                        deterministic policy's episode (metrics, plan, trajectory)
+    DIR/runs/planner/seed<k>/           the model-based planner's plan (plan.npz, metrics.json,
+                                        trajectory.csv); it does not depend on the layer
+    DIR/figures/{approaches,training,trajectory}_<layer>.{png,pdf}
     DIR/results.csv, results.md, optimality_gap.csv, optimality_gap.md, report.md
 
 Finished runs are reused and interrupted ones resumed from their last checkpoint, so re-running
@@ -25,11 +27,14 @@ from pathlib import Path
 from typing import Any
 
 from uavma._io import atomic_write_json
-from uavma.config import Config, ConfigError
+from uavma.config import ACTION_LAYERS, Config, ConfigError
 from uavma.experiments.jobs import Job, available_cores, execute
 from uavma.experiments.methods import METHODS, method_by_name
 
-__all__ = ["Budget", "QUICK", "FULL", "plan_jobs", "reproduce"]
+__all__ = ["Budget", "QUICK", "FULL", "plan_jobs", "reproduce", "LAYERS"]
+
+#: The action layers a reproduction trains and evaluates every DRL method (and Random) under.
+LAYERS = ACTION_LAYERS
 
 
 @dataclass(frozen=True)
@@ -45,15 +50,18 @@ QUICK = Budget("quick", seeds=1, episodes=150, planner_restarts=2)
 FULL = Budget("full", seeds=3, episodes=1000, planner_restarts=None)
 
 
-def plan_jobs(out_dir: Path, budget: Budget, config: Config, methods: tuple[str, ...] | None = None) -> list[Job]:
-    """One job per method and seed, in ``out_dir/runs/<method>/seed<k>``."""
+def plan_jobs(out_dir: Path, budget: Budget, config: Config, methods: tuple[str, ...] | None = None, layers: tuple[str, ...] = LAYERS) -> list[Job]:
+    """One job per method, layer and seed, in ``out_dir/runs/<layer>/<method>/seed<k>`` (the
+    Planner once per seed, in ``out_dir/runs/planner/seed<k>``)."""
     names = methods or tuple(m.name for m in METHODS)
     jobs = []
     for name in names:
         m = method_by_name(name)
-        for seed in range(budget.seeds):
-            run_dir = str(out_dir / "runs" / m.slug / f"seed{seed}")
-            jobs.append(Job(m.name, seed, budget.episodes, run_dir, config.to_dict(), budget.planner_restarts, budget.planner_iterations))
+        for layer in (None,) if m.algo == "planner" else layers:
+            run_config = config if layer is None else config.with_overrides({"action.layer": layer})
+            folder = out_dir / "runs" / m.slug if layer is None else out_dir / "runs" / layer / m.slug
+            for seed in range(budget.seeds):
+                jobs.append(Job(m.name, seed, budget.episodes, str(folder / f"seed{seed}"), run_config.to_dict(), budget.planner_restarts, budget.planner_iterations, layer or ""))
     return jobs
 
 
@@ -80,10 +88,12 @@ def reproduce(
     planner_restarts: int | None = -1,
     planner_iterations: int | None = None,
     progress: bool = True,
+    layers: tuple[str, ...] = LAYERS,
 ) -> Path:
     """Run (or resume) the whole evaluation into ``out_dir`` and write figures, tables and the report.
 
     ``planner_restarts=-1`` keeps the mode's default; ``planner_iterations=None`` the planner's.
+    ``layers``: the action layers every method (but the Planner) is trained and evaluated under.
     """
     from uavma.experiments.report import write_outputs
 
@@ -93,6 +103,9 @@ def reproduce(
         raise ConfigError(f"--seeds: must be >= 1, got {budget.seeds}")
     if budget.episodes < 1:
         raise ConfigError(f"--episodes: must be >= 1, got {budget.episodes}")
+    layers = tuple(dict.fromkeys(layers))
+    if not layers or any(layer not in LAYERS for layer in layers):
+        raise ConfigError(f"--layers: must be a non-empty subset of {', '.join(LAYERS)}, got {', '.join(layers) or 'nothing'}")
     cores = available_cores()
     n_jobs = jobs or cores
     if n_jobs < 1:
@@ -106,6 +119,7 @@ def reproduce(
         "seeds": budget.seeds,
         "episodes": budget.episodes,
         "planner_restarts": budget.planner_restarts,
+        "layers": list(layers),
         "jobs": n_jobs,
         "threads_per_job": threads,
         "config": config.to_dict(),
@@ -131,7 +145,7 @@ def reproduce(
             saved = now
 
     try:
-        execute(plan_jobs(out, budget, config, methods), n_jobs, threads, progress=progress, desc=f"reproduce --{mode}", on_refresh=save_wall)
+        execute(plan_jobs(out, budget, config, methods, layers), n_jobs, threads, progress=progress, desc=f"reproduce --{mode}", on_refresh=save_wall)
     finally:
         save_wall(final=True)
     write_outputs(out, config, record)

@@ -17,7 +17,25 @@ import numpy as np
 
 from uavma.experiments.methods import METHODS, Method, method_by_name, method_for_run
 
-__all__ = ["RunRecord", "load_progress", "load_run", "collect", "summarize", "TABLE_METRICS", "mean_std"]
+__all__ = [
+    "RunRecord",
+    "load_progress",
+    "load_run",
+    "collect",
+    "collect_layers",
+    "layer_groups",
+    "summarize",
+    "summarize_layers",
+    "TABLE_METRICS",
+    "mean_std",
+    "LAYER_ORDER",
+    "PLANNER_LAYER",
+]
+
+#: ``layer`` of the Planner's rows: it optimizes the physical plan itself, through no action layer.
+PLANNER_LAYER = "none"
+#: Order of the layers in tables and figures.
+LAYER_ORDER = ("paper", "feasible", PLANNER_LAYER)
 
 #: (key in the evaluation metrics, key in the table, column title, scale) of the results table.
 TABLE_METRICS: tuple[tuple[str, str, str, float], ...] = (
@@ -39,6 +57,7 @@ class RunRecord:
     method: Method
     path: Path
     seed: int
+    layer: str = "paper"  # action.layer of the run's config (PLANNER_LAYER for the Planner)
     progress: dict[str, np.ndarray] = field(default_factory=dict)  # per-episode training columns
     evaluation: dict[str, Any] = field(default_factory=dict)  # final-policy episode metrics
     trajectory: np.ndarray | None = None  # (T+1, 3) of the evaluated episode
@@ -89,36 +108,78 @@ def load_run(run_dir: str | Path, method: Method | None = None, seed: int | None
     eval_dir = path / "eval" if (path / "eval" / "metrics.json").exists() else path
     evaluation = json.loads((eval_dir / "metrics.json").read_text()) if (eval_dir / "metrics.json").exists() else {}
     progress = load_progress(path)
+    layer = PLANNER_LAYER if method.algo == "planner" else _run_layer(path)
     if "wall_s" in evaluation and not progress:
         wall = float(evaluation["wall_s"])
     elif progress.get("wall_s") is not None and len(progress["wall_s"]):
         wall = float(progress["wall_s"][-1])
     else:
         wall = float(info.get("wall_s", math.nan))
-    return RunRecord(method, path, seed, progress, evaluation, _load_trajectory(eval_dir / "trajectory.csv"), wall)
+    return RunRecord(method, path, seed, layer, progress, evaluation, _load_trajectory(eval_dir / "trajectory.csv"), wall)
+
+
+def _run_layer(path: Path) -> str:
+    """``action.layer`` of a run's own ``config.yaml`` (``paper`` when it has none)."""
+    import yaml
+
+    file = path / "config.yaml"
+    if not file.exists():
+        return "paper"
+    data = yaml.safe_load(file.read_text()) or {}
+    return str((data.get("action") or {}).get("layer", "paper"))
+
+
+def collect_layers(paths: Iterable[str | Path]) -> dict[str, dict[str, list[RunRecord]]]:
+    """Records grouped by layer (in :data:`LAYER_ORDER`), then by method (in the order of :data:`METHODS`).
+
+    Each path is a reproduction folder (``runs/<layer>/<method>/seed<k>/`` and
+    ``runs/planner/seed<k>/``; also the one-layer layout ``runs/<method>/seed<k>/``) or a single
+    run folder.
+    """
+    records: list[RunRecord] = []
+    for p in map(Path, paths):
+        if (p / "runs").is_dir():
+            for child in sorted((p / "runs").iterdir()):
+                method_dirs = sorted(d for d in child.iterdir() if d.is_dir()) if child.name in LAYER_ORDER else [child]
+                for method_dir in method_dirs:
+                    try:
+                        method = method_by_name(method_dir.name)
+                    except KeyError:
+                        continue
+                    for seed_dir in sorted(method_dir.glob("seed*")):
+                        records.append(load_run(seed_dir, method, int(seed_dir.name[4:])))
+        else:
+            records.append(load_run(p))
+    order = {m.name: i for i, m in enumerate(METHODS)}
+    layers: dict[str, dict[str, list[RunRecord]]] = {}
+    for rec in sorted(records, key=lambda r: (_layer_rank(r.layer), order.get(r.method.name, len(order)))):
+        layers.setdefault(rec.layer, {}).setdefault(rec.method.name, []).append(rec)
+    return layers
+
+
+def _layer_rank(layer: str) -> int:
+    return LAYER_ORDER.index(layer) if layer in LAYER_ORDER else len(LAYER_ORDER)
+
+
+def layer_groups(layers: dict[str, dict[str, list[RunRecord]]], layer: str) -> dict[str, list[RunRecord]]:
+    """The methods of one layer, with the Planner (layer-independent) as their reference."""
+    groups = dict(layers.get(layer, {}))
+    groups.update(layers.get(PLANNER_LAYER, {}))
+    return groups
 
 
 def collect(paths: Iterable[str | Path]) -> dict[str, list[RunRecord]]:
-    """Records grouped by method name, in the order of :data:`METHODS`.
+    """Records grouped by method name, in the order of :data:`METHODS`, over every layer.
 
-    Each path is a reproduction folder (with ``runs/<method>/seed<k>/``) or a single run folder.
+    For folders with more than one layer use :func:`collect_layers`; a method found under two
+    layers is listed here as ``"<method> (<layer>)"`` for the second.
     """
     groups: dict[str, list[RunRecord]] = {}
-    for p in map(Path, paths):
-        if (p / "runs").is_dir():
-            for method_dir in sorted((p / "runs").iterdir()):
-                try:
-                    method = method_by_name(method_dir.name)
-                except KeyError:
-                    continue
-                for seed_dir in sorted(method_dir.glob("seed*")):
-                    rec = load_run(seed_dir, method, int(seed_dir.name[4:]))
-                    groups.setdefault(method.name, []).append(rec)
-        else:
-            rec = load_run(p)
-            groups.setdefault(rec.method.name, []).append(rec)
-    order = {m.name: i for i, m in enumerate(METHODS)}
-    return dict(sorted(groups.items(), key=lambda kv: order.get(kv[0], len(order))))
+    for layer, methods in collect_layers(paths).items():
+        for name, records in methods.items():
+            key = name if name not in groups else f"{name} ({layer})"
+            groups[key] = records
+    return groups
 
 
 def mean_std(values: Iterable[float]) -> tuple[float, float]:
@@ -129,11 +190,18 @@ def mean_std(values: Iterable[float]) -> tuple[float, float]:
     return float(arr.mean()), float(arr.std(ddof=1)) if arr.size > 1 else 0.0
 
 
-def summarize(groups: dict[str, list[RunRecord]]) -> list[dict[str, Any]]:
-    """One row per method: mean and std over seeds of every :data:`TABLE_METRICS` entry and wall time."""
+def summarize_layers(layers: dict[str, dict[str, list[RunRecord]]]) -> list[dict[str, Any]]:
+    """One row per layer and method (the Planner once, layer ``none``), with a ``layer`` column."""
+    return [row for layer, groups in layers.items() for row in summarize(groups, layer)]
+
+
+def summarize(groups: dict[str, list[RunRecord]], layer: str | None = None) -> list[dict[str, Any]]:
+    """One row per method: mean and std over seeds of every :data:`TABLE_METRICS` entry and wall
+    time; with ``layer``, a ``layer`` column after ``method``."""
     rows = []
     for name, records in groups.items():
-        row: dict[str, Any] = {"method": name, "seeds": len(records)}
+        row: dict[str, Any] = {"method": name} if layer is None else {"method": name, "layer": layer}
+        row["seeds"] = len(records)
         for key, out, _, scale in TABLE_METRICS:
             m, s = mean_std(float(r.evaluation[key]) * scale for r in records if key in r.evaluation)
             row[f"{out}_mean"], row[f"{out}_std"] = m, s
