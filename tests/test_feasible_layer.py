@@ -17,6 +17,7 @@ from scipy.optimize import minimize
 
 import uavma
 from uavma import Config, ConfigError
+from uavma.env import CovertWPTEnv
 from uavma.physics import SystemModel, geometry, max_covert_ratio, slot_metrics
 from uavma.projection import (
     ActionProjection,
@@ -385,7 +386,7 @@ def test_action_section_round_trips(tmp_path) -> None:
 def test_layer_steps_switch_projections_for_ablations() -> None:
     rng = np.random.default_rng(4)
     actions = rng.uniform(-1, 1, (40, 27))
-    env = uavma.make_env(Config(), layer_steps=("covert",))  # the paper's config, covert projection only
+    env = CovertWPTEnv(Config(), layer_steps=("covert",))  # the paper's config, covert projection only
     rows = iter(actions)
     episode = run_episode(env, lambda obs: next(rows))
     assert episode.metrics["covert_violations"] == 0
@@ -397,4 +398,4 @@ def test_layer_steps_switch_projections_for_ablations() -> None:
     assert np.abs(np.sum(a_c.conj() * episode.w_e, axis=-1)).min() > 1e-6
     with pytest.raises(ValueError, match="steps: must be a subset"):
         FeasibleLayer.from_config(Config(), ("shield",))
-    assert uavma.make_env(FEASIBLE, layer_steps=()).layer is None
+    assert CovertWPTEnv(FEASIBLE, layer_steps=()).layer is None
