@@ -44,6 +44,10 @@ class Scenario:
     iot_nodes: tuple[Point, ...] = ((50.0, 150.0), (150.0, 250.0), (200.0, 60.0), (260.0, 170.0))
     covert_user: Point = (100.0, 230.0)
     warden: Point = (260.0, 40.0)
+    # a new layout of IoT nodes, covert user and Warden per episode, drawn from the reset seed
+    randomize_layout: bool = False
+    min_separation: float = 30.0  # m, between any two of nodes, covert user, Warden, start, destination
+    warden_radius: float = 0.0  # m: covertness must hold for every Warden position this close to `warden`
 
 
 @dataclass(frozen=True)
@@ -272,6 +276,12 @@ def _number(key: str, value: Any) -> float:
     return value
 
 
+def _boolean(key: str, value: Any) -> bool:
+    if not isinstance(value, bool):
+        raise ConfigError(f"{key}: expected true or false, got {value!r}")
+    return value
+
+
 def _integer(key: str, value: Any) -> int:
     number = _number(key, value)
     if number != int(number):
@@ -305,6 +315,9 @@ def _build(d: dict[str, Any]) -> Config:
         iot_nodes=tuple(_point(f"scenario.iot_nodes[{i}]", p) for i, p in enumerate(nodes)),
         covert_user=_point("scenario.covert_user", s["covert_user"]),
         warden=_point("scenario.warden", s["warden"]),
+        randomize_layout=_boolean("scenario.randomize_layout", s["randomize_layout"]),
+        min_separation=_number("scenario.min_separation", s["min_separation"]),
+        warden_radius=_number("scenario.warden_radius", s["warden_radius"]),
     )
     steering = r["steering"]
     if steering not in ("paper", "ula"):
@@ -328,11 +341,9 @@ def _build(d: dict[str, Any]) -> Config:
     for key, allowed in (("layer", ACTION_LAYERS), ("beam_frame", BEAM_FRAMES)):
         if a[key] not in allowed:
             raise ConfigError(f"action.{key}: must be one of {', '.join(repr(v) for v in allowed)}, got {a[key]!r}")
-    if not isinstance(a["null_energy_at_user"], bool):
-        raise ConfigError(f"action.null_energy_at_user: expected true or false, got {a['null_energy_at_user']!r}")
     action = Action(
         layer=a["layer"],
-        null_energy_at_user=a["null_energy_at_user"],
+        null_energy_at_user=_boolean("action.null_energy_at_user", a["null_energy_at_user"]),
         projection_penalty=_number("action.projection_penalty", a["projection_penalty"]),
         beam_frame=a["beam_frame"],
     )
@@ -371,6 +382,20 @@ def _validate(c: Config) -> None:
         inside(f"scenario.iot_nodes[{i}]", p)
     inside("scenario.covert_user", s.covert_user)
     inside("scenario.warden", s.warden)
+    _require(isinstance(s.randomize_layout, bool), "scenario.randomize_layout", "must be true or false", s.randomize_layout)
+    _require(s.min_separation >= 0, "scenario.min_separation", "must be >= 0 m", s.min_separation)
+    _require(s.warden_radius >= 0, "scenario.warden_radius", "must be >= 0 m", s.warden_radius)
+    if s.randomize_layout:
+        # a necessary condition for drawing M + 4 points (nodes, covert user, Warden, start,
+        # destination) pairwise min_separation apart: their discs of radius min_separation/2 fit
+        count = len(s.iot_nodes) + 4
+        need = count * math.pi * (s.min_separation / 2) ** 2
+        _require(
+            need <= 0.5 * (x1 - x0) * (y1 - y0),
+            "scenario.min_separation",
+            f"is too large to place {count} points that far apart in the area (allowed: <= {2 * math.sqrt(0.5 * (x1 - x0) * (y1 - y0) / (count * math.pi)):.1f} m)",
+            s.min_separation,
+        )
     reach = s.max_speed * s.slots * s.slot_duration + s.arrival_radius
     gap = math.dist(s.start, s.destination)
     _require(

@@ -40,6 +40,7 @@ from gymnasium import spaces
 
 from uavma._array import NUMPY
 from uavma.config import Config
+from uavma.layout import Layout, draw_layout, layout_of, with_layout
 from uavma.physics import (
     SystemModel,
     antenna_feasible,
@@ -85,6 +86,7 @@ class CovertWPTEnv(gym.Env[np.ndarray, np.ndarray]):
             raise ValueError(f"variant: must be one of {', '.join(VARIANTS)}, got {variant!r}")
         self.config = Config.coerce(config)
         self.variant = variant
+        self.episode_config = self.config  # the config with this episode's layout written in
         self.system = SystemModel.from_config(self.config)
         self.projection = ActionProjection.from_config(self.config, variant)
         self.reward_model = RewardModel.from_config(self.config)
@@ -108,22 +110,30 @@ class CovertWPTEnv(gym.Env[np.ndarray, np.ndarray]):
         # rows of the observed channels: covert user first, then IoT nodes 1..M
         self._obs_rows = np.array([self.system.covert_index, *range(m)])
         self._channel_scale = s.altitude ** (self.system.exponent[self._obs_rows] / 2) / np.sqrt(self.system.ref_gain)
-        # targets of the offsets: destination, covert user, Warden, IoT nodes
-        self._targets = np.vstack([self._destination, s.covert_user, s.warden, np.asarray(s.iot_nodes)])
+        self._targets = self._offset_targets(self.config)
         self._action_shape = (self.projection.dim,)
         self._destination_t = tuple(s.destination)
         self.reset()
 
     # -- Gymnasium API ------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        """Start a mission.  With ``scenario.randomize_layout`` a new layout is drawn from the seeded
+        generator; ``options={"layout": Layout}`` sets one (e.g. a held-out layout) instead."""
         super().reset(seed=seed)
+        layout = (options or {}).get("layout")
+        if layout is None and self.config.scenario.randomize_layout:
+            layout = draw_layout(self.config, self.np_random)
+        if layout is not None:
+            self._use_layout(with_layout(self.config, layout if isinstance(layout, Layout) else Layout(**layout)))
+        elif self.episode_config is not self.config:
+            self._use_layout(self.config)
         self._t = 0
         self._q = self._start.copy()
         self._dist = math.dist(self._destination_t, self._q)
         self._geom = geometry(self.system, self._q, xp=NUMPY)  # of the current position, reused by step()
         self._antenna_x = self._ula.copy()
         self._totals = [0.0] * 6  # reward, energy, rate, covert rate, propulsion, violations
-        return self._observation(), {"position": self._position3(self._q), "t": 0}
+        return self._observation(), {"position": self._position3(self._q), "t": 0, "layout": layout_of(self.episode_config)}
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self._t >= self.horizon:
@@ -136,7 +146,7 @@ class CovertWPTEnv(gym.Env[np.ndarray, np.ndarray]):
         act = self.projection(np.minimum(np.maximum(y, -1.0), 1.0), xp=NUMPY, cosine=self._geom[1])
         moved = dict(_NOT_MOVED)
         if self.layer is not None:
-            act, layer_moves = self.layer(act, self._q, self.horizon - self._t - 1, *self._geom, xp=NUMPY)
+            act, layer_moves = self.layer(act, self._q, self.horizon - self._t - 1, *self._geom, xp=NUMPY, system=self.system)
             moved = {name: float(value) for name, value in layer_moves._asdict().items()}
         delta = self.system.slot_duration
 
@@ -209,6 +219,16 @@ class CovertWPTEnv(gym.Env[np.ndarray, np.ndarray]):
         return self._observation(), reward, terminated, False, info
 
     # -- helpers ------------------------------------------------------------------------------
+    def _use_layout(self, config: Config) -> None:
+        self.episode_config = config
+        self.system = SystemModel.from_config(config)
+        self._targets = self._offset_targets(config)
+
+    def _offset_targets(self, config: Config) -> np.ndarray:
+        """Targets of the observed offsets: destination, covert user, Warden, IoT nodes."""
+        s = config.scenario
+        return np.vstack([self._destination, s.covert_user, s.warden, np.asarray(s.iot_nodes)])
+
     def episode_metrics(self, reached: bool) -> dict[str, float]:
         """SPEC §8 episode totals accumulated so far."""
         reward, energy, rate, covert_rate, propulsion, violations = self._totals

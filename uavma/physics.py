@@ -47,6 +47,9 @@ __all__ = [
     "speed_feasible",
     "inside_area",
     "FEASIBILITY_RTOL",
+    "warden_disc",
+    "worst_warden",
+    "WARDEN_GRID",
 ]
 
 Array = Any  # a NumPy array or a torch tensor
@@ -76,6 +79,7 @@ class SystemModel:
     covertness: float
     steering: str
     uav_power: UavPower
+    warden_radius: float = 0.0  # m: covertness is checked over the Warden's disc (warden_views)
 
     @classmethod
     def from_config(cls, config: Config) -> "SystemModel":
@@ -100,6 +104,7 @@ class SystemModel:
             covertness=float(r.covertness),
             steering=r.steering,
             uav_power=config.uav_power,
+            warden_radius=float(s.warden_radius),
         )
 
     @property
@@ -294,6 +299,107 @@ def max_covert_ratio(covertness: float) -> float:
 # one slot, composed
 
 
+#: Cosines of the grid on which the worst Warden position is sought (``warden_radius > 0``).
+WARDEN_GRID = 256
+#: Grid points around which the worst case is refined: the largest ratios and the weakest masking.
+_REFINE_TOP = 3
+#: Golden-section steps of each refinement (the bracket shrinks by 0.618 per step).
+_REFINE_STEPS = 20
+#: Boundary points of the disc on which the extreme ``ula`` cosines are found.
+_BOUNDARY_POINTS = 256
+_GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
+
+
+def warden_disc(system: SystemModel, uav_xy: Array, xp: Any = None) -> tuple[Array, Array, Array]:
+    """``(g_max, c_lo, c_hi)`` (...,) of the Warden's disc of radius ``warden_radius`` seen from ``uav_xy``.
+
+    Every Warden position p in the disc has path gain ``g(p) <= g_max`` (the gain at the disc's
+    point nearest to the UAV) and direction cosine ``c(p)`` in ``[c_lo, c_hi]`` (``paper``: from the
+    nearest to the farthest horizontal distance, exact; ``ula``: the extremes over
+    :data:`_BOUNDARY_POINTS` points of the boundary circle, where they lie since the ``ula`` cosine
+    has no critical point inside the disc).  With radius 0 this is the nominal Warden.
+    """
+    xp = _ns(xp, uav_xy)
+    w = system.warden_index
+    z_sq = system.altitude**2
+    offset = _const(xp, system.entity_xy[w]) - uav_xy  # (..., 2), UAV -> nominal Warden
+    radius = system.warden_radius
+    h0 = xp.sqrt((offset * offset).sum(-1))
+    near = xp.maximum(h0 - radius, 0.0)
+    gain = path_gain(xp.sqrt(near * near + z_sq), system.ref_gain, float(system.exponent[w]))
+    if system.steering == "paper":  # c = h / sqrt(h^2 + z^2), increasing in the horizontal distance h
+        far = h0 + radius
+        return gain, near / xp.sqrt(near * near + z_sq), far / xp.sqrt(far * far + z_sq)
+    angle = np.linspace(0.0, 2.0 * math.pi, _BOUNDARY_POINTS, endpoint=False)
+    ring = _const(xp, radius * np.stack([np.cos(angle), np.sin(angle)], axis=-1), uav_xy)  # (B, 2)
+    pts = offset[..., None, :] + ring  # (..., B, 2)
+    c = pts[..., 0] / xp.sqrt((pts * pts).sum(-1) + z_sq)
+    # between two boundary points the circle leaves their chord by at most R (1 - cos(pi/B)), and
+    # the cosine changes by at most 1/d <= 1/z_u per metre: widen the range by that much
+    slack = radius * (1.0 - math.cos(math.pi / _BOUNDARY_POINTS)) / system.altitude
+    return gain, xp.min(c, axis=-1) - slack, xp.max(c, axis=-1) + slack
+
+
+def _ratio_at(gain: Array, cosine: Array, antenna_x: Array, w_c: Array, w_e: Array, system: SystemModel, xp: Any) -> tuple[Array, Array]:
+    """``rho`` and ``|a^H w_e|^2`` at cosines (..., K) with gain ``gain`` (...,)."""
+    g = gain[..., None] + 0.0 * cosine
+    gain_c, gain_e = beam_gains(g, steering_phase(antenna_x, cosine, system.wavelength), w_c, w_e, xp)
+    return gain_c / (gain_e + system.noise_w), gain_e
+
+
+def worst_warden(system: SystemModel, uav_xy: Array, antenna_x: Array, w_c: Array, w_e: Array, xp: Any = None) -> tuple[Array, Array]:
+    """The worst case of ``rho`` over the Warden's disc: ``(rho, cosine)`` (...,).
+
+    With radius 0 it is the nominal Warden's rho.  Otherwise the bound of :func:`warden_disc` (gain
+    ``g_max`` at every cosine of ``[c_lo, c_hi]``) is maximized over the cosine: on a grid of
+    :data:`WARDEN_GRID` points, then by golden-section search around the grid's largest ratios and
+    around its weakest masking ``|a^H w_e|`` (where a narrow peak of the ratio can hide between grid
+    points).  The found ``cosine`` is a worst-case position; ``rho`` at it is what the covert
+    constraint checks (docs/model.md, "An uncertain Warden").
+    """
+    xp = _ns(xp, uav_xy)
+    gain, lo, hi = warden_disc(system, uav_xy, xp)
+    if system.warden_radius <= 0:
+        rho, _ = _ratio_at(gain, lo[..., None], antenna_x, w_c, w_e, system, xp)
+        return rho[..., 0], lo
+    # the search runs on values without gradients (torch autograd would record every step); rho is
+    # then evaluated at the found position with them: by the envelope theorem its gradient is that
+    # of the maximum
+    d_gain, d_lo, d_hi, d_x, d_c, d_e = (_detached(v) for v in (gain, lo, hi, antenna_x, w_c, w_e))
+    step = (d_hi - d_lo) / (WARDEN_GRID - 1)
+    ticks = _const(xp, np.arange(WARDEN_GRID, dtype=np.float64), uav_xy)
+    grid = d_lo[..., None] + step[..., None] * ticks
+    rho, masking = _ratio_at(d_gain, grid, d_x, d_c, d_e, system, xp)
+    # golden-section search of each candidate's bracket [c - step, c + step], in the cosine interval
+    k = _REFINE_TOP
+    centres = xp.concat([xp.argsort(rho, axis=-1)[..., -k:], xp.argsort(masking, axis=-1)[..., :k]], axis=-1)
+    centre = xp.take_along_axis(grid, centres, axis=-1)
+    a = xp.maximum(centre - step[..., None], d_lo[..., None])
+    b = xp.minimum(centre + step[..., None], d_hi[..., None])
+    for _ in range(_REFINE_STEPS):
+        c1 = b - _GOLDEN * (b - a)
+        c2 = a + _GOLDEN * (b - a)
+        r1, _ = _ratio_at(d_gain, c1, d_x, d_c, d_e, system, xp)
+        r2, _ = _ratio_at(d_gain, c2, d_x, d_c, d_e, system, xp)
+        left = r1 >= r2
+        b = xp.where(left, c2, b)
+        a = xp.where(left, a, c1)
+    candidates = xp.concat([grid, (a + b) / 2.0], axis=-1)
+    values, _ = _ratio_at(d_gain, candidates, d_x, d_c, d_e, system, xp)
+    best = xp.argmax(values, axis=-1)[..., None]
+    # the worst position as a fraction of the cosine interval, so that its gradient follows the disc
+    width = d_hi - d_lo
+    frac = (xp.take_along_axis(candidates, best, axis=-1)[..., 0] - d_lo) / xp.where(width > 0, width, 1.0)
+    cosine = lo + (hi - lo) * frac
+    rho, _ = _ratio_at(gain, cosine[..., None], antenna_x, w_c, w_e, system, xp)
+    return rho[..., 0], cosine
+
+
+def _detached(value: Array) -> Array:
+    """``value`` without autograd history (torch); NumPy arrays as they are."""
+    return value.detach() if hasattr(value, "detach") else value
+
+
 class SlotMetrics(NamedTuple):
     """Per-slot physical quantities; every field carries the batch shape of the inputs."""
 
@@ -301,7 +407,7 @@ class SlotMetrics(NamedTuple):
     covert_rate: Array  # (...,) bit/s/Hz
     propulsion_energy: Array  # (...,) J
     detection_error: Array  # (...,) xi*
-    warden_ratio: Array  # (...,) rho = (zeta1 - zeta0) / zeta0
+    warden_ratio: Array  # (...,) rho = (zeta1 - zeta0) / zeta0 (the worst over the disc when warden_radius > 0)
     covert_ok: Array  # (...,) bool: xi* >= 1 - xi
 
 
@@ -329,6 +435,8 @@ def slot_metrics(
     rate = covert_rate(gain_c[..., c], gain_e[..., c], system.noise_w, xp)
     zeta0, _ = warden_powers(gain_c[..., w], gain_e[..., w], system.noise_w)
     rho = gain_c[..., w] / zeta0  # = (zeta1 - zeta0) / zeta0 without the cancellation
+    if system.warden_radius > 0:  # the worst case over the Warden's disc
+        rho, _ = worst_warden(system, uav_xy, antenna_x, w_c, w_e, xp)
     xi_star = detection_error(rho, xp)
     return SlotMetrics(
         harvested_energy=energy,

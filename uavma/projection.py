@@ -41,6 +41,7 @@ __all__ = [
     "FeasibleLayer",
     "LayerMoves",
     "project_onto_slab",
+    "project_onto_slabs",
     "project_onto_complement",
     "project_velocity_reachable",
     "COVERT_MARGIN",
@@ -227,6 +228,8 @@ ARRIVAL_MARGIN = 1e-6
 #: The arrival projection keeps way-points this fraction of the area's larger side inside the
 #: area, so that ``q + v delta`` never lands a rounding error outside it (and gets clipped).
 AREA_MARGIN = 1e-9
+#: Cutting planes of the robust covert projection (warden_radius > 0) before its final scaling.
+_EXCHANGE_STEPS = 8
 #: The projections of the feasible layer, in the order they apply.
 LAYER_STEPS = ("interference", "covert", "arrival")
 
@@ -258,6 +261,33 @@ def project_onto_slab(w: Array, a: Array, bound: Array, xp: Any = None) -> Array
     # 1 - bound/|s| where |s| > bound, else 0 (the max keeps 0/0 away from the unused branch)
     shrink = xp.where(modulus > bound, 1.0 - bound / xp.maximum(modulus, bound + 1e-300), 0.0)
     return w - (shrink * s / (xp.real(a) ** 2 + xp.imag(a) ** 2).sum(-1))[..., None] * a
+
+
+def project_onto_slabs(w: Array, a: Array, bound: Array, xp: Any = None, sweeps: int = 100, tol: float = 1e-12) -> Array:
+    """Closest point to ``w`` (..., N) of the intersection of the slabs ``{|a_k^H w| <= bound_k}``,
+    ``a`` (..., K, N), ``bound`` (..., K): Dykstra's alternating projections (exact slab
+    projections, :func:`project_onto_slab`; converges to the closest point of the intersection),
+    at most ``sweeps`` sweeps, stopping once every slab holds to ``tol`` (relative).  A last scaling
+    ``w <- w min_k(1, bound_k/|a_k^H w|)`` makes the result lie in every slab exactly (the origin is
+    in all of them).  Identity on a point inside the intersection.
+    """
+    xp = namespace(xp, w)
+    k = a.shape[-2]
+    modulus = xp.abs((xp.conj(a) * w[..., None, :]).sum(-1))
+    if bool(xp.all(modulus <= bound)):
+        return w
+    x = w
+    increments = [xp.zeros_like(w) for _ in range(k)]
+    for _ in range(sweeps):
+        for i in range(k):
+            y = x + increments[i]
+            x = project_onto_slab(y, a[..., i, :], bound[..., i], xp)
+            increments[i] = y - x
+        modulus = xp.abs((xp.conj(a) * x[..., None, :]).sum(-1))
+        if bool(xp.all(modulus <= bound * (1.0 + tol))):
+            break
+    scale = xp.min(xp.where(modulus > bound, bound / xp.maximum(modulus, 1e-300), 1.0), axis=-1)
+    return x * scale[..., None]
 
 
 def project_velocity_reachable(
@@ -442,15 +472,54 @@ class FeasibleLayer:
             arrival="arrival" in chosen,
         )
 
+    def robust_covert(self, system: Any, uav_xy: Array, antenna_x: Array, w_c: Array, w_e: Array, xp: Any) -> Array:
+        """Closest ``w_c`` covert for every Warden position in the disc (``warden_radius > 0``).
+
+        The set is an intersection of infinitely many slabs, one per cosine of the disc (each
+        ``{|a(c)^H w_c|^2 <= rho_max (1-m) (|a(c)^H w_e|^2 + sigma^2/g_max)}``, see
+        :func:`uavma.physics.worst_warden`).  An exchange (cutting-plane) method finds it: locate the
+        worst cosine of the current ``w_c``, add its slab, project the original ``w_c`` onto the
+        slabs found so far (:func:`project_onto_slabs`), until every position is covert; a final
+        scaling of ``w_c`` (rho scales with its square) covers what the iterations left.
+        """
+        from uavma.physics import warden_disc, worst_warden
+
+        g_max, _, _ = warden_disc(system, uav_xy, xp)
+        found: list[Array] = []
+        out = w_c
+        for _ in range(_EXCHANGE_STEPS):
+            rho, worst = worst_warden(system, uav_xy, antenna_x, out, w_e, xp)
+            if bool(xp.all(rho <= self.rho_target * (1.0 + 1e-9))):
+                return out
+            found.append(worst)
+            views = steering_vector(antenna_x, xp.stack(found, axis=-1), self.wavelength, xp)  # (..., J, N)
+            masking = xp.abs((xp.conj(views) * w_e[..., None, :]).sum(-1)) ** 2
+            bound = xp.sqrt(self.rho_target * (masking + (self.noise_w / g_max)[..., None]))
+            out = project_onto_slabs(w_c, views, bound, xp)
+        rho, _ = worst_warden(system, uav_xy, antenna_x, out, w_e, xp)
+        return out * xp.sqrt(xp.minimum(self.rho_target / xp.maximum(rho, 1e-300), 1.0))[..., None]
+
     def reach_radius(self, slots_after: Array) -> Array:
         """How far from the destination the next way-point may be with ``slots_after`` slots left after it (m)."""
         return slots_after * (self.max_speed * self.slot_duration) + self.final_radius
 
     def __call__(
-        self, act: PhysicalAction, uav_xy: Array, slots_after: Array, gain: Array, cosine: Array, xp: Any = None
+        self,
+        act: PhysicalAction,
+        uav_xy: Array,
+        slots_after: Array,
+        gain: Array,
+        cosine: Array,
+        xp: Any = None,
+        system: Any = None,
     ) -> tuple[PhysicalAction, LayerMoves]:
         """Apply the layer to ``act`` taken at ``uav_xy`` (..., 2) with ``slots_after`` (...,) slots
-        left after this one; ``gain, cosine = physics.geometry(system, uav_xy)`` (..., E)."""
+        left after this one; ``gain, cosine = physics.geometry(system, uav_xy)`` (..., E).
+
+        With ``system`` (the :class:`~uavma.physics.SystemModel`) and ``scenario.warden_radius >
+        0``, ``w_c`` is projected onto the precoders covert for every Warden position of the disc
+        (:meth:`robust_covert`) instead of onto the nominal Warden's slab.
+        """
         xp = namespace(xp, uav_xy)
         c, w = self.covert_index, self.warden_index
         # unit-modulus steering vectors of the covert user and the Warden: (..., 2, N)
@@ -462,7 +531,10 @@ class FeasibleLayer:
         if self.interference:
             w_e = project_onto_complement(act.w_e, a_c, xp)
             moved_e = _norm_c(w_e - act.w_e, xp)
-        if self.covert:
+        if self.covert and system is not None and system.warden_radius > 0:
+            w_c = self.robust_covert(system, uav_xy, act.antenna_x, act.w_c, w_e, xp)
+            moved_c = _norm_c(w_c - act.w_c, xp)
+        elif self.covert:
             # |h_w^H w|^2 = g_w |a_w^H w|^2: the slab in the unit-modulus a_w with bound / sqrt(g_w)
             leak_e = xp.abs((xp.conj(a_w) * w_e).sum(-1)) ** 2
             bound = xp.sqrt(self.rho_target * (leak_e + self.noise_w / gain[..., w]))
@@ -497,7 +569,7 @@ def feasible_plan(config: Config, velocity: Any, w_c: Any, w_e: Any, antenna_x: 
     out, moves = [], []
     for t in range(s.slots):
         act = PhysicalAction(np.asarray(velocity[t], np.float64), np.asarray(w_c[t], np.complex128), np.asarray(w_e[t], np.complex128), np.asarray(antenna_x[t], np.float64))
-        act, moved = layer(act, q, s.slots - t - 1, *geometry(system, q, xp=np), xp=np)
+        act, moved = layer(act, q, s.slots - t - 1, *geometry(system, q, xp=np), xp=np, system=system)
         q = q + act.velocity * s.slot_duration
         out.append(act)
         moves.append(moved)

@@ -52,9 +52,10 @@ class Episode:
     objective: float = float("nan")
 
 
-def run_episode(env: Any, policy: Policy, seed: int | None = None) -> Episode:
-    """Run one full episode of a CovertWPT environment (raw or wrapped) with ``policy``."""
-    obs, _ = env.reset(seed=seed)
+def run_episode(env: Any, policy: Policy, seed: int | None = None, options: dict[str, Any] | None = None) -> Episode:
+    """Run one full episode of a CovertWPT environment (raw or wrapped) with ``policy``;
+    ``options`` go to ``reset`` (e.g. ``{"layout": layout}``)."""
+    obs, _ = env.reset(seed=seed, options=options)
     infos, rewards = [], []
     done = False
     while not done:
@@ -67,7 +68,8 @@ def run_episode(env: Any, policy: Policy, seed: int | None = None) -> Episode:
     w_c = np.array([i["w_c"] for i in infos])
     w_e = np.array([i["w_e"] for i in infos])
     antenna_x = np.array([i["antenna_x"] for i in infos])
-    plan = evaluate_plan(base.config, velocity, w_c, w_e, antenna_x)
+    config = getattr(base, "episode_config", base.config)  # with this episode's layout
+    plan = evaluate_plan(config, velocity, w_c, w_e, antenna_x)
     return Episode(
         metrics=infos[-1]["episode_metrics"],
         rewards=np.asarray(rewards),
@@ -76,7 +78,7 @@ def run_episode(env: Any, policy: Policy, seed: int | None = None) -> Episode:
         w_e=w_e,
         antenna_x=antenna_x,
         plan=plan,
-        objective=plan_objective(base.config, plan),
+        objective=plan_objective(config, plan),
     )
 
 

@@ -36,7 +36,7 @@ def _register() -> None:
     # later capabilities register here too (train, reproduce, plot, plan, sweep)
     import importlib
 
-    for name in ("train", "reproduce", "plot", "plan", "sweep"):
+    for name in ("train", "reproduce", "plot", "plan", "sweep", "generalize", "animate"):
         try:
             module = importlib.import_module(f"uavma.cli.{name}")
         except ModuleNotFoundError as exc:

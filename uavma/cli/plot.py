@@ -12,9 +12,23 @@ __all__ = ["COMMANDS"]
 @click.command()
 @click.argument("run_dirs", nargs=-1, required=True, type=click.Path(exists=True, file_okay=False, path_type=Path))
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None, help="Where to write the figures (default: DIR/figures for one reproduction folder, else ./figures).")
-def plot(run_dirs: tuple[Path, ...], out: Path | None) -> None:
+@click.option("--beam-map-slots", default=None, metavar="T1,T2,...", help="Instead: the beam-map figure of these slots (0-based) of one mission folder (a plan, a run, an evaluation).")
+def plot(run_dirs: tuple[Path, ...], out: Path | None, beam_map_slots: str | None) -> None:
     """Redraw the figures from RUN_DIRS: reproduction folders or single training/planner runs. No retraining."""
     from uavma.cli import UserError
+
+    if beam_map_slots is not None:
+        from uavma.experiments.beams import plot_beam_map
+
+        if len(run_dirs) != 1:
+            raise UserError("--beam-map-slots: give exactly one mission folder")
+        try:
+            slots = [int(t) for t in beam_map_slots.split(",") if t.strip()]
+        except ValueError:
+            raise UserError(f"--beam-map-slots: expected integers like 0,10,20, got {beam_map_slots!r}") from None
+        for path in plot_beam_map(run_dirs[0], slots, out or Path("figures")):
+            click.echo(str(path))
+        return
     from uavma.config import Config
     from uavma.experiments.plots import plot_all
     from uavma.experiments.report import write_outputs

@@ -34,7 +34,7 @@ class Job:
     config: dict[str, Any] = field(default_factory=dict, hash=False, compare=False)  # overrides of the preset (Config.to_dict())
     planner_restarts: int | None = None  # None: the planner's defaults
     planner_iterations: int | None = None
-    layer: str = ""  # action layer of the run ("" when it does not apply: the Planner, sweeps)
+    tag: str = ""  # what tells this job from others of its method (a reproduction: the action layer)
 
     @property
     def label(self) -> str:
@@ -42,8 +42,8 @@ class Job:
 
     @property
     def group(self) -> str:
-        """The method, and its action layer when the experiment has several."""
-        return f"{self.method}/{self.layer}" if self.layer else self.method
+        """The method, with its tag when it has one (progress display)."""
+        return f"{self.method}/{self.tag}" if self.tag else self.method
 
     @property
     def trains(self) -> bool:

@@ -192,3 +192,83 @@ def plot_all(groups: dict[str, list[RunRecord]], out_dir: str | Path, config: Co
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     return [*plot_approaches(groups, out, tag), *plot_training(groups, out, tag=tag), *plot_trajectory(groups, out, config, tag)]
+
+
+#: Colours of the generalization policies (the methods' own where they are one).
+_POLICY_STYLE = {
+    "MoE-SAC": ("#D55E00", "o"),
+    "SAC": ("#0072B2", "s"),
+    "MoE-SAC (preset)": ("#E69F00", "D"),
+    "FT": ("#56B4E9", "P"),
+    "Random": ("#7F7F7F", "x"),
+    "Planner": ("#000000", "*"),
+}
+
+
+def _draw_layout(ax: Any, config: Config, layout: Any) -> None:
+    """Area, IoT nodes, covert user, Warden (with its uncertainty disc), start and destination."""
+    s = config.scenario
+    x0, x1, y0, y1 = s.area
+    ax.add_patch(plt.Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, linewidth=0.6, linestyle="--", color="grey"))
+    nodes = np.asarray(layout.iot_nodes)
+    ax.scatter(nodes[:, 0], nodes[:, 1], marker="^", s=22, color="#009E73", edgecolor="black", linewidth=0.4, zorder=5, label="IoT nodes")
+    ax.scatter(*layout.covert_user, marker="*", s=60, color="#0072B2", edgecolor="black", linewidth=0.4, zorder=5, label="covert user")
+    ax.scatter(*layout.warden, marker="X", s=40, color="#D00000", edgecolor="black", linewidth=0.4, zorder=5, label="Warden")
+    if s.warden_radius > 0:
+        ax.add_patch(plt.Circle(layout.warden, s.warden_radius, fill=True, alpha=0.15, color="#D00000", linewidth=0))
+    ax.scatter(*s.start, marker="o", s=24, color="white", edgecolor="black", zorder=5, label="start")
+    ax.scatter(*s.destination, marker="s", s=24, color="black", zorder=5, label="destination")
+    ax.add_patch(plt.Circle(s.destination, s.arrival_radius, fill=False, linewidth=0.5, color="black"))
+    ax.set_xlim(x0 - 0.03 * (x1 - x0), x1 + 0.03 * (x1 - x0))
+    ax.set_ylim(y0 - 0.03 * (y1 - y0), y1 + 0.03 * (y1 - y0))
+    ax.set_aspect("equal")
+
+
+def plot_generalization(out_dir: Path, rows: list[dict[str, Any]], config: Config, layouts: int) -> list[Path]:
+    """``objective_vs_planner`` (each policy's objective against the Planner's, per held-out layout)
+    and ``trajectories`` (four held-out layouts with every policy's path) into ``out_dir/figures``."""
+    from uavma.layout import heldout_layouts
+
+    figures = Path(out_dir) / "figures"
+    figures.mkdir(parents=True, exist_ok=True)
+    written = []
+    with plt.rc_context(_STYLE):
+        fig, ax = plt.subplots(figsize=(3.8, 3.4))
+        ref = [r["planner_objective"] for r in rows]
+        lo, hi = min(ref + [r["objective"] for r in rows]), max(ref)
+        line = np.linspace(min(0.0, lo), hi, 2)
+        ax.plot(line, line, "--", color="black", linewidth=0.7, label="= Planner")
+        ax.plot(line, 0.8 * line, ":", color="black", linewidth=0.7, label="0.8 × Planner")
+        for name in dict.fromkeys(r["policy"] for r in rows):
+            if name == "Planner":
+                continue
+            color, marker = _POLICY_STYLE.get(name, ("#333333", "."))
+            sel = [r for r in rows if r["policy"] == name]
+            ax.scatter([r["planner_objective"] for r in sel], [r["objective"] for r in sel], color=color, marker=marker, s=16, label=name, alpha=0.85)
+        ax.set_xlabel("Planner's objective on the layout")
+        ax.set_ylabel("policy's objective")
+        ax.set_title(f"{layouts} held-out layouts (feasible layer)")
+        ax.legend(loc="best", fontsize=6)
+        written += _save(fig, figures, "objective_vs_planner")
+
+        shown = heldout_layouts(config.with_overrides({"scenario.randomize_layout": True}), layouts)[:4]
+        fig, axes = plt.subplots(2, 2, figsize=(6.4, 6.0))
+        for i, (ax, layout) in enumerate(zip(axes.flat, shown)):
+            _draw_layout(ax, config, layout)
+            for name, (color, _) in _POLICY_STYLE.items():
+                folder = Path(out_dir) / ("planner" if name == "Planner" else "evaluations") / ("" if name == "Planner" else f"{_policy_slug(name)}/seed0") / f"layout{i:02d}"
+                path = folder / "trajectory.csv"
+                if not path.exists():
+                    continue
+                xy = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)[:, 1:3]
+                ax.plot(xy[:, 0], xy[:, 1], color=color, linewidth=1.0 if name != "Random" else 0.6, alpha=0.9, label=name)
+            ax.set_title(f"held-out layout {i}")
+        handles, labels = axes.flat[0].get_legend_handles_labels()
+        fig.legend(handles, labels, loc="lower center", ncol=6, frameon=False, fontsize=6, bbox_to_anchor=(0.5, -0.02))
+        fig.tight_layout(rect=(0, 0.04, 1, 1))
+        written += _save(fig, figures, "trajectories")
+    return written
+
+
+def _policy_slug(name: str) -> str:
+    return name.lower().replace("-", "_").replace(" ", "_").replace("(", "").replace(")", "")

@@ -1,0 +1,96 @@
+"""``uavma generalize`` at a tiny budget, and seeing a mission (beam maps, ``uavma animate``)."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from uavma import Config, ConfigError
+from uavma.cli import main
+from uavma.experiments.beams import beam_maps, load_mission
+from uavma.experiments.generalize import POLICIES, generalize
+from uavma.layout import heldout_layouts
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("gen") / "g"
+    generalize(out, mode="quick", episodes=2, layouts=2, planner_restarts=1, planner_iterations=40, jobs=2, progress=False)
+    return out
+
+
+@pytest.mark.slow
+def test_tiny_generalization_writes_tables_figures_and_report(tiny: Path) -> None:
+    with (tiny / "layouts.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    names = [p.name for p in POLICIES] + ["Planner"]
+    assert sorted({(r["policy"], r["layout"]) for r in rows}) == sorted((n, str(i)) for n in names for i in range(2))
+    layouts = heldout_layouts(Config().with_overrides({"scenario.randomize_layout": True}), 2)
+    for r in rows:
+        i = int(r["layout"])
+        planner = json.loads((tiny / "planner" / f"layout{i:02d}" / "metrics.json").read_text())
+        assert float(r["planner_objective"]) == pytest.approx(planner["objective"])
+        if float(r["planner_objective"]) > 0:
+            assert float(r["fraction_of_planner"]) == pytest.approx(float(r["objective"]) / planner["objective"])
+        if r["policy"] != "Planner":
+            # the feasible layer: every mission covert and arriving, whatever the (untrained) policy does
+            assert float(r["covert_violations"]) == 0 and float(r["reached"]) == 1
+            saved = json.loads((tiny / "evaluations" / r["policy"].lower().replace("-", "_").replace(" ", "_").replace("(", "").replace(")", "") / "seed0" / f"layout{i:02d}" / "metrics.json").read_text())
+            assert saved["layout_positions"]["warden"] == list(layouts[i].warden)
+        if r["policy"] not in ("Random", "Planner"):
+            assert 0 < float(r["decision_ms"]) < 1000
+    for name in ("objective_vs_planner", "trajectories"):
+        assert (tiny / "figures" / f"{name}.png").stat().st_size > 1000
+    report = (tiny / "report.md").read_text()
+    assert "## Targets" in report and "| policy | missions |" in report
+
+
+@pytest.mark.slow
+def test_generalization_resumes_without_redoing_work(tiny: Path) -> None:
+    marker = tiny / "evaluations" / "sac" / "seed0" / "layout01" / "metrics.json"
+    before = (marker.stat().st_mtime_ns, (tiny / "runs" / "sac" / "seed0" / "progress.csv").stat().st_mtime_ns)
+    report = (tiny / "report.md").read_text().split("## Summary")[1]
+    generalize(tiny, mode="quick", episodes=2, layouts=2, planner_restarts=1, planner_iterations=40, jobs=2, progress=False)
+    assert (marker.stat().st_mtime_ns, (tiny / "runs" / "sac" / "seed0" / "progress.csv").stat().st_mtime_ns) == before
+    assert (tiny / "report.md").read_text().split("## Summary")[1] == report
+    with pytest.raises(ConfigError, match="another budget or config"):
+        generalize(tiny, mode="quick", episodes=3, layouts=2, planner_restarts=1, planner_iterations=40, jobs=2, progress=False)
+
+
+@pytest.mark.slow
+def test_beam_maps_are_the_physics_received_power(tiny: Path) -> None:
+    mission = load_mission(tiny / "planner" / "layout00")
+    assert mission.config.scenario.warden == heldout_layouts(Config().with_overrides({"scenario.randomize_layout": True}), 2)[0].warden
+    t = 7
+    energy, covert = beam_maps(mission, t)
+    # one grid point by hand: h = sqrt(beta0 / d^2) exp(j 2 pi / lambda x c), c = horizontal / d (paper)
+    s = mission.config.scenario
+    q = np.asarray(s.start) + mission.velocity[:t].sum(axis=0) * s.slot_duration
+    n = energy.shape[0]
+    i, j = 20, 45
+    p = np.array([np.linspace(0, 300, n)[j], np.linspace(0, 300, n)[i]])
+    horizontal = np.hypot(*(p - q))
+    d = math.hypot(horizontal, s.altitude)
+    h = math.sqrt(1e-4 / d**2) * np.exp(1j * 2 * np.pi / 0.125 * mission.antenna_x[t] * horizontal / d)
+    assert energy[i, j] == pytest.approx(abs(np.vdot(h, mission.w_e[t])) ** 2, rel=1e-9)
+    assert covert[i, j] == pytest.approx(abs(np.vdot(h, mission.w_c[t])) ** 2, rel=1e-9)
+
+
+@pytest.mark.slow
+def test_animate_writes_one_frame_per_slot_and_rejects_bad_output(tiny: Path, tmp_path: Path, capsys) -> None:
+    from PIL import Image
+
+    gif = tmp_path / "mission.gif"
+    assert main(["animate", str(tiny / "planner" / "layout01"), "--out", str(gif)]) == 0
+    with Image.open(gif) as image:
+        assert image.n_frames == 40
+    assert main(["animate", str(tiny / "planner" / "layout01"), "--out", str(tmp_path / "m.mp4")]) == 2
+    assert "--out: must end in .gif" in capsys.readouterr().err
+    assert main(["plot", str(tiny / "planner" / "layout01"), "--beam-map-slots", "0,39", "--out", str(tmp_path / "bm")]) == 0
+    assert (tmp_path / "bm" / "beam_map.png").exists()
+    assert main(["plot", str(tiny / "planner" / "layout01"), "--beam-map-slots", "40", "--out", str(tmp_path / "bm")]) == 2

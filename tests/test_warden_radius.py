@@ -1,0 +1,127 @@
+"""An uncertain Warden (SPEC §10, scenario.warden_radius): covertness for every position in the disc."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+import uavma
+from uavma import Config
+from uavma.env import CovertWPTEnv
+from uavma.physics import SystemModel, beam_gains, geometry, max_covert_ratio, slot_metrics, steering_phase, warden_disc, worst_warden
+from uavma.projection import ActionProjection, FeasibleLayer, PhysicalAction
+from uavma.rollout import run_episode
+
+RHO_MAX = max_covert_ratio(0.1)
+
+
+def _disc_points(config: Config, rng: np.random.Generator, count: int) -> np.ndarray:
+    radius = config.scenario.warden_radius
+    r = radius * np.sqrt(rng.uniform(0, 1, count))
+    theta = rng.uniform(0, 2 * np.pi, count)
+    return np.asarray(config.scenario.warden) + np.stack([r * np.cos(theta), r * np.sin(theta)], axis=1)
+
+
+def _probe(system: SystemModel, points: np.ndarray) -> SystemModel:
+    """A system whose entities are Wardens at ``points`` (the disc may reach outside the area)."""
+    return dataclasses.replace(system, entity_xy=points, exponent=np.full(len(points), system.exponent[system.warden_index]))
+
+
+def _dense_rho(config: Config, q: np.ndarray, antenna_x, w_c, w_e, rng: np.random.Generator, count: int = 20_000) -> np.ndarray:
+    """The Warden's rho at ``count`` random positions of its disc: a dense check, with the physics'
+    own geometry of each position (nothing of worst_warden's bound)."""
+    system = SystemModel.from_config(config)
+    gain, cosine = geometry(_probe(system, _disc_points(config, rng, count)), q, xp=np)
+    g_c, g_e = beam_gains(gain, steering_phase(antenna_x, cosine, system.wavelength), w_c, w_e, xp=np)
+    return g_c / (g_e + system.noise_w)
+
+
+@pytest.mark.parametrize("steering", ["paper", "ula"])
+def test_disc_bounds_hold_at_every_position(steering) -> None:
+    config = Config().with_overrides({"scenario.warden_radius": 30.0, "radio.steering": steering})
+    system = SystemModel.from_config(config)
+    rng = np.random.default_rng(0)
+    for q in rng.uniform(0, 300, (20, 2)):
+        g_max, lo, hi = warden_disc(system, q, xp=np)
+        gain, cosine = geometry(_probe(system, _disc_points(config, rng, 5000)), q, xp=np)
+        assert gain.max() <= g_max * (1 + 1e-12)
+        assert cosine.min() >= lo and cosine.max() <= hi
+
+
+def test_radius_zero_is_the_nominal_warden() -> None:
+    config = Config()
+    system = SystemModel.from_config(config)
+    rng = np.random.default_rng(1)
+    q = np.array([210.0, 60.0])
+    x = np.arange(5) * 0.0625
+    w_c, w_e = rng.normal(size=(2, 5)) + 1j * rng.normal(size=(2, 5))
+    rho, cosine = worst_warden(system, q, x, w_c, w_e, xp=np)
+    slot = slot_metrics(system, q, x, w_c, w_e, np.zeros(2), xp=np)
+    assert rho == pytest.approx(float(slot.warden_ratio), rel=1e-12)
+    assert cosine == pytest.approx(geometry(system, q, xp=np)[1][system.warden_index], rel=1e-15)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_worst_case_bounds_a_dense_check_of_the_disc(seed) -> None:
+    config = Config().with_overrides({"scenario.warden_radius": [5.0, 20.0, 50.0][seed % 3], "radio.steering": ["paper", "ula"][seed % 2]})
+    system = SystemModel.from_config(config)
+    rng = np.random.default_rng(seed)
+    q = rng.uniform(150, 300, 2)
+    x = np.arange(5) * 0.2 + rng.uniform(0, 0.05, 5)
+    w_c, w_e = rng.normal(size=(2, 5)) + 1j * rng.normal(size=(2, 5))
+    rho, _ = worst_warden(system, q, x, w_c, w_e, xp=np)
+    dense = _dense_rho(config, q, x, w_c, w_e, rng)
+    assert dense.max() <= rho * (1 + 1e-9)
+
+
+def test_a_null_at_the_nominal_warden_is_not_covert_for_a_disc() -> None:
+    nominal = Config().with_overrides({"action.layer": "feasible"})
+    robust = nominal.with_overrides({"scenario.warden_radius": 20.0})
+    env = CovertWPTEnv(nominal)
+    rng = np.random.default_rng(3)
+    episode = run_episode(env, lambda obs: rng.uniform(-1, 1, 27))
+    assert uavma.evaluate_plan(nominal, **episode.plan_arrays()).covert_violations == 0
+    assert uavma.evaluate_plan(robust, **episode.plan_arrays()).covert_violations > 0
+
+
+@pytest.mark.parametrize("radius", [5.0, 30.0])
+def test_feasible_layer_is_covert_over_the_whole_disc(radius) -> None:
+    config = Config().with_overrides({"action.layer": "feasible", "scenario.warden_radius": radius})
+    env = CovertWPTEnv(config)
+    rng = np.random.default_rng(int(radius))
+    episode = run_episode(env, lambda obs: rng.uniform(-1, 1, 27), seed=0)
+    assert episode.metrics["covert_violations"] == 0 and episode.plan.feasible
+    for t in range(0, 40, 3):
+        dense = _dense_rho(config, episode.plan.position[t, :2], episode.antenna_x[t], episode.w_c[t], episode.w_e[t], rng, 20_000)
+        assert dense.max() <= RHO_MAX
+
+
+@settings(max_examples=25, deadline=None)
+@given(y=arrays(np.float64, (27,), elements=st.floats(-1, 1, width=64)), x=st.floats(0, 300), yy=st.floats(0, 300))
+def test_robust_covert_projection_is_identity_inside_and_idempotent(y, x, yy) -> None:
+    config = Config().with_overrides({"action.layer": "feasible", "scenario.warden_radius": 20.0})
+    system = SystemModel.from_config(config)
+    q = np.array([x, yy])
+    gain, cosine = geometry(system, q, xp=np)
+    layer = FeasibleLayer.from_config(config, ("covert",))
+    act = ActionProjection.from_config(config)(y)
+    once, _ = layer(act, q, 39, gain, cosine, system=system)
+    rho, _ = worst_warden(system, q, once.antenna_x, once.w_c, once.w_e, xp=np)
+    assert rho <= RHO_MAX
+    twice, moved = layer(once, q, 39, gain, cosine, system=system)
+    np.testing.assert_array_equal(twice.w_c, once.w_c)
+    assert moved.covert == 0.0
+    # a precoder that sends nothing covertly is covert everywhere: left alone
+    silent = PhysicalAction(act.velocity, np.zeros(5, complex), act.w_e, act.antenna_x)
+    out, moved = layer(silent, q, 39, gain, cosine, system=system)
+    np.testing.assert_array_equal(out.w_c, silent.w_c) and moved.covert == 0.0
+
+
+def test_warden_radius_config_errors() -> None:
+    with pytest.raises(uavma.ConfigError, match=r"scenario\.warden_radius: must be >= 0 m"):
+        Config().with_overrides({"scenario.warden_radius": -1})

@@ -1,0 +1,379 @@
+"""``uavma generalize``: one policy for any mission, measured on layouts it has never seen.
+
+Trains, under the feasible action layer, MoE-SAC, SAC and FT on randomized layouts
+(``scenario.randomize_layout: true``) and MoE-SAC on the config's own layout only ("preset"), then
+evaluates every final deterministic policy on the held-out layouts (:func:`uavma.layout.heldout_layouts`)
+against the Planner run on each of them, and the Random baseline.
+
+Layout of the output folder::
+
+    DIR/generalize.json                  budget, config, timings
+    DIR/runs/<policy>/seed<k>/           training runs (uavma.training)
+    DIR/planner/layout<ii>/              the Planner's plan of held-out layout ii
+    DIR/evaluations/<policy>/seed<k>/layout<ii>/   each policy's episode on layout ii (metrics, plan, trajectory)
+    DIR/layouts.csv                      one row per layout, policy and seed
+    DIR/summary.csv, summary.md, report.md
+    DIR/figures/{objective_vs_planner,trajectories}.{png,pdf}
+
+Like ``uavma reproduce``: finished work is reused, interrupted runs resume, every file is written
+atomically, one progress bar covers the trainings and plans.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from uavma._io import atomic_write_json, atomic_write_text
+from uavma.config import Config, ConfigError
+from uavma.layout import HELDOUT_NAME, heldout_layouts, with_layout
+
+__all__ = ["GeneralizeBudget", "QUICK", "FULL", "POLICIES", "generalize", "Policy"]
+
+
+@dataclass(frozen=True)
+class GeneralizeBudget:
+    mode: str
+    seeds: int
+    episodes: int
+    layouts: int
+    planner_restarts: int | None  # None: the Planner's default
+    planner_iterations: int | None = None
+
+
+QUICK = GeneralizeBudget("quick", seeds=1, episodes=150, layouts=20, planner_restarts=1, planner_iterations=500)
+FULL = GeneralizeBudget("full", seeds=1, episodes=1000, layouts=20, planner_restarts=4)
+
+
+@dataclass(frozen=True)
+class Policy:
+    name: str  # as in the tables
+    method: str  # the method of uavma.experiments.methods that trains it
+    randomized: bool  # trained on random layouts (else on the config's own layout)
+
+    @property
+    def slug(self) -> str:
+        from uavma.experiments.plots import _policy_slug
+
+        return _policy_slug(self.name)
+
+
+POLICIES: tuple[Policy, ...] = (
+    Policy("MoE-SAC", "MoE-SAC", True),
+    Policy("SAC", "SAC", True),
+    Policy("MoE-SAC (preset)", "MoE-SAC", False),
+    Policy("FT", "FT", True),
+    Policy("Random", "Random", True),
+)
+#: Random episodes per held-out layout (Random has no deterministic policy).
+RANDOM_EPISODES = 5
+
+
+def _configs(config: Config) -> tuple[Config, Config]:
+    """(randomized, preset) training configs: the feasible layer, with and without random layouts."""
+    feasible = config.with_overrides({"action.layer": "feasible"})
+    return feasible.with_overrides({"scenario.randomize_layout": True}), feasible.with_overrides({"scenario.randomize_layout": False})
+
+
+def _jobs(out: Path, budget: GeneralizeBudget, config: Config) -> list[Any]:
+    from uavma.experiments.jobs import Job
+
+    randomized, preset = _configs(config)
+    jobs = []
+    for policy in POLICIES:
+        if policy.method == "Random":
+            continue
+        cfg = randomized if policy.randomized else preset
+        for seed in range(budget.seeds):
+            jobs.append(Job(policy.method, seed, budget.episodes, str(out / "runs" / policy.slug / f"seed{seed}"), cfg.to_dict(), tag=policy.name if policy.name != policy.method else ""))
+    for i, layout in enumerate(heldout_layouts(randomized, budget.layouts)):
+        cfg = with_layout(preset, layout)
+        jobs.append(Job("Planner", 0, 0, str(out / "planner" / f"layout{i:02d}"), cfg.to_dict(), budget.planner_restarts, budget.planner_iterations, tag=f"layout{i:02d}"))
+    return jobs
+
+
+def _decision_ms(policy: Any, observations: list[np.ndarray], repeats: int = 3) -> float:
+    """Wall time (ms) the policy takes to decide a whole mission (one call per slot), best of ``repeats``."""
+    best = math.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for obs in observations:
+            policy(obs)
+        best = min(best, time.perf_counter() - t0)
+    return 1e3 * best
+
+
+def _evaluate(out: Path, budget: GeneralizeBudget, config: Config, progress: bool) -> list[dict[str, Any]]:
+    """Every policy on every held-out layout (reusing saved evaluations); one row each."""
+    import torch
+    from tqdm.auto import tqdm
+
+    from uavma.baselines import RandomPolicy
+    from uavma.env import CovertWPTEnv
+    from uavma.rollout import run_episode, save_episode
+    from uavma.training import load_policy
+
+    randomized, _ = _configs(config)
+    layouts = heldout_layouts(randomized, budget.layouts)
+    planner = [json.loads((out / "planner" / f"layout{i:02d}" / "metrics.json").read_text()) for i in range(len(layouts))]
+    cases = [(p, s) for p in POLICIES for s in range(budget.seeds)]
+    rows: list[dict[str, Any]] = []
+    previous = torch.get_num_threads()
+    torch.set_num_threads(1)  # decision times are for one core
+    try:
+        with tqdm(total=len(cases) * len(layouts), desc="evaluate", unit="mission", disable=not progress, dynamic_ncols=True) as bar:
+            for policy, seed in cases:
+                if policy.method == "Random":
+                    variant, act = "full", None
+                else:
+                    _, variant, act = load_policy(out / "runs" / policy.slug / f"seed{seed}")
+                env = CovertWPTEnv(randomized, variant)
+                for i, layout in enumerate(layouts):
+                    where = out / "evaluations" / policy.slug / f"seed{seed}" / f"layout{i:02d}"
+                    if (where / "metrics.json").exists():
+                        metrics = json.loads((where / "metrics.json").read_text())
+                    else:
+                        options = {"layout": layout}
+                        if act is None:
+                            rand = RandomPolicy(env.action_space, seed=1000 * seed + i)
+                            episodes = [run_episode(env, rand, options=options) for _ in range(RANDOM_EPISODES)]
+                            episode, decision = episodes[0], math.nan
+                            mean = {k: float(np.mean([e.metrics[k] for e in episodes])) for k in episodes[0].metrics}
+                            mean["objective"] = float(np.mean([e.objective for e in episodes]))
+                        else:
+                            observations: list[np.ndarray] = []
+                            recording = lambda obs: (observations.append(obs), act(obs))[1]  # noqa: E731
+                            episode = run_episode(env, recording, options=options)
+                            decision = _decision_ms(act, observations)
+                            mean = {**episode.metrics, "objective": episode.objective}
+                        extra = {"policy": policy.name, "seed": seed, "layout": i, "layout_set": HELDOUT_NAME, "layout_positions": layout.to_dict(),
+                                 "decision_ms": decision, **mean}
+                        save_episode(episode, where, extra)
+                        metrics = json.loads((where / "metrics.json").read_text())
+                    ref = float(planner[i]["objective"])
+                    rows.append(
+                        {
+                            "layout": i,
+                            "policy": policy.name,
+                            "seed": seed,
+                            "objective": float(metrics["objective"]),
+                            "planner_objective": ref,
+                            "fraction_of_planner": float(metrics["objective"]) / ref if ref > 0 else math.nan,
+                            "reward": float(metrics["reward"]),
+                            "harvested_energy_uJ": 1e6 * float(metrics["harvested_energy_J"]),
+                            "covert_sum_rate": float(metrics["covert_sum_rate"]),
+                            "propulsion_energy_kJ": 1e-3 * float(metrics["propulsion_energy_J"]),
+                            "covert_violations": float(metrics["covert_violations"]),
+                            "reached": float(metrics["reached"]),
+                            "decision_ms": float(metrics.get("decision_ms", math.nan)),
+                        }
+                    )
+                    bar.update(1)
+    finally:
+        torch.set_num_threads(previous)
+    for i, p in enumerate(planner):
+        rows.append(
+            {
+                "layout": i, "policy": "Planner", "seed": 0, "objective": float(p["objective"]), "planner_objective": float(p["objective"]),
+                "fraction_of_planner": 1.0 if float(p["objective"]) > 0 else math.nan, "reward": float(p["reward"]),
+                "harvested_energy_uJ": 1e6 * float(p["harvested_energy_J"]), "covert_sum_rate": float(p["covert_sum_rate"]),
+                "propulsion_energy_kJ": 1e-3 * float(p["propulsion_energy_J"]), "covert_violations": float(p["covert_violations"]),
+                "reached": float(p["reached"]), "decision_ms": 1e3 * float(p["wall_s"]),
+            }
+        )
+    return rows
+
+
+def summarize(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per policy, over layouts (and seeds): mean objective and fraction of the Planner's, total
+    violations, arrivals, mean decision time."""
+    out = []
+    for name in dict.fromkeys(r["policy"] for r in rows):
+        sel = [r for r in rows if r["policy"] == name]
+        frac = [r["fraction_of_planner"] for r in sel if math.isfinite(r["fraction_of_planner"])]
+        decision = [r["decision_ms"] for r in sel if math.isfinite(r["decision_ms"])]
+        out.append(
+            {
+                "policy": name,
+                "missions": len(sel),
+                "objective_mean": float(np.mean([r["objective"] for r in sel])),
+                "fraction_of_planner_mean": float(np.mean(frac)) if frac else math.nan,
+                "fraction_of_planner_min": float(np.min(frac)) if frac else math.nan,
+                "covert_violations_total": float(np.sum([r["covert_violations"] for r in sel])),
+                "arrivals": int(sum(r["reached"] >= 1.0 for r in sel)),
+                "covert_sum_rate_mean": float(np.mean([r["covert_sum_rate"] for r in sel])),
+                "harvested_energy_uJ_mean": float(np.mean([r["harvested_energy_uJ"] for r in sel])),
+                "propulsion_energy_kJ_mean": float(np.mean([r["propulsion_energy_kJ"] for r in sel])),
+                "decision_ms_mean": float(np.mean(decision)) if decision else math.nan,
+            }
+        )
+    return out
+
+
+def _table(rows: list[dict[str, Any]], columns: list[tuple[str, str, str]]) -> str:
+    lines = ["| " + " | ".join(title for _, title, _ in columns) + " |", "|" + "---|" * len(columns)]
+    for r in rows:
+        cells = []
+        for key, _, fmt in columns:
+            v = r[key]
+            cells.append(("–" if isinstance(v, float) and not math.isfinite(v) else format(v, fmt)) if fmt else str(v))
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+_SUMMARY_COLUMNS = [
+    ("policy", "policy", ""),
+    ("missions", "missions", ""),
+    ("objective_mean", "objective (mean)", ".3g"),
+    ("fraction_of_planner_mean", "fraction of Planner's (mean over layouts)", ".3f"),
+    ("fraction_of_planner_min", "(worst layout)", ".3f"),
+    ("covert_violations_total", "covert violations (total)", ".0f"),
+    ("arrivals", "arrivals", ""),
+    ("covert_sum_rate_mean", "covert sum rate", ".4g"),
+    ("harvested_energy_uJ_mean", "harvested energy (µJ)", ".3g"),
+    ("propulsion_energy_kJ_mean", "propulsion (kJ)", ".3g"),
+    ("decision_ms_mean", "decision time per mission (ms)", ".3g"),
+]
+_LAYOUT_COLUMNS = [
+    ("layout", "layout", ""),
+    ("policy", "policy", ""),
+    ("seed", "seed", ""),
+    ("objective", "objective", ".3g"),
+    ("planner_objective", "Planner's", ".3g"),
+    ("fraction_of_planner", "fraction", ".3f"),
+    ("covert_violations", "violations", ".0f"),
+    ("reached", "arrived", ".0f"),
+    ("decision_ms", "decision (ms)", ".3g"),
+]
+
+
+def _targets(summary: list[dict[str, Any]], layouts: int) -> list[tuple[str, bool, str]]:
+    by = {r["policy"]: r for r in summary}
+    moe = by.get("MoE-SAC")
+    if moe is None:
+        return []
+    checks = [
+        ("MoE-SAC (random layouts) averages ≥ 0.8 × the Planner's objective per layout", moe["fraction_of_planner_mean"] >= 0.8, f"{moe['fraction_of_planner_mean']:.3f}"),
+        ("… with 0 covert violations", moe["covert_violations_total"] == 0, f"{moe['covert_violations_total']:.0f}"),
+        (f"… and {layouts}/{layouts} arrivals (per seed)", moe["arrivals"] == moe["missions"], f"{moe['arrivals']}/{moe['missions']}"),
+    ]
+    for other in ("MoE-SAC (preset)", "FT"):
+        if other in by:
+            checks.append((f"… and beats {other} on average", moe["objective_mean"] > by[other]["objective_mean"], f"{moe['objective_mean']:.3g} vs {by[other]['objective_mean']:.3g}"))
+    if "Planner" in by:
+        speedup = by["Planner"]["decision_ms_mean"] / moe["decision_ms_mean"]
+        checks.append(("Decision time for a whole mission ≤ 20 ms on one core", moe["decision_ms_mean"] <= 20.0, f"{moe['decision_ms_mean']:.3g} ms"))
+        checks.append(("… ≥ 10⁴ × faster than the Planner", speedup >= 1e4, f"{speedup:.3g} ×"))
+    return checks
+
+
+def write_outputs(out: Path, config: Config, budget: GeneralizeBudget, record: dict[str, Any], rows: list[dict[str, Any]]) -> None:
+    from uavma.experiments.report import _write_csv
+    from uavma.experiments.plots import plot_generalization
+
+    _write_csv(out / "layouts.csv", rows)
+    summary = summarize(rows)
+    _write_csv(out / "summary.csv", summary)
+    atomic_write_text(out / "summary.md", _table(summary, _SUMMARY_COLUMNS))
+    plot_generalization(out, rows, config, budget.layouts)
+    checks = _targets(summary, budget.layouts)
+    wall = sum(s.get("wall_s", 0.0) for s in record.get("sessions", []))
+    lines = [
+        "# Generalization report",
+        "",
+        f"Mode `--{budget.mode}`: {budget.seeds} seed(s) × {budget.episodes} training episodes per policy under the feasible action layer; "
+        f"{budget.layouts} held-out layouts (`{HELDOUT_NAME}`, never drawn in training); the Planner with "
+        f"{budget.planner_restarts or 'its default'} restart(s) per layout. All SAC variants with the SPEC §7 defaults.",
+        f"Machine: {record.get('machine', '?')}; measured wall time {wall / 60:.1f} min over {len(record.get('sessions', []))} session(s).",
+        "",
+        "Policies: **MoE-SAC**, **SAC** and **FT** (MoE-SAC on the fixed straight trajectory) trained on a new random layout every episode; "
+        "**MoE-SAC (preset)** trained on the config's own layout only; **Random** (mean of "
+        f"{RANDOM_EPISODES} random missions per layout). Decision time: the deterministic policy's 40 decisions of one mission, "
+        "one torch thread (the Planner's: its optimization time).",
+        "",
+        "## Summary",
+        "",
+        _table(summary, _SUMMARY_COLUMNS),
+        "## Targets",
+        "",
+        "| target | met | measured |",
+        "|---|---|---|",
+        *[f"| {text} | {'yes' if ok else '**no**'} | {value} |" for text, ok, value in checks],
+        "",
+        "## Figures",
+        "",
+        "![objective vs Planner](figures/objective_vs_planner.png)",
+        "",
+        "*Each policy's objective against the Planner's on every held-out layout (dashed: equal, dotted: 0.8 ×).*",
+        "",
+        "![trajectories](figures/trajectories.png)",
+        "",
+        "*Trajectories on four held-out layouts.*",
+        "",
+        "## Per layout",
+        "",
+        _table(rows, _LAYOUT_COLUMNS),
+    ]
+    atomic_write_text(out / "report.md", "\n".join(lines))
+
+
+def generalize(
+    out_dir: str | Path,
+    mode: str = "quick",
+    config: Config | None = None,
+    seeds: int | None = None,
+    episodes: int | None = None,
+    layouts: int | None = None,
+    planner_restarts: int | None = -1,
+    planner_iterations: int | None = -1,
+    jobs: int | None = None,
+    progress: bool = True,
+) -> Path:
+    """Train, plan, evaluate on the held-out layouts and write tables, figures and the report."""
+    import platform
+
+    from uavma.experiments.jobs import available_cores, execute
+
+    base = {"quick": QUICK, "full": FULL}[mode]
+    budget = GeneralizeBudget(
+        mode,
+        seeds or base.seeds,
+        episodes or base.episodes,
+        layouts or base.layouts,
+        base.planner_restarts if planner_restarts == -1 else planner_restarts,
+        base.planner_iterations if planner_iterations == -1 else planner_iterations,
+    )
+    for key, value in (("--seeds", budget.seeds), ("--episodes", budget.episodes), ("--layouts", budget.layouts)):
+        if value < 1:
+            raise ConfigError(f"{key}: must be >= 1, got {value}")
+    config = config or Config()
+    _configs(config)  # the feasible layer must be valid for this config (e.g. arrival_radius > 0)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    record: dict[str, Any] = {"budget": budget.__dict__, "config": config.to_dict(), "layout_set": HELDOUT_NAME}
+    path = out / "generalize.json"
+    if path.exists():
+        old = json.loads(path.read_text())
+        if old.get("budget") != record["budget"] or old.get("config") != record["config"]:
+            raise ConfigError(f"--out: {out} holds a generalization run with another budget or config; use a new --out")
+        record["sessions"] = old.get("sessions", [])
+    cores = available_cores()
+    n_jobs = jobs or cores
+    record["machine"] = f"{platform.processor() or platform.machine()}, {cores} cores"
+    record.setdefault("sessions", []).append({"started": time.strftime("%Y-%m-%dT%H:%M:%S")})
+    atomic_write_json(path, record)
+    t0 = time.perf_counter()
+    try:
+        execute(_jobs(out, budget, config), n_jobs, max(1, cores // n_jobs), progress=progress, desc=f"generalize --{mode}")
+        rows = _evaluate(out, budget, config, progress)
+    finally:
+        record["sessions"][-1]["wall_s"] = time.perf_counter() - t0
+        atomic_write_json(path, record)
+    write_outputs(out, config, budget, record, rows)
+    return out
