@@ -51,3 +51,16 @@ def test_sweep_through_a_local_ray_instance(tmp_path: Path) -> None:
     finally:
         ray.shutdown()
     assert len(_rows(out)) == 2
+
+
+@pytest.mark.slow
+def test_warden_radius_sweep_draws_the_tradeoff(tmp_path: Path) -> None:
+    # Random actions through the feasible layer: covert for every Warden position of each disc, so
+    # a larger disc can only cost covert rate
+    base = Config().with_overrides({"action.layer": "feasible"})
+    out = sweep(tmp_path / "sw", parse_grid(["scenario.warden_radius=0,40"]), ("Random",), seeds=1, episodes=2, jobs=2, base=base, progress=False)
+    rows = _rows(out)
+    assert (out / "tradeoff_warden_radius.png").exists()
+    by = {float(r["scenario.warden_radius"]): r for r in rows}
+    assert float(by[40.0]["covert_violations_mean"]) == 0 and float(by[0.0]["covert_violations_mean"]) == 0
+    assert float(by[40.0]["covert_sum_rate_mean"]) < float(by[0.0]["covert_sum_rate_mean"])

@@ -131,7 +131,7 @@ class Action:
 
     layer: str = "paper"
     null_energy_at_user: bool = True  # feasible layer: w_e onto the complement of h_c
-    projection_penalty: float = 0.0
+    projection_penalty: float = 1.0  # chosen by measurement on the preset (docs/action-layer.md)
     beam_frame: str = "raw"
 
 

@@ -376,12 +376,12 @@ def worst_warden(system: SystemModel, uav_xy: Array, antenna_x: Array, w_c: Arra
     centre = xp.take_along_axis(grid, centres, axis=-1)
     a = xp.maximum(centre - step[..., None], d_lo[..., None])
     b = xp.minimum(centre + step[..., None], d_hi[..., None])
+    m = 2 * k
     for _ in range(_REFINE_STEPS):
         c1 = b - _GOLDEN * (b - a)
         c2 = a + _GOLDEN * (b - a)
-        r1, _ = _ratio_at(d_gain, c1, d_x, d_c, d_e, system, xp)
-        r2, _ = _ratio_at(d_gain, c2, d_x, d_c, d_e, system, xp)
-        left = r1 >= r2
+        r12, _ = _ratio_at(d_gain, xp.concat([c1, c2], axis=-1), d_x, d_c, d_e, system, xp)  # one call for both
+        left = r12[..., :m] >= r12[..., m:]
         b = xp.where(left, c2, b)
         a = xp.where(left, a, c1)
     candidates = xp.concat([grid, (a + b) / 2.0], axis=-1)

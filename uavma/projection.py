@@ -263,7 +263,7 @@ def project_onto_slab(w: Array, a: Array, bound: Array, xp: Any = None) -> Array
     return w - (shrink * s / (xp.real(a) ** 2 + xp.imag(a) ** 2).sum(-1))[..., None] * a
 
 
-def project_onto_slabs(w: Array, a: Array, bound: Array, xp: Any = None, sweeps: int = 100, tol: float = 1e-12) -> Array:
+def project_onto_slabs(w: Array, a: Array, bound: Array, xp: Any = None, sweeps: int = 50, tol: float = 1e-6) -> Array:
     """Closest point to ``w`` (..., N) of the intersection of the slabs ``{|a_k^H w| <= bound_k}``,
     ``a`` (..., K, N), ``bound`` (..., K): Dykstra's alternating projections (exact slab
     projections, :func:`project_onto_slab`; converges to the closest point of the intersection),

@@ -8,6 +8,8 @@ Layout::
     DIR/points/<k>/<method>/seed<s>/        one job (as in a reproduction)
     DIR/sweep.csv                           one row per grid point and method (mean, std over seeds)
     DIR/sweep_<key>.{png,pdf}, DIR/pareto.{png,pdf}
+    DIR/tradeoff_warden_radius.{png,pdf}    with scenario.warden_radius in the grid: covert sum rate
+                                            and objective vs the radius, a line per other key value
 
 Finished grid points are reused: re-running the same command only runs what is missing.
 """
@@ -175,6 +177,37 @@ def _plot_pareto(rows: list[dict[str, Any]], out_dir: Path) -> list[Path]:
         return _save(fig, out_dir, "pareto")
 
 
+def _plot_tradeoff(rows: list[dict[str, Any]], grid: dict[str, list[Any]], out_dir: Path) -> list[Path]:
+    """With ``scenario.warden_radius`` in the grid: covert sum rate against the radius, one line per
+    method and value of the other swept keys (e.g. ``radio.covertness``): the price of not knowing
+    where the Warden is."""
+    import matplotlib.pyplot as plt
+
+    from uavma.experiments.plots import _STYLE, _save
+
+    key = "scenario.warden_radius"
+    if key not in grid:
+        return []
+    others = [k for k in grid if k != key]
+    with plt.rc_context(_STYLE):
+        fig, axes = plt.subplots(1, 2, figsize=(7.0, 2.8))
+        for ax, (metric, title) in zip(axes, (("covert_sum_rate", "covert sum rate (bit/s/Hz)"), ("objective", "episode objective"))):
+            for name in dict.fromkeys(r["method"] for r in rows):
+                method = method_by_name(name)
+                combos = sorted({tuple(r[o] for o in others) for r in rows if r["method"] == name}, key=str)
+                for ci, combo in enumerate(combos):
+                    sel = sorted((r for r in rows if r["method"] == name and tuple(r[o] for o in others) == combo), key=lambda r: r[key])
+                    label = name + ("" if not others else " (" + ", ".join(f"{o.split('.')[-1]}={v}" for o, v in zip(others, combo)) + ")")
+                    ax.errorbar([r[key] for r in sel], [r[f"{metric}_mean"] for r in sel], yerr=[r[f"{metric}_std"] for r in sel], color=method.color,
+                                marker=method.marker, markersize=3, capsize=2, linestyle=["-", "--", ":", "-."][ci % 4], label=label)
+            ax.set_xlabel("Warden position uncertainty: radius (m)")
+            ax.set_ylabel(title)
+        axes[0].legend(loc="best", fontsize=5)
+        fig.suptitle("Covertness for every Warden position within the radius (worst case)", fontsize=7)
+        fig.tight_layout()
+        return _save(fig, out_dir, "tradeoff_warden_radius")
+
+
 def sweep(
     out_dir: str | Path,
     grid: dict[str, list[Any]],
@@ -215,4 +248,5 @@ def sweep(
     atomic_write_text(out / "sweep.csv", buf.getvalue())
     _plot_sweep(rows, grid, out)
     _plot_pareto(rows, out)
+    _plot_tradeoff(rows, grid, out)
     return out
