@@ -138,7 +138,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from uavma._io import atomic_write_text
     from uavma.cli.common import parse_overrides
-    from uavma.config import Config
+    from uavma.model.config import Config
 
     base = Config().with_overrides(parse_overrides(args.overrides))
     variants = [v.strip() for v in args.variants.split(",") if v.strip()]

@@ -29,7 +29,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     import uavma
-    from uavma.physics import SystemModel, beam_gains, geometry, max_covert_ratio, steering_phase
+    from uavma.model.physics import SystemModel, beam_gains, geometry, max_covert_ratio, steering_phase
     from uavma.rollout import run_episode
 
     rho_max = max_covert_ratio(uavma.Config().radio.covertness)

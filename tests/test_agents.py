@@ -24,7 +24,7 @@ from uavma.agents import (
     make_agent,
 )
 from uavma.agents.networks import Critic, GaussianActor, StackedLinear
-from uavma.config import ConfigError
+from uavma.model.config import ConfigError
 
 
 pytestmark = pytest.mark.usefixtures("one_thread")

@@ -18,16 +18,9 @@ from scipy.optimize import minimize
 import uavma
 from uavma import Config, ConfigError
 from uavma.env import CovertWPTEnv
-from uavma.physics import SystemModel, geometry, max_covert_ratio, slot_metrics
-from uavma.projection import (
-    ActionProjection,
-    FeasibleLayer,
-    PhysicalAction,
-    feasible_plan,
-    project_onto_complement,
-    project_onto_slab,
-    project_velocity_reachable,
-)
+from uavma.model.physics import SystemModel, geometry, max_covert_ratio, slot_metrics
+from uavma.model.layer import FeasibleLayer, feasible_plan, project_onto_complement, project_onto_slab, project_velocity_reachable
+from uavma.model.projection import ActionProjection, PhysicalAction
 from uavma.rollout import run_episode
 
 FEASIBLE = Config().with_overrides({"action.layer": "feasible"})

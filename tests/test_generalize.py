@@ -14,7 +14,7 @@ from uavma import Config, ConfigError
 from uavma.cli import main
 from uavma.experiments.beams import beam_maps, load_mission
 from uavma.experiments.generalize import POLICIES, generalize
-from uavma.layout import heldout_layouts
+from uavma.model.layout import heldout_layouts
 
 
 @pytest.fixture(scope="module")

@@ -10,8 +10,8 @@ import torch
 from scipy.optimize import minimize_scalar
 
 from uavma import Config
-from uavma.config import UavPower
-from uavma.physics import (
+from uavma.model.config import UavPower
+from uavma.model.physics import (
     SystemModel,
     beam_gains,
     channels,
@@ -235,8 +235,8 @@ def test_torch_backend_matches_numpy_and_differentiates() -> None:
 
 
 def test_gradients_are_finite_at_hover_and_right_above_an_entity() -> None:
-    from uavma.config import UavPower
-    from uavma.physics import propulsion_energy
+    from uavma.model.config import UavPower
+    from uavma.model.physics import propulsion_energy
 
     v = torch.zeros(4, 2, dtype=torch.float64, requires_grad=True)
     propulsion_energy(v, 1.0, UavPower()).sum().backward()

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from uavma import Config, evaluate_plan
-from uavma.plan import plan_objective
-from uavma.projection import straight_line_velocity, ula_positions
+from uavma.model.metrics import plan_objective
+from uavma.model.projection import straight_line_velocity, ula_positions
 
 CFG = Config()
 T, N = 40, 5
@@ -32,7 +32,7 @@ def test_straight_line_plan_by_hand() -> None:
     assert m.sum_rate == 0.0 and m.covert_violations == 0 and np.all(m.detection_error == 1.0)
     assert m.feasible and m.violated_constraints() == []
     # constant speed 9.9 m/s: E_u = 40 * P(9.9)
-    from uavma.physics import propulsion_power
+    from uavma.model.physics import propulsion_power
 
     speed = math.hypot(7.0, 7.0)
     assert m.total_propulsion_energy == pytest.approx(40 * float(propulsion_power(np.float64(speed**2), CFG.uav_power)), rel=1e-12)

@@ -11,10 +11,10 @@ import torch
 from uavma import Config, evaluate_plan
 from uavma.baselines import RandomPolicy
 from uavma.env import CovertWPTEnv
-from uavma.physics import SystemModel, channels, max_covert_ratio
-from uavma.plan import plan_objective
+from uavma.model.physics import SystemModel, channels, max_covert_ratio
+from uavma.model.metrics import plan_objective
 from uavma.planner import CheckpointMismatch, PlannerSettings, PlanProblem, plan, save_plan
-from uavma.projection import VARIANTS, straight_line_velocity, ula_positions
+from uavma.model.projection import VARIANTS, straight_line_velocity, ula_positions
 from uavma.rollout import METRIC_COLUMNS, run_episode
 
 

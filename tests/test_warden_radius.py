@@ -13,8 +13,9 @@ from hypothesis.extra.numpy import arrays
 import uavma
 from uavma import Config
 from uavma.env import CovertWPTEnv
-from uavma.physics import SystemModel, beam_gains, geometry, max_covert_ratio, slot_metrics, steering_phase, warden_disc, worst_warden
-from uavma.projection import ActionProjection, FeasibleLayer, PhysicalAction
+from uavma.model.physics import SystemModel, beam_gains, geometry, max_covert_ratio, slot_metrics, steering_phase, warden_disc, worst_warden
+from uavma.model.layer import FeasibleLayer
+from uavma.model.projection import ActionProjection, PhysicalAction
 from uavma.rollout import run_episode
 
 RHO_MAX = max_covert_ratio(0.1)

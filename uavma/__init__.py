@@ -9,13 +9,13 @@ from __future__ import annotations
 
 import gymnasium as _gym
 
-from uavma.config import Config, ConfigError
-from uavma.plan import PlanMetrics, evaluate_plan
+from uavma.env import ENV_ID
+from uavma.errors import ConfigError
+from uavma.model.config import Config
+from uavma.model.metrics import PlanMetrics, evaluate_plan
 
 __all__ = ["Config", "ConfigError", "PlanMetrics", "evaluate_plan", "ENV_ID", "make_env", "__version__"]
 __version__ = "0.1.0"
-
-ENV_ID = "uavma/CovertWPT-v0"
 
 if ENV_ID not in _gym.registry:
     _gym.register(id=ENV_ID, entry_point="uavma.env:CovertWPTEnv")

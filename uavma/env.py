@@ -1,7 +1,7 @@
 """Gymnasium environment ``uavma/CovertWPT-v0`` (SPEC §6; paper §V-A).
 
 One episode is one mission of T slots.  In slot t the agent's normalized action is projected to
-a feasible physical action (:class:`~uavma.projection.ActionProjection`); the UAV transmits from
+a feasible physical action (:class:`~uavma.model.projection.ActionProjection`); the UAV transmits from
 ``q_t`` and then flies; a next position outside the area is clipped back onto it (and the
 boundary penalty applies).  The last slot ends the episode with ``terminated=True``.
 
@@ -15,13 +15,13 @@ Observation (float32, every entry in [-1, 1]; 69 for the preset)::
     previous adjacent antenna spacings / L                   N-1
 
 The ``info`` of every step carries the slot's physical quantities (the fields of
-:class:`~uavma.plan.PlanMetrics` for that slot), the executed physical action and the reward
+:class:`~uavma.model.metrics.PlanMetrics` for that slot), the executed physical action and the reward
 terms; the last step adds ``reached`` and ``episode_metrics`` (the SPEC §8 episode totals).
 
 The executed velocity is ``(q_{t+1} - q_t)/delta`` after the boundary clip, so that
 ``evaluate_plan`` on the executed actions reproduces every slot of the episode exactly.
 
-With ``action.layer: feasible`` the :class:`~uavma.projection.FeasibleLayer` follows the paper's
+With ``action.layer: feasible`` the :class:`~uavma.model.layer.FeasibleLayer` follows the paper's
 projection: every slot is covert, the UAV never leaves the area and every episode ends within the
 arrival radius, whatever the action.  ``info["layer_moved"]`` says how far each of its projections
 moved the action (``covert``, ``interference`` in sqrt(W); ``arrival`` in m/s; zeros under
@@ -38,10 +38,10 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from uavma._array import NUMPY
-from uavma.config import Config
-from uavma.layout import Layout, draw_layout, layout_of, with_layout
-from uavma.physics import (
+from uavma.model._array import NUMPY
+from uavma.model.config import Config
+from uavma.model.layout import Layout, draw_layout, layout_of, with_layout
+from uavma.model.physics import (
     SystemModel,
     antenna_feasible,
     geometry,
@@ -50,8 +50,9 @@ from uavma.physics import (
     speed_feasible,
     steering_phase,
 )
-from uavma.projection import VARIANTS, ActionProjection, FeasibleLayer, ula_positions
-from uavma.reward import RewardModel
+from uavma.model.layer import FeasibleLayer
+from uavma.model.projection import ActionProjection, check_variant, ula_positions
+from uavma.model.reward import RewardModel
 
 __all__ = ["CovertWPTEnv", "observation_dim", "ENV_ID"]
 
@@ -71,7 +72,7 @@ class CovertWPTEnv(gym.Env[np.ndarray, np.ndarray]):
     """UAV-carried movable antenna: WPT to IoT nodes plus covert transmission (SPEC §6).
 
     Args:
-        config: a :class:`~uavma.config.Config`, a mapping of overrides, a YAML/TOML path, or None
+        config: a :class:`~uavma.model.config.Config`, a mapping of overrides, a YAML/TOML path, or None
             for the paper preset.
         variant: ``full``, ``fixed_antenna`` (FAP) or ``fixed_trajectory`` (FT).
         layer_steps: for ablations only: which projections of the feasible layer apply (a subset of
@@ -82,8 +83,7 @@ class CovertWPTEnv(gym.Env[np.ndarray, np.ndarray]):
     metadata = {"render_modes": []}
 
     def __init__(self, config: Config | dict | str | None = None, variant: str = "full", layer_steps: Collection[str] | None = None) -> None:
-        if variant not in VARIANTS:
-            raise ValueError(f"variant: must be one of {', '.join(VARIANTS)}, got {variant!r}")
+        check_variant(variant)
         self.config = Config.coerce(config)
         self.variant = variant
         self.episode_config = self.config  # the config with this episode's layout written in

@@ -12,7 +12,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from uavma.plan import PlanMetrics, evaluate_plan, plan_objective
+from uavma.model.metrics import PlanMetrics, evaluate_plan, plan_objective
 
 __all__ = ["Episode", "run_episode", "METRIC_COLUMNS"]
 

@@ -17,7 +17,7 @@ from uavma.agents.moe_sac import MoESAC, MoESACHP
 from uavma.agents.random_agent import RandomAgent, RandomHP
 from uavma.agents.sac import SAC, SACHP
 from uavma.agents.td3 import TD3, TD3HP
-from uavma.config import ConfigError
+from uavma.errors import ConfigError
 
 __all__ = [
     "ALGORITHMS",

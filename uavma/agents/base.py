@@ -20,7 +20,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from uavma.config import ConfigError
+from uavma.errors import ConfigError
 
 __all__ = ["OffPolicyHP", "SoftHP", "Agent", "Batch", "StatsLog", "soft_update", "coerce_hp"]
 

@@ -10,7 +10,7 @@ import sys
 
 import click
 
-from uavma.config import ConfigError
+from uavma.errors import ConfigError
 
 __all__ = ["cli", "main", "UserError"]
 
@@ -28,21 +28,9 @@ def cli() -> None:
 
 
 def _register() -> None:
-    from uavma.cli import bench, evaluate, info
+    from uavma.cli import animate, bench, evaluate, generalize, info, plan, plot, reproduce, sweep, train
 
-    for module in (evaluate, bench, info):
-        for command in module.COMMANDS:
-            cli.add_command(command)
-    # later capabilities register here too (train, reproduce, plot, plan, sweep)
-    import importlib
-
-    for name in ("train", "reproduce", "plot", "plan", "sweep", "generalize", "animate"):
-        try:
-            module = importlib.import_module(f"uavma.cli.{name}")
-        except ModuleNotFoundError as exc:
-            if exc.name != f"uavma.cli.{name}":
-                raise
-            continue
+    for module in (train, evaluate, reproduce, generalize, plot, animate, plan, sweep, bench, info):
         for command in module.COMMANDS:
             cli.add_command(command)
 

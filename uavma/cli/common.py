@@ -8,8 +8,9 @@ from typing import Any
 import click
 import yaml
 
-from uavma.config import Config, ConfigError
-from uavma.projection import VARIANTS
+from uavma.errors import ConfigError
+from uavma.model.config import Config
+from uavma.model.projection import VARIANTS
 
 __all__ = ["config_option", "set_option", "variant_option", "load_config", "print_metrics"]
 

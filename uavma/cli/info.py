@@ -17,8 +17,8 @@ __all__ = ["COMMANDS"]
 def show_config(config_path: Path | None, overrides: tuple[str, ...]) -> None:
     """Print the resolved configuration (YAML) after validation, with the MDP's dimensions."""
     from uavma.env import observation_dim
-    from uavma.physics import max_covert_ratio
-    from uavma.projection import VARIANTS, ActionProjection
+    from uavma.model.physics import max_covert_ratio
+    from uavma.model.projection import VARIANTS, ActionProjection
 
     config = load_config(config_path, overrides)
     click.echo(config.to_yaml().rstrip())

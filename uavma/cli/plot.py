@@ -29,7 +29,7 @@ def plot(run_dirs: tuple[Path, ...], out: Path | None, beam_map_slots: str | Non
         for path in plot_beam_map(run_dirs[0], slots, out or Path("figures")):
             click.echo(str(path))
         return
-    from uavma.config import Config
+    from uavma.model.config import Config
     from uavma.experiments.plots import plot_all
     from uavma.experiments.report import write_outputs
     from uavma.experiments.results import collect

@@ -2,7 +2,7 @@
 
 The maps are the received power ``|h(p)^H w|^2`` of the energy and the covert beam at every point
 ``p`` of a ground grid, computed with the physics' own channel model (a probe
-:class:`~uavma.physics.SystemModel` whose entities are the grid points), so the nulls that keep
+:class:`~uavma.model.physics.SystemModel` whose entities are the grid points), so the nulls that keep
 the covert signal from the Warden and the energy signal from the covert user show as dark spots.
 
 A *mission folder* is anything holding ``plan.npz`` (the arguments of ``evaluate_plan``) and a
@@ -20,7 +20,8 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from uavma.config import Config, ConfigError
+from uavma.errors import ConfigError
+from uavma.model.config import Config
 
 __all__ = ["Mission", "load_mission", "beam_maps", "plot_beam_map", "animate"]
 
@@ -39,7 +40,7 @@ class Mission(NamedTuple):
 
 def load_mission(path: str | Path) -> Mission:
     """The plan and scenario of a mission folder (see the module docstring)."""
-    from uavma.layout import Layout, with_layout
+    from uavma.model.layout import Layout, with_layout
 
     folder = Path(path)
     if (folder / "eval" / "plan.npz").exists() and not (folder / "plan.npz").exists():
@@ -58,7 +59,7 @@ def load_mission(path: str | Path) -> Mission:
 
 
 def _ground(config: Config, points: int = GRID) -> tuple[np.ndarray, np.ndarray, Any]:
-    from uavma.physics import SystemModel
+    from uavma.model.physics import SystemModel
 
     x0, x1, y0, y1 = config.scenario.area
     xs, ys = np.linspace(x0, x1, points), np.linspace(y0, y1, points)
@@ -71,7 +72,7 @@ def _ground(config: Config, points: int = GRID) -> tuple[np.ndarray, np.ndarray,
 
 def beam_maps(mission: Mission, t: int, probe: Any = None) -> tuple[np.ndarray, np.ndarray]:
     """Received power (W) of the energy and the covert beam of slot ``t`` on the ground grid (GRID, GRID)."""
-    from uavma.physics import beam_gains, geometry, steering_phase
+    from uavma.model.physics import beam_gains, geometry, steering_phase
 
     if probe is None:
         _, _, probe = _ground(mission.config)

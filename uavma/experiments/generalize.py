@@ -2,7 +2,7 @@
 
 Trains, under the feasible action layer, MoE-SAC, SAC and FT on randomized layouts
 (``scenario.randomize_layout: true``) and MoE-SAC on the config's own layout only ("preset"), then
-evaluates every final deterministic policy on the held-out layouts (:func:`uavma.layout.heldout_layouts`)
+evaluates every final deterministic policy on the held-out layouts (:func:`uavma.model.layout.heldout_layouts`)
 against the Planner run on each of them, and the Random baseline.
 
 Layout of the output folder::
@@ -31,8 +31,9 @@ from typing import Any
 import numpy as np
 
 from uavma._io import atomic_write_json, atomic_write_text
-from uavma.config import Config, ConfigError
-from uavma.layout import HELDOUT_NAME, heldout_layouts, with_layout
+from uavma.errors import ConfigError
+from uavma.model.config import Config
+from uavma.model.layout import HELDOUT_NAME, heldout_layouts, with_layout
 
 __all__ = ["GeneralizeBudget", "QUICK", "FULL", "POLICIES", "generalize", "Policy"]
 

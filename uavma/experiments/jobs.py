@@ -19,7 +19,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterable
 
-from uavma.config import Config
+from uavma.model.config import Config
 from uavma.experiments.methods import method_by_name
 
 __all__ = ["Job", "job_status", "episodes_done", "run_job", "execute", "available_cores"]
@@ -217,7 +217,7 @@ def _execute_ray(todo: list[Job], n_jobs: int, threads: int, address: str | None
     try:
         import ray
     except ImportError:
-        from uavma.config import ConfigError
+        from uavma.errors import ConfigError
 
         raise ConfigError("--backend ray: Ray is not installed; pip install -c constraints.txt 'uavma[ray]'") from None
     started_here = not ray.is_initialized()

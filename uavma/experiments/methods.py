@@ -20,9 +20,6 @@ class Method:
         """Folder name of the method's runs."""
         return self.name.lower().replace("-", "_").replace(" ", "_")
 
-    @property
-    def trained(self) -> bool:
-        return self.algo not in ("random", "planner")
 
 
 # Colours: a colour-blind-safe palette (Okabe-Ito), fixed per method across all figures.

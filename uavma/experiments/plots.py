@@ -19,7 +19,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from uavma._io import atomic_path  # noqa: E402
-from uavma.config import Config  # noqa: E402
+from uavma.model.config import Config  # noqa: E402
 from uavma.experiments.methods import DRL_ALGORITHMS, SYSTEM_BASELINES, method_by_name  # noqa: E402
 from uavma.experiments.results import RunRecord, mean_std  # noqa: E402
 
@@ -227,7 +227,7 @@ def _draw_layout(ax: Any, config: Config, layout: Any) -> None:
 def plot_generalization(out_dir: Path, rows: list[dict[str, Any]], config: Config, layouts: int) -> list[Path]:
     """``objective_vs_planner`` (each policy's objective against the Planner's, per held-out layout)
     and ``trajectories`` (four held-out layouts with every policy's path) into ``out_dir/figures``."""
-    from uavma.layout import heldout_layouts
+    from uavma.model.layout import heldout_layouts
 
     figures = Path(out_dir) / "figures"
     figures.mkdir(parents=True, exist_ok=True)

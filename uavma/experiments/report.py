@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from uavma._io import atomic_write_text
-from uavma.config import Config
+from uavma.model.config import Config
 from uavma.experiments.plots import plot_all
 from uavma.experiments.results import PLANNER_LAYER, TABLE_METRICS, RunRecord, collect_layers, layer_groups, mean_std, summarize, summarize_layers
 
@@ -252,7 +252,7 @@ def _report(config: Config, record: dict[str, Any], rows: list[dict[str, Any]], 
         lines += [
             "## Optimality gap",
             "",
-            "Episode objective = the reward without shaping, penalties and arrival bonus (`uavma.plan.plan_objective`), "
+            "Episode objective = the reward without shaping, penalties and arrival bonus (`uavma.model.metrics.plan_objective`), "
             "the same physical quantity under every layer; the Planner optimizes the whole plan with gradients through the model (`uavma plan`). "
             "Compute time: training (or planning) wall time.",
             "",

@@ -27,7 +27,8 @@ from pathlib import Path
 from typing import Any
 
 from uavma._io import atomic_write_json
-from uavma.config import ACTION_LAYERS, Config, ConfigError
+from uavma.errors import ConfigError
+from uavma.model.config import ACTION_LAYERS, Config
 from uavma.experiments.jobs import Job, available_cores, execute
 from uavma.experiments.methods import METHODS, method_by_name
 

@@ -28,7 +28,8 @@ from typing import Any
 import numpy as np
 
 from uavma._io import atomic_write_json, atomic_write_text
-from uavma.config import Config, ConfigError
+from uavma.errors import ConfigError
+from uavma.model.config import Config
 from uavma.experiments.jobs import Job, available_cores, execute
 from uavma.experiments.methods import method_by_name
 from uavma.experiments.results import TABLE_METRICS, load_run, mean_std

@@ -34,8 +34,8 @@ import torch
 import uavma
 from uavma.agents import ReplayBuffer, hp_class, make_agent
 from uavma.agents.base import coerce_hp
-from uavma.config import Config
-from uavma.projection import VARIANTS
+from uavma.model.config import Config
+from uavma.model.projection import check_variant
 from uavma.training._malloc import keep_freed_memory
 from uavma.training.logger import LOOP_COLUMNS, EpisodeLogger
 from uavma.training.rundir import CHECKPOINT_FORMAT, POLICY_FORMAT, RunDir, RunError, run_status
@@ -126,8 +126,7 @@ def train(
         raise RunError(f"checkpoint_every: must be an integer >= 1, got {checkpoint_every!r}")
     if threads is not None and (not isinstance(threads, int) or threads < 1):
         raise RunError(f"threads: must be an integer >= 1, got {threads!r}")
-    if variant not in VARIANTS:
-        raise RunError(f"variant: must be one of {', '.join(VARIANTS)}, got {variant!r}")
+    check_variant(variant)
     hp_cls = hp_class(algo)  # rejects an unknown algo
     run = RunDir(out_dir)
     status = run_status(run.path)

@@ -9,7 +9,7 @@ import numpy as np
 
 import uavma
 from uavma.agents import Agent, make_agent
-from uavma.config import Config
+from uavma.model.config import Config
 from uavma.training.rundir import CHECKPOINT_FORMAT, POLICY_FORMAT, RunDir, RunError
 
 __all__ = ["load_agent", "load_policy"]

@@ -22,19 +22,12 @@ from typing import Any
 import torch
 
 from uavma._io import atomic_path, atomic_write_json
-from uavma.config import ConfigError
+from uavma.errors import RunError
 
 __all__ = ["RunError", "RunDir", "run_status"]
 
 CHECKPOINT_FORMAT = "uavma-checkpoint-1"
 POLICY_FORMAT = "uavma-policy-1"
-
-
-class RunError(ConfigError):
-    """A run directory that cannot be used as asked (missing, already holds a different run, ...).
-
-    A :class:`~uavma.config.ConfigError`, so the CLI reports it in one line with exit code 2.
-    """
 
 
 class RunDir:

@@ -2,7 +2,7 @@
 
 Usage: ``uavma bench env [--steps N] [--batch B]``.  Prints steps/s of the raw environment and of
 ``gymnasium.make`` (with its default wrappers), the time split of one step, and slot
-evaluations/s of the vectorized physics (:func:`uavma.physics.slot_metrics`) on B slots at once.
+evaluations/s of the vectorized physics (:func:`uavma.model.physics.slot_metrics`) on B slots at once.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from uavma.benchmarks import machine_line, pin_to_cores
+from uavma.bench import machine_line, pin_to_cores
 
 __all__ = ["bench_env"]
 
@@ -30,7 +30,7 @@ def bench_env(steps: int = 20000, batch: int = 100_000, seed: int = 0) -> dict[s
     import gymnasium as gym
 
     import uavma
-    from uavma.physics import slot_metrics
+    from uavma.model.physics import slot_metrics
 
     cores = pin_to_cores(1)
     try:
@@ -54,10 +54,10 @@ def bench_env(steps: int = 20000, batch: int = 100_000, seed: int = 0) -> dict[s
     wrapped = _rate(lambda: run(wrapped_env), steps)
 
     # where does a step's time go?  (the same calls step() makes, timed one by one)
-    from uavma.physics import channels
+    from uavma.model.physics import channels
 
     y = np.clip(actions[:2000].astype(np.float64), -1, 1)
-    from uavma._array import NUMPY as np_ns
+    from uavma.model._array import NUMPY as np_ns
     proj = env.projection
     acts = [proj(a, xp=np_ns) for a in y]
     q = np.asarray(env.config.scenario.start, dtype=np.float64) + 50.0

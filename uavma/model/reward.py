@@ -13,8 +13,8 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from uavma.config import Config, Reward
-from uavma.physics import hover_power
+from uavma.model.config import Config, Reward
+from uavma.model.physics import hover_power
 
 __all__ = ["RewardModel"]
 

@@ -1,224 +1,38 @@
-"""Action projection (SPEC §6; paper eqs. power normalization layer and ma positions layer).
+"""The feasible action layer (``action.layer: feasible``, SPEC §10; docs/action-layer.md).
 
-Maps a normalized action ``y`` in the box ``[-1, 1]^D`` to a *feasible* physical action: a
-velocity with ``||v|| <= v_max``, precoders with ``||w_c||^2 + ||w_e||^2 <= p_max`` and antenna
-positions in ``[0, L]`` with adjacent spacing ``>= lambda/2``.  Batched over leading axes and
-written against the array API, so the environment (NumPy) and the planner (torch autograd) use
-this same code.
-
-Layout of ``y`` for the ``full`` variant (N antennas): velocity (2) | Re w_c (N) | Im w_c (N) |
-Re w_e (N) | Im w_e (N) | total span (1) | spacing logits (N-1).  ``fixed_antenna`` drops the last
-N entries (the array stays the lambda/2 ULA); ``fixed_trajectory`` drops the velocity (the UAV flies
-the straight line start -> destination at constant speed).
-
-``action.beam_frame: channel`` reads the two precoder blocks as coefficients on the unit channel
-directions of the covert user and the IoT nodes at ``q_t`` (with this slot's antennas), so that
-aiming a beam at one of them is one coordinate instead of 2N (:meth:`ActionProjection.channel_frame`).
-
-``action.layer: feasible`` adds :class:`FeasibleLayer` after this projection: three exact
-closed-form Euclidean projections (interference, covert, arrival) that make every slot covert and
-every episode arrive, whatever the action.  See docs/action-layer.md.
+After the paper's projection (:mod:`uavma.model.projection`), three exact closed-form Euclidean
+projections -- interference, covert, arrival -- make every slot covert and every episode arrive,
+whatever the action.  Written against the array API like the projection, so the environment,
+:func:`feasible_plan` users and the Planner can all use it.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any, Collection, NamedTuple
 
 import numpy as np
-from uavma._array import const, namespace
-from uavma.config import Config
-from uavma.physics import max_covert_ratio, steering_vector
+
+from uavma.model._array import const, namespace
+from uavma.model.config import Config
+from uavma.model.physics import max_covert_ratio, steering_vector
+from uavma.model.projection import PhysicalAction
 
 __all__ = [
-    "VARIANTS",
-    "SPACING_TEMPERATURE",
-    "PhysicalAction",
-    "ActionProjection",
-    "ula_positions",
-    "straight_line_velocity",
     "FeasibleLayer",
     "LayerMoves",
     "project_onto_slab",
     "project_onto_slabs",
     "project_onto_complement",
     "project_velocity_reachable",
+    "feasible_plan",
     "COVERT_MARGIN",
     "ARRIVAL_MARGIN",
     "AREA_MARGIN",
     "LAYER_STEPS",
-    "feasible_plan",
 ]
 
-VARIANTS = ("full", "fixed_antenna", "fixed_trajectory")
-#: kappa of ``softmax(kappa * y)`` for the spacing ratios (SPEC §6, §9).
-SPACING_TEMPERATURE = 4.0
-
 Array = Any
-
-
-class PhysicalAction(NamedTuple):
-    """One (or a batch of) feasible physical action(s)."""
-
-    velocity: Array  # (..., 2) m/s
-    w_c: Array  # (..., N) complex, sqrt(W)
-    w_e: Array  # (..., N) complex, sqrt(W)
-    antenna_x: Array  # (..., N) m
-
-
-def ula_positions(num_antennas: int, wavelength: float) -> np.ndarray:
-    """The half-wavelength uniform linear array ``x_n = n lambda/2`` (n = 0..N-1), in m."""
-    return np.arange(num_antennas, dtype=np.float64) * (wavelength / 2.0)
-
-
-def straight_line_velocity(config: Config) -> np.ndarray:
-    """Constant velocity (m/s) that flies start -> destination in exactly T slots."""
-    s = config.scenario
-    return (np.asarray(s.destination, dtype=np.float64) - np.asarray(s.start, dtype=np.float64)) / (s.slots * s.slot_duration)
-
-
-@dataclass(frozen=True)
-class ActionProjection:
-    """The action projection module of one environment variant."""
-
-    variant: str
-    num_antennas: int
-    max_speed: float
-    max_power_w: float
-    array_length: float
-    wavelength: float
-    fixed_velocity: np.ndarray  # used by fixed_trajectory
-    fixed_antenna_x: np.ndarray  # used by fixed_antenna
-    cumsum_matrix: np.ndarray  # (N-1, N) 0/1 with (spacing @ M)[n] = sum_{j<n} spacing[j]
-    beam_frame: str = "raw"
-    frame_entities: tuple[int, ...] = ()  # channel frame: entity rows (covert user, IoT nodes), at most N
-
-    @classmethod
-    def from_config(cls, config: Config, variant: str = "full") -> "ActionProjection":
-        if variant not in VARIANTS:
-            raise ValueError(f"variant: must be one of {', '.join(VARIANTS)}, got {variant!r}")
-        r = config.radio
-        m = config.num_iot
-        return cls(
-            variant=variant,
-            num_antennas=r.antennas,
-            max_speed=float(config.scenario.max_speed),
-            max_power_w=float(r.max_power_w),
-            array_length=float(r.array_length),
-            wavelength=float(r.wavelength),
-            fixed_velocity=straight_line_velocity(config),
-            fixed_antenna_x=ula_positions(r.antennas, r.wavelength),
-            cumsum_matrix=np.triu(np.ones((r.antennas - 1, r.antennas)), k=1),
-            beam_frame=config.action.beam_frame,
-            # entity order of physics.SystemModel: IoT nodes 0..M-1, covert user M, Warden M+1
-            frame_entities=(m, *range(m))[: r.antennas],
-        )
-
-    @property
-    def has_velocity(self) -> bool:
-        return self.variant != "fixed_trajectory"
-
-    @property
-    def has_antennas(self) -> bool:
-        return self.variant != "fixed_antenna"
-
-    @property
-    def dim(self) -> int:
-        """Action dimension D: 2 + 4N + N for ``full`` (27 for the preset)."""
-        n = self.num_antennas
-        return 2 * self.has_velocity + 4 * n + n * self.has_antennas
-
-    def labels(self) -> list[str]:
-        """Names of the action dimensions, in order."""
-        n = self.num_antennas
-        names = ["vx", "vy"] if self.has_velocity else []
-        for part in ("re_w_c", "im_w_c", "re_w_e", "im_w_e"):
-            names += [f"{part}[{i}]" for i in range(n)]
-        if self.has_antennas:
-            names += ["span"] + [f"spacing_logit[{i}]" for i in range(n - 1)]
-        return names
-
-    def __call__(self, y: Array, xp: Any = None, cosine: Array | None = None) -> PhysicalAction:
-        """Project ``y`` (..., D) with entries in [-1, 1] to a feasible :class:`PhysicalAction`.
-
-        ``cosine`` (..., E): the direction cosines at ``q_t`` (:func:`uavma.physics.geometry`),
-        needed by the ``channel`` beam frame only.
-        """
-        xp = namespace(xp, y)
-        n = self.num_antennas
-        i = 0
-        batch = y.shape[:-1]
-        if self.has_velocity:
-            v = self.max_speed * y[..., 0:2]
-            # radial scaling onto the disc ||v|| <= v_max (identity inside it)
-            speed_sq = (v * v).sum(-1)
-            v = v * xp.sqrt(self.max_speed**2 / xp.maximum(speed_sq, self.max_speed**2))[..., None]
-            i = 2
-        else:
-            v = xp.zeros((*batch, 2), dtype=y.dtype) + const(xp, self.fixed_velocity, y)  # a fresh array
-        antenna_x = self._antennas(y, i + 4 * n, xp)
-
-        block = y[..., i : i + 4 * n]
-        if self.beam_frame == "channel":
-            w_c, w_e = self._channel_precoders(block, antenna_x, cosine, xp)
-        else:
-            # precoders: sqrt(p_max) y per real/imaginary part, then the Euclidean projection onto the
-            # ball ||w_c||^2 + ||w_e||^2 <= p_max (scale by sqrt(p_max / P) when P > p_max)
-            power = self.max_power_w * (block * block).sum(-1)
-            block = block * (math.sqrt(self.max_power_w) * xp.sqrt(self.max_power_w / xp.maximum(power, self.max_power_w)))[..., None]
-            parts = xp.reshape(block, (*batch, 2, 2, n))  # [c/e][re/im][n]
-            w = parts[..., 0, :] + 1j * parts[..., 1, :]  # (..., 2, N) complex
-            w_c, w_e = w[..., 0, :], w[..., 1, :]
-        return PhysicalAction(velocity=v, w_c=w_c, w_e=w_e, antenna_x=antenna_x)
-
-    def _antennas(self, y: Array, i: int, xp: Any) -> Array:
-        """Antenna positions from the span and spacing logits at column ``i`` of ``y``."""
-        n = self.num_antennas
-        if self.has_antennas:
-            span = (y[..., i] + 1.0) / 2.0
-            free = self.array_length - (n - 1) * self.wavelength / 2.0
-            # kappa*y lies in [-4, 4], so exp needs no max-shift
-            e = xp.exp(SPACING_TEMPERATURE * y[..., i + 1 : i + n])
-            ratios = e / e.sum(-1)[..., None]
-            spacing = ratios * (span * free)[..., None] + self.wavelength / 2.0
-            # x_1 = 0, x_{n+1} = x_n + delta_n: a cumulative sum, as a product with a 0/1 matrix
-            return spacing @ const(xp, self.cumsum_matrix, y)
-        return xp.zeros((*y.shape[:-1], n), dtype=y.dtype) + const(xp, self.fixed_antenna_x, y)
-
-    def channel_frame(self, antenna_x: Array, cosine: Array, xp: Any = None) -> Array:
-        """The ``channel`` beam frame (..., N, N): its columns are the unit channel directions
-        ``a_i / sqrt(N)`` from antennas ``antenna_x`` (..., N) of the covert user and IoT nodes
-        1..N-1, in that order (at most N of them; ``cosine`` (..., E) as from
-        :func:`uavma.physics.geometry`), followed, when there are fewer than N entities, by the unit
-        vectors ``e_k`` of the remaining single antennas.  Precoders are ``w = frame @ c``."""
-        xp = namespace(xp, antenna_x)
-        n, k = self.num_antennas, len(self.frame_entities)
-        rows = xp.take(cosine, const(xp, np.asarray(self.frame_entities)), axis=cosine.ndim - 1)
-        directions = steering_vector(antenna_x, rows, self.wavelength, xp) / math.sqrt(n)  # (..., k, N)
-        frame = xp.matrix_transpose(directions)
-        if k < n:
-            eye = const(xp, np.eye(n, dtype=np.complex128)[:, k:], frame)
-            frame = xp.concat([frame, xp.zeros((*frame.shape[:-1], n - k), dtype=frame.dtype) + eye], axis=-1)
-        return frame
-
-    def _channel_precoders(self, block: Array, antenna_x: Array, cosine: Array | None, xp: Any) -> tuple[Array, Array]:
-        """``w = sqrt(p_max) frame @ c`` for the coefficients ``c`` of ``block`` (..., 4N), then the
-        Euclidean projection onto the power ball, as in the raw frame."""
-        if cosine is None:
-            raise ValueError("cosine: action.beam_frame 'channel' needs the direction cosines at the UAV's position")
-        n = self.num_antennas
-        parts = xp.reshape(block, (*block.shape[:-1], 2, 2, n))  # [c/e][re/im][n]
-        coefficients = parts[..., 0, :] + 1j * parts[..., 1, :]  # (..., 2, N)
-        frame = self.channel_frame(antenna_x, cosine, xp)
-        w = math.sqrt(self.max_power_w) * (frame[..., None, :, :] @ coefficients[..., None])[..., 0]  # (..., 2, N)
-        power = (xp.real(w) ** 2 + xp.imag(w) ** 2).sum(-1).sum(-1)
-        w = w * xp.sqrt(self.max_power_w / xp.maximum(power, self.max_power_w))[..., None, None]
-        return w[..., 0, :], w[..., 1, :]
-
-
-# ---------------------------------------------------------------------------------------------
-# action.layer: feasible -- exact closed-form projections after the paper's (SPEC §10)
 
 #: The covert projection aims for ``rho <= (1 - COVERT_MARGIN) rho_max``, so that rounding in the
 #: physics' own evaluation of rho never flips the covert flag.
@@ -477,12 +291,12 @@ class FeasibleLayer:
 
         The set is an intersection of infinitely many slabs, one per cosine of the disc (each
         ``{|a(c)^H w_c|^2 <= rho_max (1-m) (|a(c)^H w_e|^2 + sigma^2/g_max)}``, see
-        :func:`uavma.physics.worst_warden`).  An exchange (cutting-plane) method finds it: locate the
+        :func:`uavma.model.physics.worst_warden`).  An exchange (cutting-plane) method finds it: locate the
         worst cosine of the current ``w_c``, add its slab, project the original ``w_c`` onto the
         slabs found so far (:func:`project_onto_slabs`), until every position is covert; a final
         scaling of ``w_c`` (rho scales with its square) covers what the iterations left.
         """
-        from uavma.physics import warden_disc, worst_warden
+        from uavma.model.physics import warden_disc, worst_warden
 
         g_max, _, _ = warden_disc(system, uav_xy, xp)
         found: list[Array] = []
@@ -516,7 +330,7 @@ class FeasibleLayer:
         """Apply the layer to ``act`` taken at ``uav_xy`` (..., 2) with ``slots_after`` (...,) slots
         left after this one; ``gain, cosine = physics.geometry(system, uav_xy)`` (..., E).
 
-        With ``system`` (the :class:`~uavma.physics.SystemModel`) and ``scenario.warden_radius >
+        With ``system`` (the :class:`~uavma.model.physics.SystemModel`) and ``scenario.warden_radius >
         0``, ``w_c`` is projected onto the precoders covert for every Warden position of the disc
         (:meth:`robust_covert`) instead of onto the nominal Warden's slab.
         """
@@ -560,7 +374,7 @@ def feasible_plan(config: Config, velocity: Any, w_c: Any, w_e: Any, antenna_x: 
     output of :class:`ActionProjection`).  Returns the corrected plan and, per slot, how far each
     projection moved it; ``evaluate_plan`` on the result is covert in every slot and arrives.
     """
-    from uavma.physics import SystemModel, geometry
+    from uavma.model.physics import SystemModel, geometry
 
     layer = layer or FeasibleLayer.from_config(config)
     system = SystemModel.from_config(config)

@@ -12,8 +12,8 @@ from typing import Any
 
 import numpy as np
 
-from uavma.config import Config
-from uavma.physics import (
+from uavma.model.config import Config
+from uavma.model.physics import (
     SystemModel,
     antenna_feasible,
     inside_area,
@@ -149,7 +149,7 @@ def evaluate_plan(config: Config, velocity: Any, w_c: Any, w_e: Any, antenna_x: 
 
 def plan_objective(config: Config, metrics: PlanMetrics) -> float:
     """Episode objective: the reward summed over slots without shaping, penalties or arrival bonus."""
-    from uavma.reward import RewardModel
+    from uavma.model.reward import RewardModel
 
     model = RewardModel.from_config(config)
     return float(model.objective(metrics.harvested_energy.sum(axis=1), metrics.covert_rate, metrics.propulsion_energy).sum())

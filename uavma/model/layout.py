@@ -20,7 +20,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from uavma.config import Config, ConfigError
+from uavma.errors import ConfigError
+from uavma.model.config import Config
 
 __all__ = ["Layout", "layout_of", "with_layout", "draw_layout", "heldout_layouts", "HELDOUT_NAME", "HELDOUT_COUNT"]
 
@@ -43,7 +44,7 @@ class Layout(NamedTuple):
     warden: Point
 
     def as_array(self) -> np.ndarray:
-        """(M+2, 2): nodes, covert user, Warden (the entity order of :class:`uavma.physics.SystemModel`)."""
+        """(M+2, 2): nodes, covert user, Warden (the entity order of :class:`uavma.model.physics.SystemModel`)."""
         return np.array([*self.iot_nodes, self.covert_user, self.warden], dtype=np.float64)
 
     @classmethod

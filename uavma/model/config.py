@@ -13,17 +13,15 @@ from __future__ import annotations
 import dataclasses
 import math
 import tomllib
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
 import yaml
 
+from uavma.errors import ConfigError
+
 __all__ = ["Config", "ConfigError", "Scenario", "Radio", "PathlossExponent", "UavPower", "Reward", "Action", "ACTION_LAYERS", "BEAM_FRAMES"]
-
-
-class ConfigError(ValueError):
-    """An invalid configuration; the message names the offending key and the allowed range."""
 
 
 Point = tuple[float, float]
@@ -228,10 +226,6 @@ class Config:
 
     # -- derived quantities -------------------------------------------------------------------
     @property
-    def num_antennas(self) -> int:
-        return self.radio.antennas
-
-    @property
     def num_iot(self) -> int:
         return len(self.scenario.iot_nodes)
 
@@ -246,10 +240,6 @@ def _plain(value: Any) -> Any:
     if isinstance(value, (list, tuple)):
         return [_plain(v) for v in value]
     return value
-
-
-def _allowed_keys(cls: type) -> list[str]:
-    return [f.name for f in fields(cls)]
 
 
 def _merge(target: dict[str, Any], data: Mapping[str, Any], prefix: str) -> None:

@@ -17,9 +17,9 @@ from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 import numpy as np
-from uavma._array import const as _const
-from uavma._array import namespace as _ns
-from uavma.config import Config, UavPower
+from uavma.model._array import const as _const
+from uavma.model._array import namespace as _ns
+from uavma.model.config import Config, UavPower
 
 __all__ = [
     "SystemModel",
@@ -60,7 +60,7 @@ FEASIBILITY_RTOL = 1e-9
 
 @dataclass(frozen=True)
 class SystemModel:
-    """The constants of the model, extracted once from a :class:`~uavma.config.Config`."""
+    """The constants of the model, extracted once from a :class:`~uavma.model.config.Config`."""
 
     entity_xy: np.ndarray  # (E, 2): IoT nodes, covert user, Warden
     exponent: np.ndarray  # (E,) path-loss exponents alpha_i

@@ -1,4 +1,4 @@
-"""``uavma bench train``: training steps/s of our agents vs Stable-Baselines3's SAC, side by side.
+"""Training throughput (``uavma bench train``): training steps/s of our agents vs Stable-Baselines3's SAC, side by side.
 
 What is measured: environment steps per second of *training* on ``uavma/CovertWPT-v0`` (preset,
 ``full`` variant) after the warm-up, i.e. per step one action of the policy, one environment step,
@@ -21,19 +21,18 @@ Stable-Baselines3 is the optional ``[bench]`` extra; without it only our agents 
 from __future__ import annotations
 
 import csv
-import json
+import sys
 import os
 import statistics
 import tempfile
 import time
 from typing import Any
 
-import click
 import numpy as np
 
-from uavma.benchmarks import machine_line, pin_to_cores
+from uavma.bench import machine_line, pin_to_cores
 
-__all__ = ["COMMAND", "bench_train", "update_flops", "matmul_gflops"]
+__all__ = ["bench_train", "report", "update_flops", "matmul_gflops"]
 
 
 def matmul_gflops(threads: int, size: int = 1024, seconds: float = 1.0) -> float:
@@ -55,7 +54,6 @@ def update_flops(algo: str, obs_dim: int, act_dim: int, hp: dict[str, Any] | Non
     """FLOPs of one ``agent.update`` on a batch (forward + backward of every network; matmuls),
     counted by ``torch.utils.flop_counter.FlopCounterMode``.  TD3's is the mean over its
     ``policy_delay`` cycle."""
-    import torch
     from torch.utils.flop_counter import FlopCounterMode
 
     from uavma.agents import ReplayBuffer, make_agent
@@ -75,7 +73,7 @@ def update_flops(algo: str, obs_dim: int, act_dim: int, hp: dict[str, Any] | Non
 
 def _ours(algo: str, threads: int, episodes: int) -> float:
     from uavma.agents import hp_class
-    from uavma.config import Config
+    from uavma.model.config import Config
     from uavma.training import train
 
     # the clock starts after the episodes that hold the uniform-random warm-up steps
@@ -124,13 +122,13 @@ def bench_train(algos: tuple[str, ...] = ("sac", "moe-sac"), threads: tuple[int,
 
     import uavma
     from uavma.env import observation_dim
-    from uavma.projection import ActionProjection
+    from uavma.model.projection import ActionProjection
 
     if sb3:
         try:
             import stable_baselines3  # noqa: F401
         except ImportError:
-            click.echo("stable-baselines3 is not installed (pip install -c constraints.txt '.[bench]'); measuring our agents only", err=True)
+            print("stable-baselines3 is not installed (pip install -c constraints.txt '.[bench]'); measuring our agents only", file=sys.stderr)
             sb3 = False
     config = uavma.Config()
     obs_dim, act_dim = observation_dim(config), ActionProjection.from_config(config, "full").dim
@@ -205,32 +203,3 @@ def report(result: dict[str, Any]) -> str:
                 extra += f"  {100 * entry['fraction_of_matmul_peak'][name]:.0f}% of matmul peak"
             lines.append(f"  {name:<8} {sps:7.1f} steps/s{extra}")
     return "\n".join(lines)
-
-
-@click.command("train")
-@click.option("--algos", default="sac,moe-sac", show_default=True, help="Comma-separated agents to time (any of moe-sac,sac,td3,ddpg).")
-@click.option("--threads", "threads_", default="1,2", show_default=True, help="Comma-separated torch thread counts.")
-@click.option("--episodes", type=click.IntRange(min=1), default=20, show_default=True, help="Timed training episodes (40 steps each) after the warm-up.")
-@click.option("--repeats", type=click.IntRange(min=1), default=1, show_default=True, help="Alternating rounds; the median is reported.")
-@click.option("--sb3/--no-sb3", default=True, show_default=True, help="Also time Stable-Baselines3's SAC (the [bench] extra).")
-@click.option("--json", "as_json", is_flag=True, help="Print the raw numbers as JSON.")
-def bench_train_cmd(algos: str, threads_: str, episodes: int, repeats: int, sb3: bool, as_json: bool) -> None:
-    """Training steps/s of SAC and MoE-SAC vs Stable-Baselines3's SAC on uavma/CovertWPT-v0."""
-    from uavma.agents import ALGORITHMS
-    from uavma.cli import UserError
-
-    names = tuple(a.strip() for a in algos.split(",") if a.strip())
-    bad = [a for a in names if a not in ALGORITHMS or a == "random"]
-    if bad or not names:
-        raise UserError(f"--algos: unknown or untimed {', '.join(bad) or '(none)'}; allowed: moe-sac, sac, td3, ddpg")
-    try:
-        counts = tuple(int(t) for t in threads_.split(","))
-    except ValueError:
-        raise UserError(f"--threads: expected comma-separated integers, got {threads_!r}") from None
-    if any(t < 1 for t in counts):
-        raise UserError(f"--threads: every count must be >= 1, got {threads_!r}")
-    result = bench_train(names, counts, episodes, repeats, sb3)
-    click.echo(json.dumps(result, indent=2) if as_json else report(result))
-
-
-COMMAND = bench_train_cmd

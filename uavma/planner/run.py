@@ -1,0 +1,269 @@
+"""``uavma plan``: the model-based reference optimizer of the whole mission, run and checked.
+
+Several restarts (restart 0: the straight line; then random via-point detours; zero-forcing
+precoders as the starting beams) run one after the other (:mod:`uavma.planner.optimizer`); each
+finished restart is saved in the output folder and reused when the same command runs again.  The
+best restart is checked with :func:`uavma.evaluate_plan`, reported feasible only if every
+constraint holds there, and replayed in the environment so that its ``reward`` is comparable with
+the DRL methods'.  See docs/planner.md.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from uavma.model.config import Config
+from uavma.model.metrics import PlanMetrics, evaluate_plan, plan_objective
+from uavma.planner.optimizer import RestartResult, optimize_restart
+from uavma.planner.problem import PlannerSettings, PlanProblem, planning_config
+from uavma.rollout import Episode
+
+__all__ = ["PlanResult", "plan", "save_plan", "replay_episode", "PLANNER_METHOD", "CheckpointMismatch"]
+
+PLANNER_METHOD = "Planner"
+
+
+class CheckpointMismatch(ValueError):
+    """The output folder holds restarts of a different planning problem."""
+
+
+@dataclass
+class PlanResult:
+    """The best plan found, checked with :func:`uavma.evaluate_plan` and replayed in the environment."""
+
+    config: Config
+    variant: str
+    actions: np.ndarray  # (T, D) normalized actions in the environment's box
+    velocity: np.ndarray  # (T, 2) m/s
+    w_c: np.ndarray  # (T, N) complex
+    w_e: np.ndarray  # (T, N) complex
+    antenna_x: np.ndarray  # (T, N) m
+    metrics: PlanMetrics  # evaluate_plan of exactly this plan
+    objective: float  # plan_objective(config, metrics)
+    reward: float  # episode reward when the actions are replayed in the environment
+    rewards: np.ndarray  # (T,) per-slot rewards of that replay
+    wall_s: float  # optimization time of all restarts (including reused ones) + the final check
+    threads: int
+    seed: int
+    settings: PlannerSettings
+    restarts: list[RestartResult] = field(default_factory=list)
+    best_restart: int = 0
+
+    @property
+    def feasible(self) -> bool:
+        return self.metrics.feasible
+
+    @property
+    def violated_constraints(self) -> list[str]:
+        return self.metrics.violated_constraints()
+
+    def plan_arrays(self) -> dict[str, np.ndarray]:
+        """The arguments of :func:`uavma.evaluate_plan`."""
+        return {"velocity": self.velocity, "w_c": self.w_c, "w_e": self.w_e, "antenna_x": self.antenna_x}
+
+    def episode(self) -> Episode:
+        """The plan as an :class:`~uavma.rollout.Episode` (SPEC §8 metrics; ``reward`` from the replay)."""
+        pm = self.metrics
+        metrics = {
+            "reward": self.reward,
+            "harvested_energy_J": pm.total_harvested_energy,
+            "sum_rate": pm.sum_rate,
+            "covert_sum_rate": pm.covert_sum_rate,
+            "propulsion_energy_J": pm.total_propulsion_energy,
+            "covert_violations": pm.covert_violations,
+            "reached": int(pm.reached),
+        }
+        return Episode(metrics=metrics, rewards=self.rewards, velocity=self.velocity, w_c=self.w_c, w_e=self.w_e, antenna_x=self.antenna_x, plan=pm, objective=self.objective)
+
+    def summary(self) -> dict[str, Any]:
+        """metrics.json content besides what :func:`uavma.rollout.save_episode` adds."""
+        return {
+            "method": PLANNER_METHOD,
+            "variant": self.variant,
+            "feasible": self.feasible,
+            "violated_constraints": self.violated_constraints,
+            "wall_s": self.wall_s,
+            "threads": self.threads,
+            "seed": self.seed,
+            "restarts": len(self.restarts),
+            "best_restart": self.best_restart,
+            "iterations": self.settings.iterations,
+            "restart_results": [r.summary() for r in self.restarts],
+        }
+
+
+def replay_episode(config: Config, variant: str, actions: np.ndarray) -> Episode:
+    """Run the normalized ``actions`` (T, D) open-loop in the environment."""
+    from uavma.env import CovertWPTEnv
+    from uavma.rollout import run_episode
+
+    env = CovertWPTEnv(config=config, variant=variant)
+    rows = iter(np.asarray(actions, dtype=np.float64))
+    return run_episode(env, lambda obs: next(rows))
+
+
+def _finish(problem: PlanProblem, results: list[RestartResult], seed: int, threads: int, t_check: float) -> PlanResult:
+    config, variant = problem.config, problem.variant
+    checked = []
+    for r in results:
+        act = problem.projection(r.actions, xp=np)
+        pm = evaluate_plan(config, act.velocity, act.w_c, act.w_e, act.antenna_x)
+        checked.append((pm.feasible, plan_objective(config, pm), -len(pm.violated_constraints()), -r.max_violation, r, act, pm))
+    # feasible first, then by objective; among infeasible ones the fewest failed constraints
+    checked.sort(key=lambda c: (c[0], c[1] if c[0] else c[2], c[1] if c[0] else c[3]), reverse=True)
+    feasible, objective, _, _, best, act, pm = checked[0]
+    episode = replay_episode(config, variant, best.actions)
+    return PlanResult(
+        config=config,
+        variant=variant,
+        actions=best.actions,
+        velocity=np.asarray(act.velocity),
+        w_c=np.asarray(act.w_c),
+        w_e=np.asarray(act.w_e),
+        antenna_x=np.asarray(act.antenna_x),
+        metrics=pm,
+        objective=objective,
+        reward=float(episode.metrics["reward"]),
+        rewards=episode.rewards,
+        wall_s=sum(r.wall_s for r in results) + (time.perf_counter() - t_check),
+        threads=threads,
+        seed=seed,
+        settings=problem.settings,
+        restarts=results,
+        best_restart=best.restart,
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# checkpoints of finished restarts
+
+_RESTART_DIR = "restarts"
+
+
+def _fingerprint(config: Config, variant: str, seed: int, settings: PlannerSettings) -> dict[str, Any]:
+    return {"config": config.to_dict(), "variant": variant, "seed": seed, "settings": asdict(settings)}
+
+
+def _load_restart(path: Path, restart: int) -> RestartResult | None:
+    file = path / f"restart_{restart:03d}.npz"
+    if not file.exists():
+        return None
+    with np.load(file) as data:
+        return RestartResult(
+            restart=restart,
+            actions=np.array(data["actions"]),
+            objective=float(data["objective"]),
+            max_violation=float(data["max_violation"]),
+            evaluations=int(data["evaluations"]),
+            wall_s=float(data["wall_s"]),
+            reused=True,
+        )
+
+
+def _save_restart(path: Path, r: RestartResult) -> None:
+    from uavma._io import atomic_path
+
+    with atomic_path(path / f"restart_{r.restart:03d}.npz") as tmp:
+        with open(tmp, "wb") as fh:
+            np.savez(fh, actions=r.actions, objective=r.objective, max_violation=r.max_violation, evaluations=r.evaluations, wall_s=r.wall_s)
+
+
+def _checkpoint_dir(out_dir: Path, fingerprint: dict[str, Any]) -> Path:
+    from uavma._io import atomic_write_json
+
+    path = Path(out_dir) / _RESTART_DIR
+    settings_file = path / "settings.json"
+    if settings_file.exists():
+        stored = json.loads(settings_file.read_text(encoding="utf-8"))
+        if stored != json.loads(json.dumps(fingerprint)):
+            differ = sorted(k for k in fingerprint if json.loads(json.dumps(fingerprint[k])) != stored.get(k))
+            raise CheckpointMismatch(
+                f"out_dir: {str(out_dir)!r} holds restarts of a different planning problem "
+                f"(differs in: {', '.join(differ)}); use another folder or delete {str(path)!r}"
+            )
+    else:
+        path.mkdir(parents=True, exist_ok=True)
+        atomic_write_json(settings_file, fingerprint)
+    return path
+
+
+# ---------------------------------------------------------------------------------------------
+# public API
+
+
+def plan(
+    config: Config | None = None,
+    variant: str = "full",
+    restarts: int = 8,
+    iterations: int | None = None,
+    seed: int = 0,
+    threads: int = 1,
+    progress: bool = True,
+    out_dir: str | Path | None = None,
+    settings: PlannerSettings | None = None,
+) -> PlanResult:
+    """Optimize the whole plan of ``config`` (the paper preset by default) for ``variant``.
+
+    The ``action`` section of ``config`` is ignored (:func:`planning_config`).
+
+    Args:
+        restarts: number of restarts (restart 0 is the straight-line warm start).
+        iterations: objective+gradient evaluations per restart (overrides ``settings.iterations``).
+        seed: seeds the random restarts; restart k depends only on ``(seed, k)``.
+        threads: ``torch.set_num_threads`` during the optimization (restored afterwards).
+        progress: show a tqdm bar (restart, iteration, objective, max constraint violation).
+        out_dir: if given, every finished restart is saved in ``out_dir/restarts/`` and reused by
+            a later call with the same config, variant, seed and settings (interrupt and resume).
+
+    Returns:
+        The best restart's plan, re-checked with :func:`uavma.evaluate_plan`; ``feasible`` tells
+        whether every constraint holds, ``violated_constraints`` which fail otherwise.
+    """
+    from tqdm.auto import tqdm
+
+    config = planning_config(Config.coerce(config))
+    if restarts < 1:
+        raise ValueError(f"restarts: must be >= 1, got {restarts!r}")
+    if threads < 1:
+        raise ValueError(f"threads: must be >= 1, got {threads!r}")
+    settings = settings or PlannerSettings()
+    if iterations is not None:
+        settings = PlannerSettings(**{**asdict(settings), "iterations": int(iterations)})
+    problem = PlanProblem(config, variant, settings)
+    ckpt = _checkpoint_dir(Path(out_dir), _fingerprint(config, variant, seed, settings)) if out_dir is not None else None
+
+    previous_threads = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        results: list[RestartResult | None] = [(_load_restart(ckpt, k) if ckpt is not None else None) for k in range(restarts)]
+        reused = sum(r is not None for r in results)
+        with tqdm(total=restarts * settings.iterations, initial=reused * settings.iterations, desc="plan", unit="it", disable=not progress, dynamic_ncols=True) as bar:
+            for k in range(restarts):
+                if results[k] is not None:
+                    continue
+                r = optimize_restart(problem, k, seed, bar)
+                if ckpt is not None:
+                    _save_restart(ckpt, r)
+                results[k] = r
+        t_check = time.perf_counter()
+        return _finish(problem, [r for r in results if r is not None], seed, threads, t_check)
+    finally:
+        torch.set_num_threads(previous_threads)
+
+
+def save_plan(result: PlanResult, out_dir: str | Path) -> None:
+    """Write ``plan.npz`` (the arguments of :func:`uavma.evaluate_plan`), ``metrics.json`` (the
+    SPEC §8 episode metrics plus objective, feasibility, violated constraints, wall_s),
+    ``trajectory.csv`` and ``config.yaml`` into ``out_dir``, each atomically."""
+    from uavma.rollout import save_episode
+
+    out = Path(out_dir)
+    result.config.save(out / "config.yaml")
+    save_episode(result.episode(), out, result.summary())
