@@ -74,7 +74,7 @@ def _episode_row(episode: Any) -> dict[str, float]:
 
 
 def run_random(name: str, config: dict[str, Any], episodes: int, seed: int) -> dict[str, Any]:
-    from uavma.baselines import RandomPolicy
+    from uavma.agents.random_agent import RandomPolicy
     from uavma.rollout import run_episode
 
     env = _make_env(name, config)

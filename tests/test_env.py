@@ -11,7 +11,7 @@ from gymnasium.utils.env_checker import check_env
 
 import uavma
 from uavma import Config, evaluate_plan
-from uavma.baselines import RandomPolicy
+from uavma.agents.random_agent import RandomPolicy
 from uavma.env import CovertWPTEnv
 from uavma.model.physics import channels, hover_power
 from uavma.model.reward import RewardModel
@@ -135,7 +135,10 @@ def test_leaving_the_area_is_clipped_and_penalized() -> None:
     a[0:2] = [-1.0, 0.5]  # from (0, 0): west is outside
     a[2] = 1e-3  # tiny covert signal, certainly covert? the Warden sees no cover: check flag below
     _, _, _, _, info = env.step(a)
-    assert info["left_area"] and not info["in_bounds"]
+    # the commanded way-point left the area (penalized); the executed one, clipped, is inside it,
+    # as evaluate_plan's in_bounds of the executed plan says
+    assert info["left_area"] and info["in_bounds"]
+    assert info["reward_terms"]["penalty"] <= -2.0
     np.testing.assert_allclose(info["next_position"][:2], [0.0, 35.0 * 0.5 / math.hypot(1, 0.5)])
     np.testing.assert_allclose(info["velocity"], [0.0, 35.0 * 0.5 / math.hypot(1, 0.5)])
     expected_penalty = -2.0 - (2.0 if not info["covert_ok"] else 0.0)

@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from uavma import Config, evaluate_plan
-from uavma.baselines import RandomPolicy
+from uavma.agents.random_agent import RandomPolicy
 from uavma.env import CovertWPTEnv
 from uavma.model.physics import SystemModel, channels, max_covert_ratio
 from uavma.model.metrics import plan_objective

@@ -31,6 +31,7 @@ reward (``reward_terms["projection"]``).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any, Collection
 
@@ -45,12 +46,15 @@ from uavma.model.physics import (
     SystemModel,
     antenna_feasible,
     geometry,
+    inside_area,
+    path_gain,
     power_feasible,
     slot_metrics,
     speed_feasible,
     steering_phase,
 )
 from uavma.model.layer import FeasibleLayer
+from uavma.model.metrics import EpisodeTotals
 from uavma.model.projection import ActionProjection, check_variant, ula_positions
 from uavma.model.reward import RewardModel
 
@@ -88,28 +92,27 @@ class CovertWPTEnv(gym.Env[np.ndarray, np.ndarray]):
         self.variant = variant
         self.episode_config = self.config  # the config with this episode's layout written in
         self.system = SystemModel.from_config(self.config)
-        self.projection = ActionProjection.from_config(self.config, variant)
-        self.reward_model = RewardModel.from_config(self.config)
+        action = self.config.action
+        self.projection = ActionProjection.from_system(self.system, variant, action.beam_frame)
+        self.reward_model = RewardModel.from_system(self.system, self.config.reward, action.projection_penalty)
         # action.layer: feasible -- exact covert / interference / arrival projections after the paper's
-        if layer_steps is None:
-            self.layer = FeasibleLayer.from_config(self.config) if self.config.action.layer == "feasible" else None
-        else:
-            self.layer = FeasibleLayer.from_config(self.config, layer_steps) if layer_steps else None
+        steps = FeasibleLayer.steps_of(self.config) if layer_steps is None else tuple(layer_steps)
+        self.layer = FeasibleLayer.from_system(self.system, steps) if steps else None
         s, r = self.config.scenario, self.config.radio
         self.horizon = s.slots
         self.action_space = spaces.Box(-1.0, 1.0, shape=(self.projection.dim,), dtype=np.float32)
         self.observation_space = spaces.Box(-1.0, 1.0, shape=(observation_dim(self.config),), dtype=np.float32)
 
         m = self.config.num_iot
-        self._start = np.asarray(s.start, dtype=np.float64)
-        self._destination = np.asarray(s.destination, dtype=np.float64)
-        self._lo = np.array([s.area[0], s.area[2]])
-        self._hi = np.array([s.area[1], s.area[3]])
+        self._start = np.asarray(self.system.start, dtype=np.float64)
+        self._destination = np.asarray(self.system.destination, dtype=np.float64)
+        self._lo, self._hi = self.system.lo, self.system.hi
         self._side = self._hi - self._lo
         self._ula = ula_positions(r.antennas, r.wavelength)
         # rows of the observed channels: covert user first, then IoT nodes 1..M
         self._obs_rows = np.array([self.system.covert_index, *range(m)])
-        self._channel_scale = s.altitude ** (self.system.exponent[self._obs_rows] / 2) / np.sqrt(self.system.ref_gain)
+        # channels are observed relative to the path gain right below the UAV: (z_u / d)^(alpha/2) <= 1
+        self._channel_scale = 1.0 / np.sqrt(path_gain(self.system.altitude, self.system.ref_gain, self.system.exponent[self._obs_rows]))
         self._targets = self._offset_targets(self.config)
         self._action_shape = (self.projection.dim,)
         self._destination_t = tuple(s.destination)
@@ -132,63 +135,31 @@ class CovertWPTEnv(gym.Env[np.ndarray, np.ndarray]):
         self._dist = math.dist(self._destination_t, self._q)
         self._geom = geometry(self.system, self._q, xp=NUMPY)  # of the current position, reused by step()
         self._antenna_x = self._ula.copy()
-        self._totals = [0.0] * 6  # reward, energy, rate, covert rate, propulsion, violations
+        self._totals = EpisodeTotals()
         return self._observation(), {"position": self._position3(self._q), "t": 0, "layout": layout_of(self.episode_config)}
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self._t >= self.horizon:
             raise RuntimeError("step() called after the episode ended; call reset() first")
-        y = np.asarray(action, dtype=np.float64)
-        if y.shape != self._action_shape:
-            raise ValueError(f"action: expected shape {self._action_shape}, got {y.shape}")
-        if not np.isfinite(y).all():
-            raise ValueError(f"action: contains NaN or inf at index {np.flatnonzero(~np.isfinite(y)).tolist()}")
-        act = self.projection(np.minimum(np.maximum(y, -1.0), 1.0), xp=NUMPY, cosine=self._geom[1])
-        moved = dict(_NOT_MOVED)
-        if self.layer is not None:
-            act, layer_moves = self.layer(act, self._q, self.horizon - self._t - 1, *self._geom, xp=NUMPY, system=self.system)
-            moved = {name: float(value) for name, value in layer_moves._asdict().items()}
-        delta = self.system.slot_duration
-
+        act, moved = self._physical_action(action)
         q = self._q
-        commanded = q + act.velocity * delta
-        q_next = np.minimum(np.maximum(commanded, self._lo), self._hi)
-        left_area = bool((q_next != commanded).any())
-        velocity = (q_next - q) / delta if left_area else act.velocity
-
+        q_next, left_area = self._fly(q, act.velocity)
+        velocity = (q_next - q) / self.system.slot_duration if left_area else act.velocity
         slot = slot_metrics(self.system, q, act.antenna_x, act.w_c, act.w_e, velocity, xp=NUMPY, geom=self._geom)
-        energy = float(slot.harvested_energy.sum())
-        rate = float(slot.covert_rate)
-        propulsion = float(slot.propulsion_energy)
-        covert_ok = bool(slot.covert_ok)
+        energy, rate = float(slot.harvested_energy.sum()), float(slot.covert_rate)
+        propulsion, covert_ok = float(slot.propulsion_energy), bool(slot.covert_ok)
 
-        rm = self.reward_model
-        dist_before = self._dist
         dist_after = math.dist(self._destination_t, q_next)
-        r_objective = rm.objective(energy, rate, propulsion)
-        r_penalty = rm.penalty(left_area, not covert_ok)
-        r_shaping = rm.shaping(dist_before, dist_after)
         self._t += 1
         terminated = self._t >= self.horizon
-        reached = dist_after <= self.config.scenario.arrival_radius
-        r_terminal = rm.terminal(reached) if terminated else 0.0
-        reward = r_objective - r_penalty + r_shaping + r_terminal
-        r_projection = 0.0
-        if self.layer is not None:
-            r_projection = rm.projection_penalty(moved["arrival"], moved["covert"] + moved["interference"])
-            reward -= r_projection
+        reached = bool(self.system.reached(dist_after))
+        reward, terms = self._reward(energy, rate, propulsion, covert_ok, left_area, dist_after, reached if terminated else None, moved)
 
         self._q = q_next
         self._dist = dist_after
         self._geom = geometry(self.system, q_next, xp=NUMPY)
         self._antenna_x = act.antenna_x
-        t = self._totals
-        t[0] += reward
-        t[1] += energy
-        t[2] += rate
-        t[3] += rate if covert_ok else 0.0
-        t[4] += propulsion
-        t[5] += not covert_ok
+        self._totals.add_slot(reward, energy, rate, covert_ok, propulsion)
 
         info: dict[str, Any] = {
             "t": self._t - 1,
@@ -207,16 +178,51 @@ class CovertWPTEnv(gym.Env[np.ndarray, np.ndarray]):
             "power_ok": bool(power_feasible(act.w_c, act.w_e, self.system.max_power_w, xp=NUMPY)),
             "antenna_ok": bool(antenna_feasible(act.antenna_x, self.system.array_length, self.system.wavelength, xp=NUMPY)),
             "speed_ok": bool(speed_feasible(velocity, self.system.max_speed)),
-            "in_bounds": not left_area,
+            "in_bounds": bool(inside_area(q_next, self.system.area)),
             "left_area": left_area,
             "distance_to_destination": dist_after,
             "layer_moved": moved,
-            "reward_terms": {"objective": r_objective, "penalty": -r_penalty, "shaping": r_shaping, "terminal": r_terminal, "projection": -r_projection},
+            "reward_terms": terms,
         }
         if terminated:
             info["reached"] = reached
             info["episode_metrics"] = self.episode_metrics(reached)
         return self._observation(), reward, terminated, False, info
+
+    def _physical_action(self, action: np.ndarray) -> tuple[Any, dict[str, float]]:
+        """The checked normalized action through the projection (and the feasible layer), and how far
+        the layer moved it."""
+        y = np.asarray(action, dtype=np.float64)
+        if y.shape != self._action_shape:
+            raise ValueError(f"action: expected shape {self._action_shape}, got {y.shape}")
+        if not np.isfinite(y).all():
+            raise ValueError(f"action: contains NaN or inf at index {np.flatnonzero(~np.isfinite(y)).tolist()}")
+        act = self.projection(np.minimum(np.maximum(y, -1.0), 1.0), xp=NUMPY, cosine=self._geom[1])
+        if self.layer is None:
+            return act, dict(_NOT_MOVED)
+        act, layer_moves = self.layer(act, self._q, self.horizon - self._t - 1, *self._geom, xp=NUMPY, system=self.system)
+        return act, {name: float(value) for name, value in layer_moves._asdict().items()}
+
+    def _fly(self, q: np.ndarray, velocity: np.ndarray) -> tuple[np.ndarray, bool]:
+        """The next way-point, clipped onto the area, and whether the commanded one left it."""
+        commanded = q + velocity * self.system.slot_duration
+        q_next = np.minimum(np.maximum(commanded, self._lo), self._hi)
+        return q_next, bool((q_next != commanded).any())
+
+    def _reward(self, energy: float, rate: float, propulsion: float, covert_ok: bool, left_area: bool, dist_after: float,
+                reached: bool | None, moved: dict[str, float]) -> tuple[float, dict[str, float]]:
+        """The slot's reward and its terms (SPEC §6; ``reached`` is given at the last slot only)."""
+        rm = self.reward_model
+        r_objective = rm.objective(energy, rate, propulsion)
+        r_penalty = rm.penalty(left_area, not covert_ok)
+        r_shaping = rm.shaping(self._dist, dist_after)
+        r_terminal = rm.terminal(reached) if reached is not None else 0.0
+        reward = r_objective - r_penalty + r_shaping + r_terminal
+        r_projection = 0.0
+        if self.layer is not None:
+            r_projection = rm.projection_penalty(moved["arrival"], moved["covert"] + moved["interference"])
+            reward -= r_projection
+        return reward, {"objective": r_objective, "penalty": -r_penalty, "shaping": r_shaping, "terminal": r_terminal, "projection": -r_projection}
 
     # -- helpers ------------------------------------------------------------------------------
     def _use_layout(self, config: Config) -> None:
@@ -231,16 +237,7 @@ class CovertWPTEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def episode_metrics(self, reached: bool) -> dict[str, float]:
         """SPEC §8 episode totals accumulated so far."""
-        reward, energy, rate, covert_rate, propulsion, violations = self._totals
-        return {
-            "reward": reward,
-            "harvested_energy_J": energy,
-            "sum_rate": rate,
-            "covert_sum_rate": covert_rate,
-            "propulsion_energy_J": propulsion,
-            "covert_violations": int(violations),
-            "reached": int(reached),
-        }
+        return dataclasses.replace(self._totals, reached=int(reached)).as_dict()
 
     def _position3(self, xy: np.ndarray) -> np.ndarray:
         return np.array([xy[0], xy[1], self.system.altitude])

@@ -12,12 +12,9 @@ from typing import Any, Callable
 
 import numpy as np
 
-from uavma.model.metrics import PlanMetrics, evaluate_plan, plan_objective
+from uavma.model.metrics import METRIC_COLUMNS, PlanMetrics, evaluate_plan, plan_objective
 
-__all__ = ["Episode", "run_episode", "METRIC_COLUMNS"]
-
-#: Episode metrics of SPEC §8, in CSV column order.
-METRIC_COLUMNS = ("reward", "harvested_energy_J", "sum_rate", "covert_sum_rate", "propulsion_energy_J", "covert_violations", "reached")
+__all__ = ["Episode", "run_episode", "save_episode", "METRIC_COLUMNS"]
 
 Policy = Callable[[np.ndarray], np.ndarray]
 

@@ -121,19 +121,13 @@ class MoESAC(SAC):
         return action, log_prob
 
     # -- learning -------------------------------------------------------------------------------
-    def actor_step(self, obs: torch.Tensor, q_data: torch.Tensor, alpha: torch.Tensor) -> None:
+    def actor_loss(self, obs: torch.Tensor, q_data: torch.Tensor, alpha: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, dict[str, torch.Tensor]]:
+        """:func:`mixture_actor_loss`; the temperature loss and the Adam step are SAC's."""
         hp = self.hp
         critic = lambda o, a: self.critic(o, a, detach=True).min(0).values  # noqa: E731
         baseline = -q_data.min(0).values  # -Q(s, a_buffer): independent of the expert draw
         loss = mixture_actor_loss(self.actor, obs, critic, alpha, baseline, hp.aux_coef, hp.router_score_coef, self.generator)
-        alpha_loss = -(self.log_alpha.exp() * (loss.log_prob.detach() + self.target_entropy)).mean()
-        self.actor_opt.zero_grad(set_to_none=True)
-        (loss.total + alpha_loss).backward()
-        self.actor_opt.step()
-        self.log.add("actor_loss", loss.sac.detach())
-        self.log.add("alpha", alpha)
-        self.log.add("entropy", -loss.log_prob.detach().mean())
-        self.log.add("aux_loss", loss.aux.detach())
+        return loss.total, loss.sac.detach(), loss.log_prob, {"aux_loss": loss.aux.detach()}
 
     def pop_stats(self) -> dict[str, float]:
         stats = self.log.pop(self.stat_names)

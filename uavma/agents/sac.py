@@ -87,17 +87,25 @@ class SAC(Agent):
         return fit_critic(self, obs, act, target)
 
     def actor_step(self, obs: torch.Tensor, q_data: torch.Tensor, alpha: torch.Tensor) -> None:
-        """One Adam step on the actor loss and the temperature loss (``q_data`` unused by SAC)."""
+        """One Adam step on the actor loss (:meth:`actor_loss`) and the temperature loss."""
+        loss, reported, log_prob, extra = self.actor_loss(obs, q_data, alpha)
+        alpha_loss = -(self.log_alpha.exp() * (log_prob.detach() + self.target_entropy)).mean()
+        self.actor_opt.zero_grad(set_to_none=True)
+        (loss + alpha_loss).backward()
+        self.actor_opt.step()
+        self.log.add("actor_loss", reported)
+        self.log.add("alpha", alpha)
+        self.log.add("entropy", -log_prob.detach().mean())
+        for name, value in extra.items():
+            self.log.add(name, value)
+
+    def actor_loss(self, obs: torch.Tensor, q_data: torch.Tensor, alpha: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, dict[str, torch.Tensor]]:
+        """``(loss to minimize, loss to report, log pi(a|s) of the sampled actions, other logged
+        values)``; SAC's is ``E[alpha log pi(a|s) - min_i Q_i(s,a)]`` (``q_data`` unused)."""
         pi_act, log_prob = self.sample_action(obs)
         q_pi = self.critic(obs, pi_act, detach=True).min(0).values
         actor_loss = (alpha * log_prob - q_pi).mean()
-        alpha_loss = -(self.log_alpha.exp() * (log_prob.detach() + self.target_entropy)).mean()
-        self.actor_opt.zero_grad(set_to_none=True)
-        (actor_loss + alpha_loss).backward()
-        self.actor_opt.step()
-        self.log.add("actor_loss", actor_loss)
-        self.log.add("alpha", alpha)
-        self.log.add("entropy", -log_prob.detach().mean())
+        return actor_loss, actor_loss, log_prob, {}
 
     # -- persistence ----------------------------------------------------------------------------
     def modules(self) -> dict[str, torch.nn.Module]:

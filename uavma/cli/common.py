@@ -3,13 +3,11 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
 
 import click
-import yaml
 
-from uavma.errors import ConfigError
-from uavma.model.config import Config
+from uavma.model.config import Config, parse_assignments
 from uavma.model.projection import VARIANTS
 
 __all__ = ["config_option", "set_option", "variant_option", "load_config", "print_metrics"]
@@ -28,14 +26,9 @@ variant_option = click.option(
 )
 
 
-def parse_overrides(overrides: tuple[str, ...] | list[str]) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for item in overrides:
-        key, sep, value = item.partition("=")
-        if not sep or not key:
-            raise ConfigError(f"--set: expected KEY=VALUE, got {item!r}")
-        out[key.strip()] = yaml.safe_load(value)
-    return out
+def parse_overrides(overrides: Sequence[str]) -> dict[str, Any]:
+    """``--set KEY=VALUE`` items -> ``{dotted key: value}`` (VALUE is YAML)."""
+    return parse_assignments(overrides, "--set")
 
 
 def load_config(config_path: Path | None, overrides: tuple[str, ...] | list[str] = ()) -> Config:

@@ -31,7 +31,7 @@ def evaluate(run_dir: Path | None, policy: str | None, config_path: Path | None,
     if (run_dir is None) == (policy is None):
         raise UserError("give either a RUN_DIR or --policy random")
     if policy == "random":
-        from uavma.baselines import RandomPolicy
+        from uavma.agents.random_agent import RandomPolicy
 
         config = load_config(config_path, overrides)
         env = CovertWPTEnv(config=config, variant=variant)

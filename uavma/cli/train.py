@@ -75,20 +75,9 @@ def train(algo: str | None, variant: str, episodes: int | None, seed: int, confi
 
 
 def _parse_hp(items: tuple[str, ...]) -> dict[str, Any] | None:
-    import yaml
+    from uavma.model.config import parse_assignments
 
-    if not items:
-        return None
-    hp: dict[str, Any] = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep or not key.strip():
-            raise UserError(f"--hp: expected KEY=VALUE, got {item!r}")
-        try:
-            hp[key.strip()] = yaml.safe_load(value)
-        except yaml.YAMLError:
-            raise UserError(f"--hp {key.strip()}: value {value!r} is not valid YAML") from None
-    return hp
+    return parse_assignments(items, "--hp") if items else None
 
 
 def _summary(path: Path) -> None:

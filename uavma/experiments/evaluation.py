@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from uavma.baselines import RandomPolicy
+from uavma.agents.random_agent import RandomPolicy
 from uavma.model.config import Config
 from uavma.env import CovertWPTEnv
 from uavma.rollout import METRIC_COLUMNS, Episode, run_episode, save_episode

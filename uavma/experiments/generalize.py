@@ -115,7 +115,7 @@ def _evaluate(out: Path, budget: GeneralizeBudget, config: Config, progress: boo
     import torch
     from tqdm.auto import tqdm
 
-    from uavma.baselines import RandomPolicy
+    from uavma.agents.random_agent import RandomPolicy
     from uavma.env import CovertWPTEnv
     from uavma.rollout import run_episode, save_episode
     from uavma.training import load_policy

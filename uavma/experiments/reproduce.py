@@ -32,7 +32,7 @@ from uavma.model.config import ACTION_LAYERS, Config
 from uavma.experiments.jobs import Job, available_cores, execute
 from uavma.experiments.methods import METHODS, method_by_name
 
-__all__ = ["Budget", "QUICK", "FULL", "plan_jobs", "reproduce", "LAYERS"]
+__all__ = ["Budget", "QUICK", "FULL", "reproduction_jobs", "reproduce", "LAYERS"]
 
 #: The action layers a reproduction trains and evaluates every DRL method (and Random) under.
 LAYERS = ACTION_LAYERS
@@ -51,7 +51,7 @@ QUICK = Budget("quick", seeds=1, episodes=150, planner_restarts=2)
 FULL = Budget("full", seeds=3, episodes=1000, planner_restarts=None)
 
 
-def plan_jobs(out_dir: Path, budget: Budget, config: Config, methods: tuple[str, ...] | None = None, layers: tuple[str, ...] = LAYERS) -> list[Job]:
+def reproduction_jobs(out_dir: Path, budget: Budget, config: Config, methods: tuple[str, ...] | None = None, layers: tuple[str, ...] = LAYERS) -> list[Job]:
     """One job per method, layer and seed, in ``out_dir/runs/<layer>/<method>/seed<k>`` (the
     Planner once per seed, in ``out_dir/runs/planner/seed<k>``)."""
     names = methods or tuple(m.name for m in METHODS)
@@ -146,7 +146,7 @@ def reproduce(
             saved = now
 
     try:
-        execute(plan_jobs(out, budget, config, methods, layers), n_jobs, threads, progress=progress, desc=f"reproduce --{mode}", on_refresh=save_wall)
+        execute(reproduction_jobs(out, budget, config, methods, layers), n_jobs, threads, progress=progress, desc=f"reproduce --{mode}", on_refresh=save_wall)
     finally:
         save_wall(final=True)
     write_outputs(out, config, record)

@@ -29,7 +29,7 @@ import numpy as np
 
 from uavma._io import atomic_write_json, atomic_write_text
 from uavma.errors import ConfigError
-from uavma.model.config import Config
+from uavma.model.config import Config, split_assignment
 from uavma.experiments.jobs import Job, available_cores, execute
 from uavma.experiments.methods import method_by_name
 from uavma.experiments.results import TABLE_METRICS, load_run, mean_std
@@ -43,10 +43,7 @@ def parse_grid(items: list[str] | tuple[str, ...]) -> dict[str, list[Any]]:
 
     grid: dict[str, list[Any]] = {}
     for item in items:
-        key, sep, text = item.partition("=")
-        key = key.strip()
-        if not sep or not key or not text.strip():
-            raise ConfigError(f"--grid: expected KEY=V1,V2,..., got {item!r}")
+        key, text = split_assignment(item, "--grid", "KEY=V1,V2,...")
         if ".." in text and "," not in text:
             lo, hi = text.split("..", 1)
             try:

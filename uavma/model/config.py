@@ -15,13 +15,13 @@ import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 import yaml
 
 from uavma.errors import ConfigError
 
-__all__ = ["Config", "ConfigError", "Scenario", "Radio", "PathlossExponent", "UavPower", "Reward", "Action", "ACTION_LAYERS", "BEAM_FRAMES"]
+__all__ = ["Config", "ConfigError", "split_assignment", "parse_assignments", "Scenario", "Radio", "PathlossExponent", "UavPower", "Reward", "Action", "ACTION_LAYERS", "BEAM_FRAMES"]
 
 
 Point = tuple[float, float]
@@ -234,6 +234,27 @@ class Config:
 # parsing
 
 
+def split_assignment(item: str, option: str, form: str = "KEY=VALUE") -> tuple[str, str]:
+    """``"key=text"`` -> ``("key", "text")``; anything else is a ConfigError naming ``option``."""
+    key, sep, text = item.partition("=")
+    if not sep or not key.strip() or not text.strip():
+        raise ConfigError(f"{option}: expected {form}, got {item!r}")
+    return key.strip(), text
+
+
+def parse_assignments(items: Sequence[str], option: str) -> dict[str, Any]:
+    """``["a.b=1", "c=[1, 2]"]`` -> ``{"a.b": 1, "c": [1, 2]}``: KEY=VALUE pairs of the command
+    line (``--set``, ``--hp``), each VALUE parsed as YAML."""
+    out: dict[str, Any] = {}
+    for item in items:
+        key, text = split_assignment(item, option)
+        try:
+            out[key] = yaml.safe_load(text)
+        except yaml.YAMLError:
+            raise ConfigError(f"{option} {key}: value {text!r} is not valid YAML") from None
+    return out
+
+
 def _plain(value: Any) -> Any:
     if isinstance(value, dict):
         return {k: _plain(v) for k, v in value.items()}
@@ -309,9 +330,6 @@ def _build(d: dict[str, Any]) -> Config:
         min_separation=_number("scenario.min_separation", s["min_separation"]),
         warden_radius=_number("scenario.warden_radius", s["warden_radius"]),
     )
-    steering = r["steering"]
-    if steering not in ("paper", "ula"):
-        raise ConfigError(f"radio.steering: must be 'paper' or 'ula', got {steering!r}")
     radio = Radio(
         antennas=_integer("radio.antennas", r["antennas"]),
         array_length=_number("radio.array_length", r["array_length"]),
@@ -324,13 +342,10 @@ def _build(d: dict[str, Any]) -> Config:
         eh_efficiency=_number("radio.eh_efficiency", r["eh_efficiency"]),
         max_power_w=_number("radio.max_power_w", r["max_power_w"]),
         covertness=_number("radio.covertness", r["covertness"]),
-        steering=steering,
+        steering=r["steering"],
     )
     uav_power = UavPower(**{k: _number(f"uav_power.{k}", v) for k, v in u.items()})
     reward = Reward(**{k: _number(f"reward.{k}", v) for k, v in w.items()})
-    for key, allowed in (("layer", ACTION_LAYERS), ("beam_frame", BEAM_FRAMES)):
-        if a[key] not in allowed:
-            raise ConfigError(f"action.{key}: must be one of {', '.join(repr(v) for v in allowed)}, got {a[key]!r}")
     action = Action(
         layer=a["layer"],
         null_energy_at_user=_boolean("action.null_energy_at_user", a["null_energy_at_user"]),
@@ -350,10 +365,16 @@ def _require(ok: bool, key: str, rule: str, value: Any) -> None:
 
 
 def _validate(c: Config) -> None:
-    s, r, u, w = c.scenario, c.radio, c.uav_power, c.reward
     for section, cls in _SECTIONS.items():
         if not isinstance(getattr(c, section), cls):
             raise ConfigError(f"{section}: expected a {cls.__name__}, got {type(getattr(c, section)).__name__}")
+    _validate_scenario(c.scenario)
+    _validate_radio(c.radio)
+    _validate_power_and_reward(c.uav_power, c.reward)
+    _validate_action(c.action, c.scenario)
+
+
+def _validate_scenario(s: Scenario) -> None:
     x0, x1, y0, y1 = s.area
     _require(x0 < x1 and y0 < y1, "scenario.area", "must be [x_min, x_max, y_min, y_max] with x_min < x_max and y_min < y_max", list(s.area))
     _require(s.altitude > 0, "scenario.altitude", "must be > 0 m", s.altitude)
@@ -395,6 +416,8 @@ def _validate(c: Config) -> None:
         list(s.destination),
     )
 
+
+def _validate_radio(r: Radio) -> None:
     _require(r.antennas >= 1, "radio.antennas", "must be an integer >= 1", r.antennas)
     _require(r.wavelength > 0, "radio.wavelength", "must be > 0 m", r.wavelength)
     _require(r.array_length > 0, "radio.array_length", "must be > 0 m", r.array_length)
@@ -413,6 +436,8 @@ def _validate(c: Config) -> None:
     _require(0 < r.covertness < 1, "radio.covertness", "must be in (0, 1)", r.covertness)
     _require(r.steering in ("paper", "ula"), "radio.steering", "must be 'paper' or 'ula'", r.steering)
 
+
+def _validate_power_and_reward(u: UavPower, w: Reward) -> None:
     for k in ("P0", "Pi", "d0", "rho", "s", "A"):
         _require(getattr(u, k) >= 0, f"uav_power.{k}", "must be >= 0", getattr(u, k))
     _require(u.U_tip > 0, "uav_power.U_tip", "must be a speed > 0 m/s", u.U_tip)
@@ -422,9 +447,10 @@ def _validate(c: Config) -> None:
     for k in ("boundary_penalty", "covert_penalty", "arrival_bonus"):
         _require(getattr(w, k) >= 0, f"reward.{k}", "must be >= 0", getattr(w, k))
 
-    a = c.action
-    _require(a.layer in ACTION_LAYERS, "action.layer", f"must be one of {', '.join(ACTION_LAYERS)}", a.layer)
-    _require(a.beam_frame in BEAM_FRAMES, "action.beam_frame", f"must be one of {', '.join(BEAM_FRAMES)}", a.beam_frame)
+
+def _validate_action(a: Action, s: Scenario) -> None:
+    _require(a.layer in ACTION_LAYERS, "action.layer", f"must be one of {', '.join(map(repr, ACTION_LAYERS))}", a.layer)
+    _require(a.beam_frame in BEAM_FRAMES, "action.beam_frame", f"must be one of {', '.join(map(repr, BEAM_FRAMES))}", a.beam_frame)
     _require(isinstance(a.null_energy_at_user, bool), "action.null_energy_at_user", "must be true or false", a.null_energy_at_user)
     _require(a.projection_penalty >= 0, "action.projection_penalty", "must be >= 0", a.projection_penalty)
     if a.layer == "feasible":

@@ -15,7 +15,7 @@ import numpy as np
 
 from uavma.model._array import const, namespace
 from uavma.model.config import Config
-from uavma.model.physics import max_covert_ratio, steering_vector
+from uavma.model.physics import SystemModel, max_covert_ratio, steering_vector
 from uavma.model.projection import PhysicalAction
 
 __all__ = [
@@ -262,28 +262,37 @@ class FeasibleLayer:
         """The layer of ``config``; ``steps`` (a subset of :data:`LAYER_STEPS`) overrides which
         projections apply, for ablations (default: covert and arrival, and interference when
         ``action.null_energy_at_user``)."""
-        if steps is not None and not set(steps) <= set(LAYER_STEPS):
+        return cls.from_system(SystemModel.from_config(config), cls.steps_of(config) if steps is None else steps)
+
+    @staticmethod
+    def steps_of(config: Config) -> tuple[str, ...]:
+        """The projections ``config`` asks for: none under ``action.layer: paper``; under
+        ``feasible`` covert and arrival, and interference when ``action.null_energy_at_user``."""
+        if config.action.layer != "feasible":
+            return ()
+        return tuple(step for step in LAYER_STEPS if step != "interference" or config.action.null_energy_at_user)
+
+    @classmethod
+    def from_system(cls, system: SystemModel, steps: Collection[str] = LAYER_STEPS) -> "FeasibleLayer":
+        if not set(steps) <= set(LAYER_STEPS):
             raise ValueError(f"steps: must be a subset of {', '.join(LAYER_STEPS)}, got {sorted(steps)}")
-        chosen = set(steps) if steps is not None else {"covert", "arrival"} | ({"interference"} if config.action.null_energy_at_user else set())
-        s, r = config.scenario, config.radio
-        x0, x1, y0, y1 = s.area
+        x0, x1, y0, y1 = system.area
         margin = AREA_MARGIN * max(x1 - x0, y1 - y0)
-        m = config.num_iot
         return cls(
-            rho_target=max_covert_ratio(r.covertness) * (1.0 - COVERT_MARGIN),
-            noise_w=r.noise_power_w,
-            wavelength=float(r.wavelength),
-            covert_index=m,
-            warden_index=m + 1,
-            max_speed=float(s.max_speed),
-            slot_duration=float(s.slot_duration),
-            destination=np.asarray(s.destination, dtype=np.float64),
-            final_radius=float(s.arrival_radius) * (1.0 - ARRIVAL_MARGIN),
+            rho_target=max_covert_ratio(system.covertness) * (1.0 - COVERT_MARGIN),
+            noise_w=system.noise_w,
+            wavelength=system.wavelength,
+            covert_index=system.covert_index,
+            warden_index=system.warden_index,
+            max_speed=system.max_speed,
+            slot_duration=system.slot_duration,
+            destination=np.asarray(system.destination, dtype=np.float64),
+            final_radius=system.arrival_radius * (1.0 - ARRIVAL_MARGIN),
             lo=np.array([x0 + margin, y0 + margin]),
             hi=np.array([x1 - margin, y1 - margin]),
-            covert="covert" in chosen,
-            interference="interference" in chosen,
-            arrival="arrival" in chosen,
+            covert="covert" in steps,
+            interference="interference" in steps,
+            arrival="arrival" in steps,
         )
 
     def robust_covert(self, system: Any, uav_xy: Array, antenna_x: Array, w_c: Array, w_e: Array, xp: Any) -> Array:
@@ -374,10 +383,10 @@ def feasible_plan(config: Config, velocity: Any, w_c: Any, w_e: Any, antenna_x: 
     output of :class:`ActionProjection`).  Returns the corrected plan and, per slot, how far each
     projection moved it; ``evaluate_plan`` on the result is covert in every slot and arrives.
     """
-    from uavma.model.physics import SystemModel, geometry
+    from uavma.model.physics import geometry
 
-    layer = layer or FeasibleLayer.from_config(config)
     system = SystemModel.from_config(config)
+    layer = layer or FeasibleLayer.from_system(system, FeasibleLayer.steps_of(config.with_overrides({"action.layer": "feasible"})))
     s = config.scenario
     q = np.asarray(s.start, dtype=np.float64)
     out, moves = [], []

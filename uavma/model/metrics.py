@@ -22,7 +22,44 @@ from uavma.model.physics import (
     speed_feasible,
 )
 
-__all__ = ["PlanMetrics", "evaluate_plan", "plan_objective"]
+__all__ = ["PlanMetrics", "evaluate_plan", "plan_objective", "EpisodeTotals", "METRIC_COLUMNS"]
+
+
+@dataclass
+class EpisodeTotals:
+    """The SPEC §8 totals of one episode; the field names are the CSV columns (:data:`METRIC_COLUMNS`).
+
+    The environment adds each slot as it runs (:meth:`add_slot`); a plan evaluated as a whole gives
+    the same totals through :meth:`from_plan`.  Everything that writes or reads episode metrics
+    (environment, rollout, Planner, training CSV, tables) uses these names.
+    """
+
+    reward: float = 0.0
+    harvested_energy_J: float = 0.0  # J, all nodes, all slots
+    sum_rate: float = 0.0  # bit/s/Hz summed over slots
+    covert_sum_rate: float = 0.0  # the covert slots' rate only
+    propulsion_energy_J: float = 0.0
+    covert_violations: int = 0
+    reached: int = 0  # 0/1
+
+    def add_slot(self, reward: float, energy_J: float, rate: float, covert_ok: bool, propulsion_J: float) -> None:
+        self.reward += reward
+        self.harvested_energy_J += energy_J
+        self.sum_rate += rate
+        self.covert_sum_rate += rate if covert_ok else 0.0
+        self.propulsion_energy_J += propulsion_J
+        self.covert_violations += not covert_ok
+
+    @classmethod
+    def from_plan(cls, plan: "PlanMetrics", reward: float) -> "EpisodeTotals":
+        return cls(reward, plan.total_harvested_energy, plan.sum_rate, plan.covert_sum_rate, plan.total_propulsion_energy, plan.covert_violations, int(plan.reached))
+
+    def as_dict(self) -> dict[str, float]:
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+#: Episode metrics of SPEC §8, in CSV column order.
+METRIC_COLUMNS = tuple(f.name for f in fields(EpisodeTotals))
 
 
 @dataclass(frozen=True)
@@ -120,13 +157,11 @@ def evaluate_plan(config: Config, velocity: Any, w_c: Any, w_e: Any, antenna_x: 
     antenna_x = _checked("antenna_x", antenna_x, (t_slots, n), complex_ok=False)
 
     system = SystemModel.from_config(config)
-    xy = np.empty((t_slots + 1, 2))
-    xy[0] = s.start
-    xy[1:] = np.asarray(s.start) + np.cumsum(velocity * s.slot_duration, axis=0)
+    xy = np.asarray(system.waypoints(velocity, xp=np))
     slot = slot_metrics(system, xy[:-1], antenna_x, w_c, w_e, velocity, xp=np)
     position = np.column_stack([xy, np.full(t_slots + 1, s.altitude)])
     covert_ok = np.asarray(slot.covert_ok, dtype=bool)
-    reached = bool(np.hypot(*(xy[-1] - np.asarray(s.destination))) <= s.arrival_radius)
+    reached = bool(system.reached(np.hypot(*(xy[-1] - np.asarray(system.destination)))))
     return PlanMetrics(
         position=position,
         harvested_energy=slot.harvested_energy,
@@ -134,10 +169,10 @@ def evaluate_plan(config: Config, velocity: Any, w_c: Any, w_e: Any, antenna_x: 
         propulsion_energy=slot.propulsion_energy,
         detection_error=slot.detection_error,
         covert_ok=covert_ok,
-        power_ok=np.asarray(power_feasible(w_c, w_e, config.radio.max_power_w, xp=np), dtype=bool),
-        antenna_ok=np.asarray(antenna_feasible(antenna_x, config.radio.array_length, config.radio.wavelength, xp=np), dtype=bool),
-        speed_ok=np.asarray(speed_feasible(velocity, s.max_speed), dtype=bool),
-        in_bounds=np.asarray(inside_area(xy, s.area), dtype=bool),
+        power_ok=np.asarray(power_feasible(w_c, w_e, system.max_power_w, xp=np), dtype=bool),
+        antenna_ok=np.asarray(antenna_feasible(antenna_x, system.array_length, system.wavelength, xp=np), dtype=bool),
+        speed_ok=np.asarray(speed_feasible(velocity, system.max_speed), dtype=bool),
+        in_bounds=np.asarray(inside_area(xy, system.area), dtype=bool),
         reached=reached,
         total_harvested_energy=float(slot.harvested_energy.sum()),
         sum_rate=float(slot.covert_rate.sum()),

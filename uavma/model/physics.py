@@ -13,13 +13,13 @@ user, then the Warden (see :class:`SystemModel`).  Inner products are ``h^H w = 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 import numpy as np
 from uavma.model._array import const as _const
 from uavma.model._array import namespace as _ns
-from uavma.model.config import Config, UavPower
+from uavma.model.config import UavPower
+from uavma.model.system import SystemModel
 
 __all__ = [
     "SystemModel",
@@ -56,64 +56,6 @@ Array = Any  # a NumPy array or a torch tensor
 
 #: Relative tolerance of the feasibility checks, so that exact projections pass despite rounding.
 FEASIBILITY_RTOL = 1e-9
-
-
-@dataclass(frozen=True)
-class SystemModel:
-    """The constants of the model, extracted once from a :class:`~uavma.model.config.Config`."""
-
-    entity_xy: np.ndarray  # (E, 2): IoT nodes, covert user, Warden
-    exponent: np.ndarray  # (E,) path-loss exponents alpha_i
-    num_iot: int
-    altitude: float
-    ref_gain: float  # beta_0, linear
-    noise_w: float  # sigma^2, W
-    wavelength: float
-    array_length: float
-    num_antennas: int
-    eh_efficiency: float
-    slot_duration: float
-    max_power_w: float
-    max_speed: float
-    area: tuple[float, float, float, float]
-    covertness: float
-    steering: str
-    uav_power: UavPower
-    warden_radius: float = 0.0  # m: covertness is checked over the Warden's disc (warden_views)
-
-    @classmethod
-    def from_config(cls, config: Config) -> "SystemModel":
-        s, r = config.scenario, config.radio
-        pe = r.pathloss_exponent
-        m = len(s.iot_nodes)
-        return cls(
-            entity_xy=np.array([*s.iot_nodes, s.covert_user, s.warden], dtype=np.float64),
-            exponent=np.array([pe.iot] * m + [pe.covert, pe.warden], dtype=np.float64),
-            num_iot=m,
-            altitude=float(s.altitude),
-            ref_gain=r.ref_gain,
-            noise_w=r.noise_power_w,
-            wavelength=float(r.wavelength),
-            array_length=float(r.array_length),
-            num_antennas=int(r.antennas),
-            eh_efficiency=float(r.eh_efficiency),
-            slot_duration=float(s.slot_duration),
-            max_power_w=float(r.max_power_w),
-            max_speed=float(s.max_speed),
-            area=tuple(float(a) for a in s.area),  # type: ignore[arg-type]
-            covertness=float(r.covertness),
-            steering=r.steering,
-            uav_power=config.uav_power,
-            warden_radius=float(s.warden_radius),
-        )
-
-    @property
-    def covert_index(self) -> int:
-        return self.num_iot
-
-    @property
-    def warden_index(self) -> int:
-        return self.num_iot + 1
 
 
 #: Added to rho inside ln(1+rho)/rho: exact for every float64 rho > 0 and gives the limit 1 at 0.

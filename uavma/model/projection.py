@@ -30,7 +30,7 @@ import numpy as np
 from uavma.model._array import const, namespace
 from uavma.errors import ConfigError
 from uavma.model.config import Config
-from uavma.model.physics import steering_vector
+from uavma.model.physics import SystemModel, steering_vector
 
 __all__ = ["VARIANTS", "SPACING_TEMPERATURE", "PhysicalAction", "ActionProjection", "ula_positions", "straight_line_velocity", "check_variant"]
 
@@ -62,10 +62,11 @@ def ula_positions(num_antennas: int, wavelength: float) -> np.ndarray:
     return np.arange(num_antennas, dtype=np.float64) * (wavelength / 2.0)
 
 
-def straight_line_velocity(config: Config) -> np.ndarray:
+def straight_line_velocity(system: "SystemModel | Config") -> np.ndarray:
     """Constant velocity (m/s) that flies start -> destination in exactly T slots."""
-    s = config.scenario
-    return (np.asarray(s.destination, dtype=np.float64) - np.asarray(s.start, dtype=np.float64)) / (s.slots * s.slot_duration)
+    if isinstance(system, Config):
+        system = SystemModel.from_config(system)
+    return (np.asarray(system.destination, dtype=np.float64) - np.asarray(system.start, dtype=np.float64)) / (system.slots * system.slot_duration)
 
 
 @dataclass(frozen=True)
@@ -86,22 +87,25 @@ class ActionProjection:
 
     @classmethod
     def from_config(cls, config: Config, variant: str = "full") -> "ActionProjection":
+        return cls.from_system(SystemModel.from_config(config), variant, config.action.beam_frame)
+
+    @classmethod
+    def from_system(cls, system: SystemModel, variant: str = "full", beam_frame: str = "raw") -> "ActionProjection":
         check_variant(variant)
-        r = config.radio
-        m = config.num_iot
+        n, m = system.num_antennas, system.num_iot
         return cls(
             variant=variant,
-            num_antennas=r.antennas,
-            max_speed=float(config.scenario.max_speed),
-            max_power_w=float(r.max_power_w),
-            array_length=float(r.array_length),
-            wavelength=float(r.wavelength),
-            fixed_velocity=straight_line_velocity(config),
-            fixed_antenna_x=ula_positions(r.antennas, r.wavelength),
-            cumsum_matrix=np.triu(np.ones((r.antennas - 1, r.antennas)), k=1),
-            beam_frame=config.action.beam_frame,
-            # entity order of physics.SystemModel: IoT nodes 0..M-1, covert user M, Warden M+1
-            frame_entities=(m, *range(m))[: r.antennas],
+            num_antennas=n,
+            max_speed=system.max_speed,
+            max_power_w=system.max_power_w,
+            array_length=system.array_length,
+            wavelength=system.wavelength,
+            fixed_velocity=straight_line_velocity(system),
+            fixed_antenna_x=ula_positions(n, system.wavelength),
+            cumsum_matrix=np.triu(np.ones((n - 1, n)), k=1),
+            beam_frame=beam_frame,
+            # the channel frame's directions: the covert user, then IoT nodes 1..N-1 (SystemModel's rows)
+            frame_entities=(system.covert_index, *range(m))[:n],
         )
 
     @property

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from uavma.model.config import Config, Reward
-from uavma.model.physics import hover_power
+from uavma.model.physics import SystemModel, hover_power, path_gain
 
 __all__ = ["RewardModel"]
 
@@ -33,16 +33,22 @@ class RewardModel:
 
     @classmethod
     def from_config(cls, config: Config) -> "RewardModel":
-        s, r = config.scenario, config.radio
-        n_p_beta = r.antennas * r.max_power_w * r.ref_gain
+        return cls.from_system(SystemModel.from_config(config), config.reward, config.action.projection_penalty)
+
+    @classmethod
+    def from_system(cls, system: SystemModel, weights: Reward, projection_penalty: float = 0.0) -> "RewardModel":
+        """The references of SPEC §6 from the system model: the most one node (the covert user)
+        gets right below the UAV with the whole array beamed at it, and the hover energy."""
+        n_p = system.num_antennas * system.max_power_w
+        at_altitude = path_gain(system.altitude, n_p * system.ref_gain, system.exponent)  # (E,)
         return cls(
-            weights=config.reward,
-            energy_ref=r.eh_efficiency * s.slot_duration * n_p_beta * s.altitude ** (-r.pathloss_exponent.iot),
-            rate_ref=math.log2(1.0 + n_p_beta * s.altitude ** (-r.pathloss_exponent.covert) / r.noise_power_w),
-            propulsion_ref=hover_power(config.uav_power) * s.slot_duration,
-            speed_ref=float(s.max_speed),
-            amplitude_ref=math.sqrt(r.max_power_w),
-            layer_penalty=config.action.projection_penalty,
+            weights=weights,
+            energy_ref=system.eh_efficiency * system.slot_duration * float(at_altitude[0]),
+            rate_ref=math.log2(1.0 + float(at_altitude[system.covert_index]) / system.noise_w),
+            propulsion_ref=hover_power(system.uav_power) * system.slot_duration,
+            speed_ref=system.max_speed,
+            amplitude_ref=math.sqrt(system.max_power_w),
+            layer_penalty=projection_penalty,
         )
 
     def objective(self, total_energy: Array, covert_rate: Array, propulsion_energy: Array) -> Array:

@@ -43,6 +43,16 @@ class RestartResult:
         }
 
 
+@dataclass
+class _Best:
+    """The best iterate so far: the least violation beyond the tolerance, then the largest objective."""
+
+    key: tuple[float, float] = (float("inf"), float("inf"))
+    objective: float = float("nan")
+    violation: float = float("inf")
+    actions: np.ndarray | None = None
+
+
 def optimize_restart(problem: PlanProblem, restart: int, seed: int, bar: Any = None) -> RestartResult:
     """Augmented-Lagrangian L-BFGS from restart ``restart``'s initial point, for at most
     ``settings.iterations`` evaluations; returns the best iterate that satisfies every constraint
@@ -54,7 +64,7 @@ def optimize_restart(problem: PlanProblem, restart: int, seed: int, bar: Any = N
         multipliers = torch.zeros_like(problem.terms(z).constraints)
     penalty = st.penalty_init
     last_violation = float("inf")
-    best: list[Any] = [(float("inf"), float("inf")), float("nan"), float("inf"), None]  # key, f, violation, y
+    best = _Best()
     evaluations = 0
 
     def closure() -> torch.Tensor:
@@ -69,13 +79,13 @@ def optimize_restart(problem: PlanProblem, restart: int, seed: int, bar: Any = N
         evaluations += 1
         f, violation = float(t.objective.detach()), float(torch.clamp(t.constraints.detach(), min=0.0).max())
         key = (max(violation - st.tolerance, 0.0), -f)
-        if key < best[0]:
-            best[:] = [key, f, violation, t.actions.detach().numpy().copy()]
+        if key < best.key:
+            best.key, best.objective, best.violation, best.actions = key, f, violation, t.actions.detach().numpy().copy()
         if bar is not None:
             if evaluations <= st.iterations:  # the last line search may overrun the budget by a step
                 bar.update(1)
             if evaluations % 10 == 0:
-                bar.set_postfix(restart=restart, it=evaluations, obj=f"{f:.3f}", viol=f"{violation:.1e}", best=f"{best[1]:.3f}", refresh=False)
+                bar.set_postfix(restart=restart, it=evaluations, obj=f"{f:.3f}", viol=f"{violation:.1e}", best=f"{best.objective:.3f}", refresh=False)
         return loss
 
     quiet = 0
@@ -99,7 +109,7 @@ def optimize_restart(problem: PlanProblem, restart: int, seed: int, bar: Any = N
             break
     if bar is not None:
         bar.update(max(st.iterations - evaluations, 0))  # unused budget of an early stop
-    _, f, violation, y = best
+    f, violation, y = best.objective, best.violation, best.actions
     if y is None:  # every evaluation was NaN: report the start, evaluate_plan will say why
         with torch.no_grad():
             y = problem.actions(problem.initial_point(restart, seed)).numpy()

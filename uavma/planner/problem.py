@@ -94,15 +94,14 @@ class PlanProblem:
         self.variant = variant
         self.settings = settings or PlannerSettings()
         self.system = SystemModel.from_config(config)
-        self.projection = ActionProjection.from_config(config, variant)
-        self.reward_model = RewardModel.from_config(config)
+        self.projection = ActionProjection.from_system(self.system, variant)
+        self.reward_model = RewardModel.from_system(self.system, config.reward)
         s = config.scenario
         self.slots = s.slots
         self.action_dim = self.projection.dim
         self.dim = self.action_dim + 2  # plus the two leak logits
         self._w0 = 2 if self.projection.has_velocity else 0  # first precoder column of y
         self.rho_target = max_covert_ratio(config.radio.covertness) * (1.0 - self.settings.covert_margin)
-        self._start = torch.tensor(s.start, dtype=torch.float64)
         self._destination = torch.tensor(s.destination, dtype=torch.float64)
         x0, x1, y0, y1 = s.area
         m = self.settings.area_margin_m
@@ -115,11 +114,6 @@ class PlanProblem:
         self._arrival_scale = max(self.arrival_target, 1.0)
 
     # -- the map z -> plan ----------------------------------------------------------------------
-    def waypoints(self, velocity: torch.Tensor) -> torch.Tensor:
-        """``q_0..q_T`` (T+1, 2) from the start, ``q_{t+1} = q_t + v_t delta``."""
-        step = velocity * self.config.scenario.slot_duration
-        return torch.cat([self._start[None], self._start + torch.cumsum(step, dim=0)], dim=0)
-
     def actions(self, z: torch.Tensor) -> torch.Tensor:
         """Normalized actions ``y`` (T, D) in the environment's box (what a policy would output)."""
         n, i = self.projection.num_antennas, self._w0
@@ -127,7 +121,7 @@ class PlanProblem:
         leak = torch.tanh(z[:, self.action_dim :])
         # velocity and antennas first (the precoder entries of y do not affect them)
         act = self.projection(y)
-        h = channels(self.system, self.waypoints(act.velocity)[:-1], act.antenna_x)
+        h = channels(self.system, self.system.waypoints(act.velocity)[:-1], act.antenna_x)
         r_c = y[:, i : i + n] + 1j * y[:, i + n : i + 2 * n]
         r_e = y[:, i + 2 * n : i + 3 * n] + 1j * y[:, i + 3 * n : i + 4 * n]
         w_c = _null_steer(r_c, h[:, self.system.warden_index], leak[:, 0:1])
@@ -147,7 +141,7 @@ class PlanProblem:
         """
         y = self.actions(z)
         act = self.projection(y)
-        xy = self.waypoints(act.velocity)
+        xy = self.system.waypoints(act.velocity)
         slot = slot_metrics(self.system, xy[:-1], act.antenna_x, act.w_c, act.w_e, act.velocity)
         objective = self.reward_model.objective(slot.harvested_energy.sum(-1), slot.covert_rate, slot.propulsion_energy).sum()
         parts = [torch.log1p(slot.warden_ratio / self.rho_target) - math.log(2.0)]
@@ -188,7 +182,7 @@ class PlanProblem:
         if self.projection.has_antennas and restart > 0:
             y[:, i + 4 * n : self.action_dim] = np.tanh(st.init_scale * rng.standard_normal((self.slots, n)))
         act = self.projection(y[:, : self.action_dim], xp=np)  # this start's velocity and antennas
-        xy_all = s.start + np.cumsum(np.vstack([np.zeros((1, 2)), act.velocity * s.slot_duration]), axis=0)
+        xy_all = self.system.waypoints(act.velocity, xp=np)
         w_c, w_e = zero_forcing_precoders(self.system, xy_all[:-1], act.antenna_x, st.covert_share)
         y[:, i : i + 4 * n] = np.concatenate([w_c.real, w_c.imag, w_e.real, w_e.imag], axis=1) / math.sqrt(self.system.max_power_w)
         # a small leak of w_c towards the Warden: with leak exactly 0 and the covert user's channel

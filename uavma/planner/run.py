@@ -14,13 +14,13 @@ import json
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import torch
 
 from uavma.model.config import Config
-from uavma.model.metrics import PlanMetrics, evaluate_plan, plan_objective
+from uavma.model.metrics import EpisodeTotals, PlanMetrics, evaluate_plan, plan_objective
 from uavma.planner.optimizer import RestartResult, optimize_restart
 from uavma.planner.problem import PlannerSettings, PlanProblem, planning_config
 from uavma.rollout import Episode
@@ -41,20 +41,52 @@ class PlanResult:
     config: Config
     variant: str
     actions: np.ndarray  # (T, D) normalized actions in the environment's box
-    velocity: np.ndarray  # (T, 2) m/s
-    w_c: np.ndarray  # (T, N) complex
-    w_e: np.ndarray  # (T, N) complex
-    antenna_x: np.ndarray  # (T, N) m
-    metrics: PlanMetrics  # evaluate_plan of exactly this plan
-    objective: float  # plan_objective(config, metrics)
-    reward: float  # episode reward when the actions are replayed in the environment
-    rewards: np.ndarray  # (T,) per-slot rewards of that replay
+    mission: Episode  # the plan: its SPEC §8 totals (reward from the replay), evaluate_plan metrics, objective
     wall_s: float  # optimization time of all restarts (including reused ones) + the final check
     threads: int
     seed: int
     settings: PlannerSettings
     restarts: list[RestartResult] = field(default_factory=list)
     best_restart: int = 0
+
+    def episode(self) -> Episode:
+        """The plan as an :class:`~uavma.rollout.Episode` (SPEC §8 totals; ``reward`` from the replay)."""
+        return self.mission
+
+    @property
+    def metrics(self) -> PlanMetrics:
+        """:func:`uavma.evaluate_plan` of exactly this plan."""
+        return self.mission.plan
+
+    @property
+    def objective(self) -> float:
+        return self.mission.objective
+
+    @property
+    def reward(self) -> float:
+        """Episode reward of the plan's actions replayed in the environment."""
+        return float(self.mission.metrics["reward"])
+
+    @property
+    def rewards(self) -> np.ndarray:
+        """(T,) per-slot rewards of the replay."""
+        return self.mission.rewards
+
+    @property
+    def velocity(self) -> np.ndarray:
+        return self.mission.velocity
+
+    @property
+    def w_c(self) -> np.ndarray:
+        return self.mission.w_c
+
+    @property
+    def w_e(self) -> np.ndarray:
+        return self.mission.w_e
+
+    @property
+    def antenna_x(self) -> np.ndarray:
+        return self.mission.antenna_x
 
     @property
     def feasible(self) -> bool:
@@ -66,21 +98,7 @@ class PlanResult:
 
     def plan_arrays(self) -> dict[str, np.ndarray]:
         """The arguments of :func:`uavma.evaluate_plan`."""
-        return {"velocity": self.velocity, "w_c": self.w_c, "w_e": self.w_e, "antenna_x": self.antenna_x}
-
-    def episode(self) -> Episode:
-        """The plan as an :class:`~uavma.rollout.Episode` (SPEC §8 metrics; ``reward`` from the replay)."""
-        pm = self.metrics
-        metrics = {
-            "reward": self.reward,
-            "harvested_energy_J": pm.total_harvested_energy,
-            "sum_rate": pm.sum_rate,
-            "covert_sum_rate": pm.covert_sum_rate,
-            "propulsion_energy_J": pm.total_propulsion_energy,
-            "covert_violations": pm.covert_violations,
-            "reached": int(pm.reached),
-        }
-        return Episode(metrics=metrics, rewards=self.rewards, velocity=self.velocity, w_c=self.w_c, w_e=self.w_e, antenna_x=self.antenna_x, plan=pm, objective=self.objective)
+        return self.mission.plan_arrays()
 
     def summary(self) -> dict[str, Any]:
         """metrics.json content besides what :func:`uavma.rollout.save_episode` adds."""
@@ -109,35 +127,53 @@ def replay_episode(config: Config, variant: str, actions: np.ndarray) -> Episode
     return run_episode(env, lambda obs: next(rows))
 
 
+class _Checked(NamedTuple):
+    """One restart's plan as :func:`uavma.evaluate_plan` sees it."""
+
+    restart: RestartResult
+    action: Any  # PhysicalAction
+    metrics: PlanMetrics
+    objective: float
+
+    def rank(self) -> tuple:
+        """Feasible first, then by objective; among infeasible plans the fewest failed constraints,
+        then the smallest violation (larger is better)."""
+        if self.metrics.feasible:
+            return (True, self.objective, self.objective)
+        return (False, -len(self.metrics.violated_constraints()), -self.restart.max_violation)
+
+
 def _finish(problem: PlanProblem, results: list[RestartResult], seed: int, threads: int, t_check: float) -> PlanResult:
     config, variant = problem.config, problem.variant
     checked = []
     for r in results:
         act = problem.projection(r.actions, xp=np)
         pm = evaluate_plan(config, act.velocity, act.w_c, act.w_e, act.antenna_x)
-        checked.append((pm.feasible, plan_objective(config, pm), -len(pm.violated_constraints()), -r.max_violation, r, act, pm))
-    # feasible first, then by objective; among infeasible ones the fewest failed constraints
-    checked.sort(key=lambda c: (c[0], c[1] if c[0] else c[2], c[1] if c[0] else c[3]), reverse=True)
-    feasible, objective, _, _, best, act, pm = checked[0]
-    episode = replay_episode(config, variant, best.actions)
-    return PlanResult(
-        config=config,
-        variant=variant,
-        actions=best.actions,
+        checked.append(_Checked(r, act, pm, plan_objective(config, pm)))
+    best = max(checked, key=_Checked.rank)
+    replay = replay_episode(config, variant, best.restart.actions)
+    act, pm = best.action, best.metrics
+    episode = Episode(
+        metrics=EpisodeTotals.from_plan(pm, float(replay.metrics["reward"])).as_dict(),
+        rewards=replay.rewards,
         velocity=np.asarray(act.velocity),
         w_c=np.asarray(act.w_c),
         w_e=np.asarray(act.w_e),
         antenna_x=np.asarray(act.antenna_x),
-        metrics=pm,
-        objective=objective,
-        reward=float(episode.metrics["reward"]),
-        rewards=episode.rewards,
+        plan=pm,
+        objective=best.objective,
+    )
+    return PlanResult(
+        config=config,
+        variant=variant,
+        actions=best.restart.actions,
+        mission=episode,
         wall_s=sum(r.wall_s for r in results) + (time.perf_counter() - t_check),
         threads=threads,
         seed=seed,
         settings=problem.settings,
         restarts=results,
-        best_restart=best.restart,
+        best_restart=best.restart.restart,
     )
 
 
@@ -266,4 +302,4 @@ def save_plan(result: PlanResult, out_dir: str | Path) -> None:
 
     out = Path(out_dir)
     result.config.save(out / "config.yaml")
-    save_episode(result.episode(), out, result.summary())
+    save_episode(result.mission, out, result.summary())

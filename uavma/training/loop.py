@@ -34,6 +34,7 @@ import torch
 import uavma
 from uavma.agents import ReplayBuffer, hp_class, make_agent
 from uavma.agents.base import coerce_hp
+from uavma.agents.random_agent import RandomPolicy
 from uavma.model.config import Config
 from uavma.model.projection import check_variant
 from uavma.training._malloc import keep_freed_memory
@@ -164,32 +165,98 @@ def train(
         torch.set_num_threads(previous_threads)
 
 
+class _Run:
+    """One training run: its environment, agent, buffer, generators and counters, and the three
+    things done with them -- restore from the last checkpoint, play an episode, save a checkpoint."""
+
+    def __init__(self, algo: str, run: RunDir, *, variant: str, seed: int, config: Config, env_id: str, hp: Any) -> None:
+        self.algo, self.run, self.seed = algo, run, seed
+        self.env = make_training_env(env_id, config, variant)
+        obs_dim = int(np.prod(self.env.observation_space.shape))
+        self.act_dim = int(np.prod(self.env.action_space.shape))
+        self.agent = make_agent(algo, obs_dim, self.act_dim, hp, seed)
+        hp = self.agent.hp
+        self.buffer = ReplayBuffer(obs_dim, self.act_dim, hp.buffer_size, seed) if self.agent.learns else None
+        self.learning_starts = hp.learning_starts if self.agent.learns else 0
+        self.rng = np.random.default_rng(np.random.SeedSequence([seed, 3]))
+        self.warmup = RandomPolicy(self.act_dim, rng=self.rng)  # uniform warm-up actions
+        self.columns = (*LOOP_COLUMNS, *self.agent.pop_stats().keys())
+        self.rows: list[list[Any]] = []  # the CSV rows so far (the logger appends to this list)
+        self.episodes_done, self.steps, self.updates, self.wall_offset = 0, 0, 0, 0.0
+        self.obs_dim = obs_dim
+
+    def restore(self) -> None:
+        """Continue from ``checkpoints/last.pt`` (networks, optimizers, buffer, generators, rows)."""
+        ckpt = self.run.load(self.run.checkpoint, CHECKPOINT_FORMAT)
+        if ckpt["algo"] != self.algo or tuple(ckpt["columns"]) != self.columns:
+            raise RunError(f"{self.run.checkpoint}: written by a different agent or version (columns differ)")
+        self.agent.load_state_dict(ckpt["agent"])
+        if self.buffer is not None:
+            self.buffer.load_state_dict(ckpt["buffer"])
+        self.rng.bit_generator.state = json.loads(ckpt["rng"])
+        self.rows = json.loads(ckpt["rows"])
+        self.episodes_done, self.steps, self.updates, self.wall_offset = ckpt["episodes_done"], ckpt["steps"], ckpt["updates"], ckpt["wall_s"]
+
+    def save(self, wall: float, meta: dict[str, Any]) -> None:
+        """Write the checkpoint atomically, then the run's metadata."""
+        self.run.save(self.run.checkpoint, {
+            "format": CHECKPOINT_FORMAT,
+            "algo": self.algo,
+            "columns": list(self.columns),
+            "episodes_done": self.episodes_done,
+            "steps": self.steps,
+            "updates": self.updates,
+            "wall_s": wall,
+            "agent": self.agent.state_dict(),
+            "buffer": self.buffer.state_dict() if self.buffer is not None else None,
+            "rng": _json_state(self.rng),
+            "rows": json.dumps(self.rows),
+        })
+        meta.update(episodes_done=self.episodes_done, steps=self.steps, wall_s=wall, updated=_now())
+        self.run.write_meta(meta)
+
+    def play_episode(self) -> dict[str, Any]:
+        """One episode: act (uniform during the warm-up), step, store, one gradient step per
+        environment step once the buffer holds ``learning_starts`` transitions.  Returns the row."""
+        agent, buffer, env = self.agent, self.buffer, self.env
+        obs, _ = env.reset(seed=_episode_seed(self.seed, self.episodes_done))
+        episode_reward, episode_steps, done, info = 0.0, 0, False, {}
+        while not done:
+            action = self.warmup(obs) if self.steps < self.learning_starts else agent.act(obs)
+            next_obs, reward, terminated, truncated, info = env.step(action)
+            if buffer is not None:
+                buffer.add(obs, action, reward, next_obs, terminated)
+            obs = next_obs
+            episode_reward += float(reward)
+            self.steps += 1
+            episode_steps += 1
+            if buffer is not None and self.steps >= self.learning_starts:
+                agent.update(buffer.sample(agent.hp.batch_size))
+                self.updates += 1
+            done = terminated or truncated
+        row: dict[str, Any] = dict(info.get("episode_metrics", {"reward": episode_reward}))
+        row.update(agent.pop_stats())
+        row.update(episode=self.episodes_done, steps=self.steps, updates=self.updates, episode_steps=episode_steps)
+        return row
+
+    def save_policy(self) -> None:
+        actor = self.agent.actor_module()
+        self.run.save(self.run.policy, {
+            "format": POLICY_FORMAT,
+            "algo": self.algo,
+            "obs_dim": self.obs_dim,
+            "act_dim": self.act_dim,
+            "hp": self.agent.hp_dict(),
+            "actor": actor.state_dict() if actor is not None else None,
+        })
+
+
 def _run(algo: str, run: RunDir, meta: dict[str, Any] | None, *, variant: str, episodes: int, seed: int, config: Config,
          env_id: str, threads: int, progress: bool, hp: Any, checkpoint_every: int) -> Path:
-    env = make_training_env(env_id, config, variant)
-    obs_dim = int(np.prod(env.observation_space.shape))
-    act_dim = int(np.prod(env.action_space.shape))
-    agent = make_agent(algo, obs_dim, act_dim, hp, seed)
-    hp = agent.hp
-    buffer = ReplayBuffer(obs_dim, act_dim, hp.buffer_size, seed) if agent.learns else None
-    learning_starts = hp.learning_starts if agent.learns else 0
-    rng = np.random.default_rng(np.random.SeedSequence([seed, 3]))
-    columns = (*LOOP_COLUMNS, *agent.pop_stats().keys())
-
-    rows: list[list[Any]] = []
-    done_episodes, steps, updates, wall_offset = 0, 0, 0, 0.0
+    state = _Run(algo, run, variant=variant, seed=seed, config=config, env_id=env_id, hp=hp)
     if meta is not None and run.checkpoint.exists():
-        ckpt = run.load(run.checkpoint, CHECKPOINT_FORMAT)
-        if ckpt["algo"] != algo or tuple(ckpt["columns"]) != columns:
-            raise RunError(f"{run.checkpoint}: written by a different agent or version (columns differ)")
-        agent.load_state_dict(ckpt["agent"])
-        if buffer is not None:
-            buffer.load_state_dict(ckpt["buffer"])
-        rng.bit_generator.state = json.loads(ckpt["rng"])
-        rows = json.loads(ckpt["rows"])
-        done_episodes, steps, updates, wall_offset = ckpt["episodes_done"], ckpt["steps"], ckpt["updates"], ckpt["wall_s"]
+        state.restore()
     started = meta["started"] if meta else _now()
-
     run.path.mkdir(parents=True, exist_ok=True)
     config.save(run.config)
     meta = {
@@ -198,82 +265,36 @@ def _run(algo: str, run: RunDir, meta: dict[str, Any] | None, *, variant: str, e
         "env_id": env_id,
         "seed": seed,
         "episodes": episodes,
-        "episodes_done": done_episodes,
-        "steps": steps,
+        "episodes_done": state.episodes_done,
+        "steps": state.steps,
         "status": "running",
-        "wall_s": wall_offset,
+        "wall_s": state.wall_offset,
         "threads": threads,
         "checkpoint_every": checkpoint_every,
-        "obs_dim": obs_dim,
-        "act_dim": act_dim,
-        "hp": agent.hp_dict(),
+        "obs_dim": state.obs_dim,
+        "act_dim": state.act_dim,
+        "hp": state.agent.hp_dict(),
         "started": started,
         "updated": _now(),
         "versions": {"uavma": uavma.__version__, "torch": torch.__version__, "numpy": np.__version__, "python": platform.python_version()},
         "machine": platform.machine(),
     }
     run.write_meta(meta)
-
-    def checkpoint(wall: float) -> None:
-        run.save(run.checkpoint, {
-            "format": CHECKPOINT_FORMAT,
-            "algo": algo,
-            "columns": list(columns),
-            "episodes_done": done_episodes,
-            "steps": steps,
-            "updates": updates,
-            "wall_s": wall,
-            "agent": agent.state_dict(),
-            "buffer": buffer.state_dict() if buffer is not None else None,
-            "rng": _json_state(rng),
-            "rows": json.dumps(rows),
-        })
-        meta.update(episodes_done=done_episodes, steps=steps, wall_s=wall, updated=_now())
-        run.write_meta(meta)
-
-    logger = EpisodeLogger(run.progress, columns, rows, episodes, f"{algo} {variant if env_id == uavma.ENV_ID else env_id} seed {seed}", progress)
+    logger = EpisodeLogger(run.progress, state.columns, state.rows, episodes, f"{algo} {variant if env_id == uavma.ENV_ID else env_id} seed {seed}", progress)
     t0 = time.perf_counter()
     try:
-        while done_episodes < episodes:
-            obs, _ = env.reset(seed=_episode_seed(seed, done_episodes))
-            episode_reward, episode_steps, done, info = 0.0, 0, False, {}
-            while not done:
-                if steps < learning_starts:
-                    action = rng.uniform(-1.0, 1.0, act_dim).astype(np.float32)
-                else:
-                    action = agent.act(obs)
-                next_obs, reward, terminated, truncated, info = env.step(action)
-                if buffer is not None:
-                    buffer.add(obs, action, reward, next_obs, terminated)
-                obs = next_obs
-                episode_reward += float(reward)
-                steps += 1
-                episode_steps += 1
-                if buffer is not None and steps >= learning_starts:
-                    agent.update(buffer.sample(hp.batch_size))
-                    updates += 1
-                done = terminated or truncated
-            row: dict[str, Any] = dict(info.get("episode_metrics", {"reward": episode_reward}))
-            row.update(agent.pop_stats())
-            wall = wall_offset + time.perf_counter() - t0
-            row.update(episode=done_episodes, wall_s=wall, steps=steps, updates=updates, episode_steps=episode_steps)
-            done_episodes += 1
+        while state.episodes_done < episodes:
+            row = state.play_episode()
+            wall = state.wall_offset + time.perf_counter() - t0
+            row["wall_s"] = wall
+            state.episodes_done += 1
             logger.log(row)
-            if done_episodes % checkpoint_every == 0 or done_episodes == episodes:
-                checkpoint(wall)
+            if state.episodes_done % checkpoint_every == 0 or state.episodes_done == episodes:
+                state.save(wall, meta)
     finally:
         logger.close()
-        env.close()
-
-    actor = agent.actor_module()
-    run.save(run.policy, {
-        "format": POLICY_FORMAT,
-        "algo": algo,
-        "obs_dim": obs_dim,
-        "act_dim": act_dim,
-        "hp": agent.hp_dict(),
-        "actor": actor.state_dict() if actor is not None else None,
-    })
+        state.env.close()
+    state.save_policy()
     meta.update(status="finished", updated=_now())
     run.write_meta(meta)
     return run.path
