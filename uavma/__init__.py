@@ -18,7 +18,7 @@ __all__ = ["Config", "ConfigError", "PlanMetrics", "evaluate_plan", "ENV_ID", "m
 __version__ = "0.1.0"
 
 if ENV_ID not in _gym.registry:
-    _gym.register(id=ENV_ID, entry_point="uavma.env:CovertWPTEnv")
+    _gym.register(id=ENV_ID, entry_point="uavma.env:CovertWPTEnv", vector_entry_point="uavma.vector_env:CovertWPTVectorEnv")
 
 
 def make_env(config=None, variant: str = "full"):

@@ -58,7 +58,7 @@ from uavma.model.metrics import EpisodeTotals
 from uavma.model.projection import ActionProjection, check_variant, ula_positions
 from uavma.model.reward import RewardModel
 
-__all__ = ["CovertWPTEnv", "observation_dim", "ENV_ID"]
+__all__ = ["CovertWPTEnv", "observation_dim", "observe", "ENV_ID"]
 
 ENV_ID = "uavma/CovertWPT-v0"
 
@@ -243,16 +243,24 @@ class CovertWPTEnv(gym.Env[np.ndarray, np.ndarray]):
         return np.array([xy[0], xy[1], self.system.altitude])
 
     def _observation(self) -> np.ndarray:
-        gain, cosine = self._geom
-        rows = self._obs_rows
-        phase = steering_phase(self._antenna_x, cosine[rows], self.system.wavelength)
-        amplitude = (np.sqrt(gain[rows]) * self._channel_scale)[:, None]  # (z_u/d)^(alpha/2) <= 1
-        x = self._antenna_x
-        parts = (
-            (self._t / self.horizon,),
-            (amplitude * np.cos(phase)).ravel(),
-            (amplitude * np.sin(phase)).ravel(),
-            ((self._targets - self._q) / self._side).ravel(),
-            (x[1:] - x[:-1]) / self.system.array_length,
-        )
-        return np.concatenate(parts, dtype=np.float32)
+        return observe(self._t / self.horizon, self._q, self._antenna_x, *self._geom, self._targets, self._obs_rows, self._channel_scale, self._side, self.system)
+
+
+def observe(
+    t_fraction: Any, uav_xy: np.ndarray, antenna_x: np.ndarray, gain: np.ndarray, cosine: np.ndarray, targets: np.ndarray,
+    rows: np.ndarray, channel_scale: np.ndarray, side: np.ndarray, system: SystemModel,
+) -> np.ndarray:
+    """The observation (module docstring) of one environment or, with leading batch axes, of many:
+    ``t_fraction`` (...,), ``uav_xy`` (..., 2), ``antenna_x`` (..., N), ``gain``/``cosine`` (..., E),
+    ``targets`` (..., 3+M, 2) -> float32 (..., 1 + 2N(M+1) + 2(3+M) + N-1)."""
+    batch = np.shape(uav_xy)[:-1]
+    phase = steering_phase(antenna_x, cosine[..., rows], system.wavelength)  # (..., R, N)
+    amplitude = (np.sqrt(gain[..., rows]) * channel_scale)[..., None]  # (z_u/d)^(alpha/2) <= 1
+    parts = (
+        np.reshape(t_fraction, (*batch, 1)),
+        np.reshape(amplitude * np.cos(phase), (*batch, -1)),
+        np.reshape(amplitude * np.sin(phase), (*batch, -1)),
+        np.reshape((targets - uav_xy[..., None, :]) / side, (*batch, -1)),
+        (antenna_x[..., 1:] - antenna_x[..., :-1]) / system.array_length,
+    )
+    return np.concatenate(parts, axis=-1, dtype=np.float32)

@@ -1,0 +1,159 @@
+"""``gymnasium.make_vec("uavma/CovertWPT-v0", num_envs=K, vectorization_mode="vector_entry_point")``:
+K missions stepped in one batched NumPy call.
+
+Every sub-environment is exactly a :class:`~uavma.env.CovertWPTEnv` (same config, variant and
+action layer, random layouts included): the batch goes through the same projection, feasible
+layer, physics, reward and observation functions, with a leading axis of size K.  Autoreset is
+Gymnasium's default, ``AutoresetMode.NEXT_STEP``: the step after a sub-environment's last slot
+resets it (its action is ignored) and returns its first observation with reward 0.  ``reset(seed=s)``
+seeds sub-environment i with ``s + i``, as ``SyncVectorEnv`` does, so the two give the same missions.
+
+``infos`` carry, per sub-environment, the slot's physical quantities (``harvested_energy`` (K, M) J,
+``covert_rate``, ``propulsion_energy``, ``detection_error``, ``warden_ratio``, ``covert_ok``,
+``left_area``, ``distance_to_destination``) and, masked by ``_episode_metrics``, the SPEC §8 totals
+of the episodes that ended in this step (``episode_metrics``: a dict of (K,) arrays).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, Collection
+
+import numpy as np
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from uavma.env import CovertWPTEnv, observe
+from uavma.model.config import Config
+from uavma.model.layout import draw_layout, with_layout
+from uavma.model.metrics import METRIC_COLUMNS
+from uavma.model.physics import geometry, slot_metrics
+from uavma.model.system import SystemModel
+
+__all__ = ["CovertWPTVectorEnv"]
+
+
+class CovertWPTVectorEnv(VectorEnv):
+    """K CovertWPT missions as one batched program (see the module docstring)."""
+
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+
+    def __init__(self, num_envs: int = 1, config: Config | dict | str | None = None, variant: str = "full", layer_steps: Collection[str] | None = None) -> None:
+        if not isinstance(num_envs, int) or num_envs < 1:
+            raise ValueError(f"num_envs: must be an integer >= 1, got {num_envs!r}")
+        self.num_envs = num_envs
+        self.single = CovertWPTEnv(config, variant, layer_steps)  # the model of every sub-environment
+        self.config = self.single.config
+        self.single_observation_space = self.single.observation_space
+        self.single_action_space = self.single.action_space
+        self.observation_space = batch_space(self.single_observation_space, num_envs)
+        self.action_space = batch_space(self.single_action_space, num_envs)
+        self._rngs = [seeding.np_random(None)[0] for _ in range(num_envs)]
+        self._autoreset = np.zeros(num_envs, dtype=bool)
+        self._t = np.zeros(num_envs, dtype=np.int64)
+        self._q = np.zeros((num_envs, 2))
+        self._dist = np.zeros(num_envs)
+        self._antenna_x = np.zeros((num_envs, self.single.system.num_antennas))
+        self._totals = np.zeros((num_envs, len(METRIC_COLUMNS)))
+        self._entity_xy = np.broadcast_to(self.single.system.entity_xy, (num_envs, *self.single.system.entity_xy.shape)).copy()
+        self._targets = np.broadcast_to(self.single._targets, (num_envs, *self.single._targets.shape)).copy()
+        self._use_entities()
+
+    # -- Gymnasium API ------------------------------------------------------------------------
+    def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        seeds = seed if isinstance(seed, list) else [None if seed is None else seed + i for i in range(self.num_envs)]
+        if len(seeds) != self.num_envs:
+            raise ValueError(f"seed: expected {self.num_envs} seeds, got {len(seeds)}")
+        for i, s in enumerate(seeds):
+            if s is not None:
+                self._rngs[i] = seeding.np_random(s)[0]
+        self._reset_envs(np.ones(self.num_envs, dtype=bool))
+        self._autoreset[:] = False
+        return self._observation(), {}
+
+    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        y = np.asarray(actions, dtype=np.float64)
+        if y.shape != (self.num_envs, *self.single_action_space.shape):
+            raise ValueError(f"actions: expected shape {(self.num_envs, *self.single_action_space.shape)}, got {y.shape}")
+        if not np.isfinite(y).all():
+            raise ValueError("actions: contain NaN or inf")
+        restart = self._autoreset.copy()
+        if restart.any():  # next-step autoreset: these start a new mission and ignore their action
+            self._reset_envs(restart)
+            fresh = (self._t[restart].copy(), self._q[restart].copy(), self._dist[restart].copy(), self._antenna_x[restart].copy())
+        single, system = self.single, self._system
+        gain, cosine = self._geom
+        act = single.projection(np.clip(y, -1.0, 1.0), cosine=cosine)
+        if single.layer is not None:
+            act, moves = single.layer(act, self._q, single.horizon - self._t - 1, gain, cosine, system=system)
+        delta = system.slot_duration
+        commanded = self._q + act.velocity * delta
+        q_next = np.minimum(np.maximum(commanded, single._lo), single._hi)
+        left_area = np.any(q_next != commanded, axis=-1)
+        velocity = np.where(left_area[:, None], (q_next - self._q) / delta, act.velocity)
+        slot = slot_metrics(system, self._q, act.antenna_x, act.w_c, act.w_e, velocity, geom=(gain, cosine))
+        energy = slot.harvested_energy.sum(-1)
+        covert_ok = np.asarray(slot.covert_ok, dtype=bool)
+
+        dist_after = np.hypot(*(single._destination - q_next).T)
+        terminated = self._t + 1 >= single.horizon
+        reached = np.asarray(system.reached(dist_after), dtype=bool)
+        rm = single.reward_model
+        reward = rm.objective(energy, slot.covert_rate, slot.propulsion_energy) - rm.penalty(left_area, ~covert_ok) + rm.shaping(self._dist, dist_after)
+        reward = reward + np.where(terminated, np.where(reached, rm.weights.arrival_bonus, -rm.weights.arrival_bonus), 0.0)
+        if single.layer is not None:
+            reward = reward - rm.projection_penalty(moves.arrival, moves.covert + moves.interference)
+
+        self._t += 1
+        self._q, self._dist, self._antenna_x = q_next, dist_after, act.antenna_x
+        self._totals += np.column_stack([reward, energy, slot.covert_rate, np.where(covert_ok, slot.covert_rate, 0.0), slot.propulsion_energy, ~covert_ok, np.zeros(self.num_envs)])
+        infos: dict[str, Any] = {
+            "harvested_energy": slot.harvested_energy,
+            "covert_rate": slot.covert_rate,
+            "propulsion_energy": slot.propulsion_energy,
+            "detection_error": slot.detection_error,
+            "warden_ratio": slot.warden_ratio,
+            "covert_ok": covert_ok,
+            "left_area": left_area,
+            "distance_to_destination": dist_after,
+        }
+        if terminated.any():
+            totals = self._totals.copy()
+            totals[:, -1] = reached
+            infos["episode_metrics"] = {name: totals[:, k] for k, name in enumerate(METRIC_COLUMNS)}
+            infos["_episode_metrics"] = terminated & ~restart
+        if restart.any():  # undo the step of the sub-environments that only reset
+            self._t[restart], self._q[restart], self._dist[restart], self._antenna_x[restart] = fresh
+            self._totals[restart] = 0.0
+            reward = np.where(restart, 0.0, reward)
+            terminated = terminated & ~restart
+        self._geom = geometry(system, self._q)
+        self._autoreset = terminated.copy()
+        return self._observation(), reward, terminated, np.zeros(self.num_envs, dtype=bool), infos
+
+    # -- helpers ------------------------------------------------------------------------------
+    def _reset_envs(self, mask: np.ndarray) -> None:
+        """Start new missions in the sub-environments of ``mask`` (a new layout each, if random)."""
+        single = self.single
+        if self.config.scenario.randomize_layout:
+            for i in np.flatnonzero(mask):
+                layout = with_layout(self.config, draw_layout(self.config, self._rngs[i]))
+                self._entity_xy[i] = SystemModel.from_config(layout).entity_xy
+                self._targets[i] = single._offset_targets(layout)
+            self._use_entities()
+        self._t[mask] = 0
+        self._q[mask] = single._start
+        self._dist[mask] = np.hypot(*(single._destination - single._start))
+        self._antenna_x[mask] = single._ula
+        self._totals[mask] = 0.0
+        self._geom = geometry(self._system, self._q)
+
+    def _use_entities(self) -> None:
+        # one SystemModel whose entity positions carry the batch axis: (K, E, 2)
+        self._system = dataclasses.replace(self.single.system, entity_xy=self._entity_xy.copy())
+        self._geom = geometry(self._system, self._q)
+
+    def _observation(self) -> np.ndarray:
+        single = self.single
+        return observe(self._t / single.horizon, self._q, self._antenna_x, *self._geom, self._targets, single._obs_rows, single._channel_scale, single._side, self._system)
