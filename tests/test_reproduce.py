@@ -93,3 +93,19 @@ def test_killed_reproduction_resumes_and_reuses_finished_runs(tmp_path: Path) ->
         episodes = [int(r["episode"]) for r in csv.DictReader(fh)]
     assert episodes == list(range(1, 61)) or episodes == list(range(60))  # resumed: no gap, no duplicate
     assert (out / "report.md").exists()
+
+
+@pytest.mark.slow
+def test_reproduction_through_a_local_ray_instance(tmp_path: Path) -> None:
+    import ray  # the [ray] extra is part of the test install (README, .ci/run): no skip
+
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        out = reproduce(tmp_path / "rep", mode="quick", episodes=2, seeds=1, jobs=2, methods=("Random", "SAC"), layers=("paper", "feasible"),
+                        backend="ray", progress=False)
+    finally:
+        ray.shutdown()
+    with (out / "results.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert [(r["method"], r["layer"]) for r in rows] == [("SAC", "paper"), ("Random", "paper"), ("SAC", "feasible"), ("Random", "feasible")]
+    assert (out / "runs" / "feasible" / "sac" / "seed0" / "eval" / "metrics.json").exists()

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from uavma.cli.common import config_option, load_config, set_option
+from uavma.cli.common import config_option, load_config, set_option, with_backend
 
 __all__ = ["COMMANDS"]
 
@@ -19,11 +19,12 @@ __all__ = ["COMMANDS"]
 @click.option("--layouts", type=click.IntRange(min=1, max=100), default=None, help="How many of the held-out layouts to evaluate on (default 20).")
 @click.option("--planner-restarts", type=click.IntRange(min=1), default=None, help="Planner restarts per layout.")
 @click.option("--jobs", type=click.IntRange(min=1), default=None, help="Parallel processes (default: one per core).")
+@with_backend
 @config_option
 @set_option
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True, help="Output folder; re-running reuses finished work and resumes interrupted runs.")
 def generalize(mode: str, seeds: int | None, episodes: int | None, layouts: int | None, planner_restarts: int | None, jobs: int | None,
-               config_path: Path | None, overrides: tuple[str, ...], out: Path) -> None:
+               backend: str, address: str | None, config_path: Path | None, overrides: tuple[str, ...], out: Path) -> None:
     """Train MoE-SAC, SAC and FT on random layouts (and MoE-SAC on the config's own layout), all under
     the feasible action layer; evaluate every final policy, FT and Random on the held-out layouts
     against the Planner run on each; write layouts.csv, summary.{csv,md}, report.md and figures."""
@@ -31,7 +32,7 @@ def generalize(mode: str, seeds: int | None, episodes: int | None, layouts: int 
 
     config = load_config(config_path, overrides)
     path = run(out, mode=mode, config=config, seeds=seeds, episodes=episodes, layouts=layouts, jobs=jobs,
-               planner_restarts=planner_restarts if planner_restarts is not None else -1)
+               planner_restarts=planner_restarts if planner_restarts is not None else -1, backend=backend, address=address)
     click.echo(f"report: {path / 'report.md'}")
     click.echo((path / "summary.md").read_text().rstrip())
 

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from uavma.cli.common import config_option, load_config, set_option
+from uavma.cli.common import config_option, load_config, set_option, with_backend
 
 __all__ = ["COMMANDS"]
 
@@ -19,10 +19,12 @@ __all__ = ["COMMANDS"]
 @click.option("--jobs", type=click.IntRange(min=1), default=None, help="Parallel training processes (default: one per core; torch threads are split between them).")
 @click.option("--methods", default=None, help="Comma-separated subset, e.g. MoE-SAC,SAC,Random (default: all).")
 @click.option("--layers", default="paper,feasible", show_default=True, help="Action layers (action.layer) to train and evaluate every method under.")
+@with_backend
 @config_option
 @set_option
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True, help="Output folder; re-running reuses finished runs and resumes interrupted ones.")
-def reproduce(mode: str, seeds: int | None, episodes: int | None, jobs: int | None, methods: str | None, layers: str, config_path: Path | None, overrides: tuple[str, ...], out: Path) -> None:
+def reproduce(mode: str, seeds: int | None, episodes: int | None, jobs: int | None, methods: str | None, layers: str, backend: str, address: str | None,
+              config_path: Path | None, overrides: tuple[str, ...], out: Path) -> None:
     """Train every method, evaluate the final policies, and write figures, tables and report.md into --out."""
     from uavma.cli import UserError
     from uavma.experiments.methods import method_by_name
@@ -38,7 +40,7 @@ def reproduce(mode: str, seeds: int | None, episodes: int | None, jobs: int | No
 
             raise UserError(f"--methods: unknown method {exc.args[0]!r}; allowed: {', '.join(m.name for m in METHODS)}") from None
     chosen_layers = tuple(layer.strip() for layer in layers.split(",") if layer.strip())
-    path = run(out, mode=mode, seeds=seeds, episodes=episodes, jobs=jobs, config=config, methods=chosen, layers=chosen_layers)
+    path = run(out, mode=mode, seeds=seeds, episodes=episodes, jobs=jobs, config=config, methods=chosen, layers=chosen_layers, backend=backend, address=address)
     click.echo(f"report: {path / 'report.md'}")
     click.echo((path / "results.md").read_text().rstrip())
 

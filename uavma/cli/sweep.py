@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from uavma.cli.common import config_option, load_config, set_option
+from uavma.cli.common import config_option, load_config, set_option, with_backend
 
 __all__ = ["COMMANDS"]
 
@@ -20,8 +20,7 @@ __all__ = ["COMMANDS"]
 @config_option
 @set_option
 @click.option("--jobs", type=click.IntRange(min=1), default=None, help="Runs at a time (default: one per core).")
-@click.option("--backend", type=click.Choice(["local", "ray"]), default="local", show_default=True)
-@click.option("--address", default=None, help="Ray cluster address (default: start a local Ray instance).")
+@with_backend
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True)
 def sweep(grid_items: tuple[str, ...], methods: str, seeds: int, episodes: int, planner_restarts: int | None, config_path: Path | None, overrides: tuple[str, ...], jobs: int | None, backend: str, address: str | None, out: Path) -> None:
     """Run every grid point × method × seed (reusing finished ones) and plot each metric against the swept keys."""

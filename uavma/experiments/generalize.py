@@ -335,6 +335,8 @@ def generalize(
     planner_iterations: int | None = -1,
     jobs: int | None = None,
     progress: bool = True,
+    backend: str = "local",
+    address: str | None = None,
 ) -> Path:
     """Train, plan, evaluate on the held-out layouts and write tables, figures and the report."""
     import platform
@@ -371,7 +373,8 @@ def generalize(
     atomic_write_json(path, record)
     t0 = time.perf_counter()
     try:
-        execute(_jobs(out, budget, config), n_jobs, max(1, cores // n_jobs), progress=progress, desc=f"generalize --{mode}")
+        threads = max(1, cores // n_jobs) if backend == "local" else 1
+        execute(_jobs(out, budget, config), n_jobs, threads, backend=backend, address=address, progress=progress, desc=f"generalize --{mode}")
         rows = _evaluate(out, budget, config, progress)
     finally:
         record["sessions"][-1]["wall_s"] = time.perf_counter() - t0

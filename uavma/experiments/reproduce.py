@@ -90,11 +90,15 @@ def reproduce(
     planner_iterations: int | None = None,
     progress: bool = True,
     layers: tuple[str, ...] = LAYERS,
+    backend: str = "local",
+    address: str | None = None,
 ) -> Path:
     """Run (or resume) the whole evaluation into ``out_dir`` and write figures, tables and the report.
 
     ``planner_restarts=-1`` keeps the mode's default; ``planner_iterations=None`` the planner's.
     ``layers``: the action layers every method (but the Planner) is trained and evaluated under.
+    ``backend``/``address``: local processes, or Ray tasks on the cluster at ``address`` (a local
+    Ray instance when None); every node must see ``out_dir``.
     """
     from uavma.experiments.report import write_outputs
 
@@ -109,9 +113,11 @@ def reproduce(
         raise ConfigError(f"--layers: must be a non-empty subset of {', '.join(LAYERS)}, got {', '.join(layers) or 'nothing'}")
     cores = available_cores()
     n_jobs = jobs or cores
+    if backend not in ("local", "ray"):
+        raise ConfigError(f"--backend: must be 'local' or 'ray', got {backend!r}")
     if n_jobs < 1:
         raise ConfigError(f"--jobs: must be >= 1, got {n_jobs}")
-    threads = max(1, cores // n_jobs)
+    threads = max(1, cores // n_jobs) if backend == "local" else 1
     config = config or Config()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -146,7 +152,8 @@ def reproduce(
             saved = now
 
     try:
-        execute(reproduction_jobs(out, budget, config, methods, layers), n_jobs, threads, progress=progress, desc=f"reproduce --{mode}", on_refresh=save_wall)
+        execute(reproduction_jobs(out, budget, config, methods, layers), n_jobs, threads, backend=backend, address=address, progress=progress,
+                desc=f"reproduce --{mode}", on_refresh=save_wall)
     finally:
         save_wall(final=True)
     write_outputs(out, config, record)
