@@ -1,8 +1,11 @@
 """``uavma bench env``: environment steps/s and batched slot evaluations/s, on one core.
 
-Usage: ``uavma bench env [--steps N] [--batch B]``.  Prints steps/s of the raw environment and of
-``gymnasium.make`` (with its default wrappers), the time split of one step, and slot
-evaluations/s of the vectorized physics (:func:`uavma.model.physics.slot_metrics`) on B slots at once.
+Usage: ``uavma bench env [--steps N] [--batch B] [--num-envs K]``.  Prints steps/s of the raw
+environment and of ``gymnasium.make`` (with its default wrappers), the time split of one step,
+env-steps/s of the vector environment (``make_vec(..., vectorization_mode="vector_entry_point")``,
+K missions per call) under both action layers beside Stable-Baselines3's ``DummyVecEnv`` over
+the single environment (the ``[bench]`` extra), and slot evaluations/s of the vectorized physics
+(:func:`uavma.model.physics.slot_metrics`) on B slots at once.
 """
 
 from __future__ import annotations
@@ -26,7 +29,31 @@ def _rate(fn: Any, count: int, repeats: int = 3) -> float:
     return count / best
 
 
-def bench_env(steps: int = 20000, batch: int = 100_000, seed: int = 0) -> dict[str, Any]:
+def _vector_rates(num_envs: int, calls: int, seed: int) -> dict[str, float]:
+    """env-steps/s of K missions per call: our vector environment (both layers), SB3's DummyVecEnv."""
+    import gymnasium as gym
+
+    import uavma
+
+    out: dict[str, float] = {}
+    rng = np.random.default_rng(seed)
+    actions = rng.uniform(-1, 1, size=(calls, num_envs, 27)).astype(np.float32)
+    for layer in ("paper", "feasible"):
+        env = gym.make_vec(uavma.ENV_ID, num_envs=num_envs, vectorization_mode="vector_entry_point", config={"action": {"layer": layer}})
+        env.reset(seed=seed)
+        out[f"vector_{layer}"] = _rate(lambda: [env.step(a) for a in actions], calls * num_envs)
+    try:
+        from stable_baselines3.common.vec_env import DummyVecEnv
+    except ImportError:
+        return out
+    dummy = DummyVecEnv([uavma.make_env for _ in range(num_envs)])
+    dummy.reset()
+    few = actions[: max(1, calls // 4)]
+    out["sb3_dummy_vec_env_paper"] = _rate(lambda: [dummy.step(a) for a in few], len(few) * num_envs)
+    return out
+
+
+def bench_env(steps: int = 20000, batch: int = 100_000, seed: int = 0, num_envs: int = 256) -> dict[str, Any]:
     import gymnasium as gym
 
     import uavma
@@ -90,7 +117,10 @@ def bench_env(steps: int = 20000, batch: int = 100_000, seed: int = 0) -> dict[s
     tensors = [torch.from_numpy(a) for a in arrays]
     batched_torch = _rate(lambda: chunked(tensors, array_namespace(tensors[0])), batch)
     batched_proj = _rate(lambda: proj(b_actions, xp=np_ns), batch)
+    vector = _vector_rates(num_envs, max(10, 20_000 // num_envs), seed)
     return {
+        "num_envs": num_envs,
+        "vector_env_steps_per_s": vector,
         "machine": machine_line(),
         "cores": cores,
         "threads": 1,
@@ -120,5 +150,7 @@ def report(result: dict[str, Any]) -> str:
         f"NumPy in chunks of {result['chunk']} {result['slot_evals_per_s_numpy_chunked']:,.0f}/s; "
         f"torch (1 thread) in chunks of {result['chunk']} {result['slot_evals_per_s_torch_chunked']:,.0f}/s",
         f"batched projection: {result['projections_per_s']:,.0f} actions/s",
+        f"vector environment, K = {result['num_envs']} missions per call (env-steps/s): "
+        + ", ".join(f"{k.replace('_', ' ')} {v:,.0f}" for k, v in result["vector_env_steps_per_s"].items()),
     ]
     return "\n".join(lines)

@@ -17,12 +17,13 @@ def bench() -> None:
 @bench.command("env")
 @click.option("--steps", type=click.IntRange(min=100), default=20000, show_default=True)
 @click.option("--batch", type=click.IntRange(min=1), default=100_000, show_default=True)
+@click.option("--num-envs", type=click.IntRange(min=1), default=256, show_default=True, help="Missions per call of the vector environment.")
 @click.option("--json", "as_json", is_flag=True, help="Print the raw numbers as JSON.")
-def bench_env_cmd(steps: int, batch: int, as_json: bool) -> None:
-    """Environment steps/s (one core) and batched slot evaluations/s of the physics."""
+def bench_env_cmd(steps: int, batch: int, num_envs: int, as_json: bool) -> None:
+    """Environment steps/s (one core): single, vector (K per call) vs SB3's DummyVecEnv, and batched physics."""
     from uavma.bench.env import bench_env, report
 
-    result = bench_env(steps=steps, batch=batch)
+    result = bench_env(steps=steps, batch=batch, num_envs=num_envs)
     click.echo(json.dumps(result, indent=2) if as_json else report(result))
 
 
