@@ -126,3 +126,21 @@ def test_robust_covert_projection_is_identity_inside_and_idempotent(y, x, yy) ->
 def test_warden_radius_config_errors() -> None:
     with pytest.raises(uavma.ConfigError, match=r"scenario\.warden_radius: must be >= 0 m"):
         Config().with_overrides({"scenario.warden_radius": -1})
+
+
+@pytest.mark.slow
+def test_planner_plans_against_the_whole_disc() -> None:
+    from uavma.planner import plan
+
+    config = Config().with_overrides({"scenario.warden_radius": 15.0})
+    result = plan(config, restarts=1, iterations=150, progress=False)
+    metrics = result.metrics
+    rng = np.random.default_rng(9)
+    checked = 0
+    for t in range(0, 40, 4):
+        dense = _dense_rho(config, metrics.position[t, :2], result.antenna_x[t], result.w_c[t], result.w_e[t], rng, 5000)
+        # every slot the model calls covert is covert at every position of the dense check
+        if metrics.covert_ok[t]:
+            assert dense.max() <= RHO_MAX * (1 + 1e-9)
+            checked += 1
+    assert checked > 0
