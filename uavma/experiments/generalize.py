@@ -92,7 +92,7 @@ def _jobs(out: Path, budget: GeneralizeBudget, config: Config) -> list[Any]:
             continue
         cfg = randomized if policy.randomized else preset
         for seed in range(budget.seeds):
-            jobs.append(Job(policy.method, seed, budget.episodes, str(out / "runs" / policy.slug / f"seed{seed}"), cfg.to_dict(), tag=policy.name if policy.name != policy.method else ""))
+            jobs.append(Job(policy.method, seed, budget.episodes, str(out / "runs" / policy.slug / f"seed{seed}"), cfg.to_dict(), tag="" if policy.randomized else "preset"))
     for i, layout in enumerate(heldout_layouts(randomized, budget.layouts)):
         cfg = with_layout(preset, layout)
         jobs.append(Job("Planner", 0, 0, str(out / "planner" / f"layout{i:02d}"), cfg.to_dict(), budget.planner_restarts, budget.planner_iterations, tag=f"layout{i:02d}"))

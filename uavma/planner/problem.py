@@ -48,8 +48,9 @@ __all__ = ["PlannerSettings", "PlanProblem", "PlanTerms", "planning_config", "ze
 class PlannerSettings:
     """Hyperparameters of the augmented-Lagrangian planner (the same for every scenario)."""
 
-    iterations: int = 2000  # objective+gradient evaluations per restart
+    iterations: int = 2000  # L-BFGS iterations (one objective+gradient evaluation each) per restart
     inner_steps: int = 500  # L-BFGS iterations between multiplier updates
+    batch: int = 8  # restarts optimized together as one batched problem
     history: int = 100  # L-BFGS memory
     penalty_init: float = 10.0  # mu of the first outer iteration
     penalty_growth: float = 4.0  # mu *= growth when the violation did not shrink enough
@@ -64,7 +65,7 @@ class PlannerSettings:
     covert_leak: float = 1e-3  # leak of w_c towards the Warden at the start
 
     def __post_init__(self) -> None:
-        for name in ("iterations", "inner_steps", "history"):
+        for name in ("iterations", "inner_steps", "history", "batch"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name}: must be >= 1, got {getattr(self, name)!r}")
 
@@ -115,22 +116,23 @@ class PlanProblem:
 
     # -- the map z -> plan ----------------------------------------------------------------------
     def actions(self, z: torch.Tensor) -> torch.Tensor:
-        """Normalized actions ``y`` (T, D) in the environment's box (what a policy would output)."""
+        """Normalized actions ``y`` (..., T, D) in the environment's box (what a policy would output);
+        ``z`` may carry leading batch axes (restarts optimized together)."""
         n, i = self.projection.num_antennas, self._w0
-        y = torch.tanh(z[:, : self.action_dim])
-        leak = torch.tanh(z[:, self.action_dim :])
+        y = torch.tanh(z[..., : self.action_dim])
+        leak = torch.tanh(z[..., self.action_dim :])
         # velocity and antennas first (the precoder entries of y do not affect them)
         act = self.projection(y)
-        h = channels(self.system, self.system.waypoints(act.velocity)[:-1], act.antenna_x)
-        r_c = y[:, i : i + n] + 1j * y[:, i + n : i + 2 * n]
-        r_e = y[:, i + 2 * n : i + 3 * n] + 1j * y[:, i + 3 * n : i + 4 * n]
-        w_c = _null_steer(r_c, h[:, self.system.warden_index], leak[:, 0:1])
-        w_e = _null_steer(r_e, h[:, self.system.covert_index], leak[:, 1:2])
-        block = torch.cat([w_c.real, w_c.imag, w_e.real, w_e.imag], dim=1)
+        h = channels(self.system, self.system.waypoints(act.velocity)[..., :-1, :], act.antenna_x)
+        r_c = y[..., i : i + n] + 1j * y[..., i + n : i + 2 * n]
+        r_e = y[..., i + 2 * n : i + 3 * n] + 1j * y[..., i + 3 * n : i + 4 * n]
+        w_c = _null_steer(r_c, h[..., self.system.warden_index, :], leak[..., 0:1])
+        w_e = _null_steer(r_e, h[..., self.system.covert_index, :], leak[..., 1:2])
+        block = torch.cat([w_c.real, w_c.imag, w_e.real, w_e.imag], dim=-1)
         # back into the box: a common positive factor changes nothing once the projection rescales
         # to full power, and max|entry| > 1 implies that it does
-        block = block / torch.clamp(block.abs().amax(dim=1, keepdim=True), min=1.0)
-        return torch.cat([y[:, :i], block, y[:, i + 4 * n :]], dim=1)
+        block = block / torch.clamp(block.abs().amax(dim=-1, keepdim=True), min=1.0)
+        return torch.cat([y[..., :i], block, y[..., i + 4 * n :]], dim=-1)
 
     def terms(self, z: torch.Tensor) -> PlanTerms:
         """Objective, scaled constraints ``g <= 0`` and the actions of ``z``.
@@ -140,20 +142,21 @@ class PlanProblem:
         and one arrival term ``(||q_T - q_d|| - r) / max(r, 1 m)``.
         """
         y = self.actions(z)
+        batch = y.shape[:-2]
         act = self.projection(y)
         xy = self.system.waypoints(act.velocity)
-        slot = slot_metrics(self.system, xy[:-1], act.antenna_x, act.w_c, act.w_e, act.velocity)
-        objective = self.reward_model.objective(slot.harvested_energy.sum(-1), slot.covert_rate, slot.propulsion_energy).sum()
+        slot = slot_metrics(self.system, xy[..., :-1, :], act.antenna_x, act.w_c, act.w_e, act.velocity)
+        objective = self.reward_model.objective(slot.harvested_energy.sum(-1), slot.covert_rate, slot.propulsion_energy).sum(-1)
         parts = [torch.log1p(slot.warden_ratio / self.rho_target) - math.log(2.0)]
         if self.projection.has_velocity:
-            q = xy[1:]
-            parts.append(((self._lo - q) / self._side).reshape(-1))
-            parts.append(((q - self._hi) / self._side).reshape(-1))
-        gap = xy[-1] - self._destination
+            q = xy[..., 1:, :]
+            parts.append(((self._lo - q) / self._side).reshape(*batch, -1))
+            parts.append(((q - self._hi) / self._side).reshape(*batch, -1))
+        gap = xy[..., -1, :] - self._destination
         # +1e-12 m^2 keeps the gradient finite when q_T hits the destination exactly
-        distance = torch.sqrt(gap[0] ** 2 + gap[1] ** 2 + 1e-12)
-        parts.append(((distance - self.arrival_target) / self._arrival_scale)[None])
-        return PlanTerms(objective, torch.cat(parts), y)
+        distance = torch.sqrt(gap[..., 0] ** 2 + gap[..., 1] ** 2 + 1e-12)
+        parts.append(((distance - self.arrival_target) / self._arrival_scale)[..., None])
+        return PlanTerms(objective, torch.cat(parts, dim=-1), y)
 
     def lagrangian(self, z: torch.Tensor, multipliers: torch.Tensor, penalty: float) -> torch.Tensor:
         """PHR augmented Lagrangian ``-f + sum (max(0, lam + mu g)^2 - lam^2) / (2 mu)`` (to minimize)."""
@@ -200,10 +203,11 @@ def planning_config(config: Config) -> Config:
     return dataclasses.replace(config, action=Action())
 
 
-def augmented_lagrangian(t: PlanTerms, multipliers: torch.Tensor, penalty: float) -> torch.Tensor:
+def augmented_lagrangian(t: PlanTerms, multipliers: torch.Tensor, penalty: float | torch.Tensor) -> torch.Tensor:
     """PHR augmented Lagrangian ``-f + sum (max(0, lam + mu g)^2 - lam^2) / (2 mu)`` of ``t`` (to minimize)."""
-    shifted = torch.clamp(multipliers + penalty * t.constraints, min=0.0)
-    return -t.objective + (shifted**2 - multipliers**2).sum() / (2.0 * penalty)
+    mu = penalty[..., None] if isinstance(penalty, torch.Tensor) and penalty.ndim else penalty  # one penalty per row of a batch
+    shifted = torch.clamp(multipliers + mu * t.constraints, min=0.0)
+    return -t.objective + (shifted**2 - multipliers**2).sum(-1) / (2.0 * penalty)
 
 
 def _null_steer(r: torch.Tensor, h: torch.Tensor, leak: torch.Tensor) -> torch.Tensor:

@@ -21,7 +21,7 @@ import torch
 
 from uavma.model.config import Config
 from uavma.model.metrics import EpisodeTotals, PlanMetrics, evaluate_plan, plan_objective
-from uavma.planner.optimizer import RestartResult, optimize_restart
+from uavma.planner.optimizer import RestartResult, optimize_restarts
 from uavma.planner.problem import PlannerSettings, PlanProblem, planning_config
 from uavma.rollout import Episode
 
@@ -280,14 +280,14 @@ def plan(
     try:
         results: list[RestartResult | None] = [(_load_restart(ckpt, k) if ckpt is not None else None) for k in range(restarts)]
         reused = sum(r is not None for r in results)
+        missing = [k for k in range(restarts) if results[k] is None]
         with tqdm(total=restarts * settings.iterations, initial=reused * settings.iterations, desc="plan", unit="it", disable=not progress, dynamic_ncols=True) as bar:
-            for k in range(restarts):
-                if results[k] is not None:
-                    continue
-                r = optimize_restart(problem, k, seed, bar)
-                if ckpt is not None:
-                    _save_restart(ckpt, r)
-                results[k] = r
+            # the missing restarts in batches of settings.batch, each batch one batched problem
+            for first in range(0, len(missing), settings.batch):
+                for r in optimize_restarts(problem, missing[first : first + settings.batch], seed, bar):
+                    if ckpt is not None:
+                        _save_restart(ckpt, r)
+                    results[r.restart] = r
         t_check = time.perf_counter()
         return _finish(problem, [r for r in results if r is not None], seed, threads, t_check)
     finally:
