@@ -53,6 +53,41 @@ def _vector_rates(num_envs: int, calls: int, seed: int) -> dict[str, float]:
     return out
 
 
+def _batched_rates(env: Any, batch: int, rng: np.random.Generator) -> dict[str, Any]:
+    """Slot evaluations/s of the batched physics over ``batch`` random slots (NumPy in one call and
+    in chunks, torch in chunks) and actions/s of the batched projection."""
+    from uavma.model._array import NUMPY as np_ns
+    from uavma.model.physics import slot_metrics
+
+    proj = env.projection
+    b_actions = rng.uniform(-1, 1, size=(batch, env.action_space.shape[0]))
+    b = proj(b_actions, xp=np_ns)
+    lo, hi = np.array([0.0, 0.0]), np.array(env.config.scenario.area[1::2])
+    xy = rng.uniform(lo, hi, size=(batch, 2))
+    arrays = [np.ascontiguousarray(a) for a in (xy, b.antenna_x, b.w_c, b.w_e, b.velocity)]
+    batched = _rate(lambda: slot_metrics(env.system, *arrays, xp=np_ns), batch)
+    chunk = 4096  # keeps the (chunk, E, N) temporaries in the L2 cache
+
+    def chunked(arrs: list[Any], xp: Any) -> None:
+        for i in range(0, batch, chunk):
+            slot_metrics(env.system, *(a[i : i + chunk] for a in arrs), xp=xp)
+
+    batched_chunked = _rate(lambda: chunked(arrays, np_ns), batch)
+    import torch
+    from array_api_compat import array_namespace
+
+    tensors = [torch.from_numpy(a) for a in arrays]
+    batched_torch = _rate(lambda: chunked(tensors, array_namespace(tensors[0])), batch)
+    batched_proj = _rate(lambda: proj(b_actions, xp=np_ns), batch)
+    return {
+        "slot_evals_per_s": batched,
+        "slot_evals_per_s_numpy_chunked": batched_chunked,
+        "slot_evals_per_s_torch_chunked": batched_torch,
+        "chunk": chunk,
+        "projections_per_s": batched_proj,
+    }
+
+
 def bench_env(steps: int = 20000, batch: int = 100_000, seed: int = 0, num_envs: int = 256) -> dict[str, Any]:
     import gymnasium as gym
 
@@ -97,26 +132,7 @@ def bench_env(steps: int = 20000, batch: int = 100_000, seed: int = 0, num_envs:
     step_us = 1e6 / raw
     split = {k: 1e6 / v for k, v in parts.items()}
 
-    # batched physics over `batch` random slots
-    b_actions = rng.uniform(-1, 1, size=(batch, env.action_space.shape[0]))
-    b = proj(b_actions, xp=np_ns)
-    lo, hi = np.array([0.0, 0.0]), np.array(env.config.scenario.area[1::2])
-    xy = rng.uniform(lo, hi, size=(batch, 2))
-    arrays = [np.ascontiguousarray(a) for a in (xy, b.antenna_x, b.w_c, b.w_e, b.velocity)]
-    batched = _rate(lambda: slot_metrics(env.system, *arrays, xp=np_ns), batch)
-    chunk = 4096  # keeps the (chunk, E, N) temporaries in the L2 cache
-
-    def chunked(arrs: list[Any], xp: Any) -> None:
-        for i in range(0, batch, chunk):
-            slot_metrics(env.system, *(a[i : i + chunk] for a in arrs), xp=xp)
-
-    batched_chunked = _rate(lambda: chunked(arrays, np_ns), batch)
-    import torch
-    from array_api_compat import array_namespace
-
-    tensors = [torch.from_numpy(a) for a in arrays]
-    batched_torch = _rate(lambda: chunked(tensors, array_namespace(tensors[0])), batch)
-    batched_proj = _rate(lambda: proj(b_actions, xp=np_ns), batch)
+    batched = _batched_rates(env, batch, rng)
     vector = _vector_rates(num_envs, max(10, 20_000 // num_envs), seed)
     return {
         "num_envs": num_envs,
@@ -129,11 +145,7 @@ def bench_env(steps: int = 20000, batch: int = 100_000, seed: int = 0, num_envs:
         "step_us": step_us,
         "split_us": split,
         "batch": batch,
-        "slot_evals_per_s": batched,
-        "slot_evals_per_s_numpy_chunked": batched_chunked,
-        "slot_evals_per_s_torch_chunked": batched_torch,
-        "chunk": chunk,
-        "projections_per_s": batched_proj,
+        **batched,
     }
 
 
