@@ -135,6 +135,11 @@ def project_velocity_reachable(
     inside = (_norm(p - dest, xp) <= r2) & xp.all((p >= lo_) & (p <= hi_), axis=-1) & ((velocity * velocity).sum(-1) <= max_speed**2)
     if bool(xp.all(inside)):  # the common case, and exactly the identity
         return velocity
+    if velocity.ndim == 2 and bool(xp.any(inside)):  # a batch: search only where the velocity must move
+        out = xp.asarray(velocity, copy=True)
+        outside = ~inside
+        out[outside] = project_velocity_reachable(velocity[outside], uav_xy[outside], destination, r2[outside], max_speed, slot_duration, lo, hi, xp)
+        return out
     r1 = step + xp.zeros_like(r2)
     # the last of the first four is not a KKT point but the best try when the set is empty:
     # full speed towards the destination
