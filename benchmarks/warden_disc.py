@@ -1,14 +1,21 @@
 """Dense check of the worst-case covertness over an uncertain Warden (docs/model.md).
 
-For each radius, uniformly random actions run through the feasible layer (``action.layer:
-feasible``, ``scenario.warden_radius: R``) for ``--episodes`` episodes; in every slot the Warden's
-``rho`` is then evaluated at ``--points`` random positions of its disc, each with its own exact
-geometry (nothing of the model's worst-case bound), and the largest ``rho / rho_max`` is reported
-with the episodes' covert sum rate and the time per environment step.
+Two modes:
+
+- for each radius of ``--radii``, uniformly random actions run through the feasible layer
+  (``action.layer: feasible``, ``scenario.warden_radius: R``) for ``--episodes`` episodes;
+- with ``--plans FOLDER...``, the saved missions themselves (anything ``uavma animate`` takes: a
+  Planner folder, a run folder with ``eval/``, an evaluation folder), each with the Warden radius
+  of its own ``config.yaml``; ``--plans-under DIR`` takes every ``plan.npz`` below DIR.
+
+In every slot the Warden's ``rho`` is evaluated at ``--points`` random positions of its disc, each
+with its own exact geometry (nothing of the model's worst-case bound), and the largest
+``rho / rho_max`` is reported (covert for every checked position iff it is <= 1).
 
 Usage::
 
     python benchmarks/warden_disc.py [--radii 5,20,50] [--episodes 3] [--points 20000] [--steering paper]
+    python benchmarks/warden_disc.py --plans-under runs/sweep-warden [--points 20000]
 """
 
 from __future__ import annotations
@@ -16,8 +23,68 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import time
+from pathlib import Path
 
 import numpy as np
+
+
+def worst_ratio(config, xy: np.ndarray, antenna_x: np.ndarray, w_c: np.ndarray, w_e: np.ndarray, points: int, rng: np.random.Generator) -> float:
+    """The largest ``rho / rho_max`` over ``points`` random Warden positions of the disc, per slot
+    of the mission flown from way-points ``xy`` (T+1, 2), maximized over the slots."""
+    from uavma.model.physics import (
+        SystemModel,
+        beam_gains,
+        geometry,
+        max_covert_ratio,
+        steering_phase,
+    )
+
+    system = SystemModel.from_config(config)
+    rho_max = max_covert_ratio(config.radio.covertness)
+    radius = config.scenario.warden_radius
+    worst = 0.0
+    for t in range(len(w_c)):
+        r = radius * np.sqrt(rng.uniform(0, 1, points))
+        theta = rng.uniform(0, 2 * np.pi, points)
+        pts = np.asarray(config.scenario.warden) + np.stack([r * np.cos(theta), r * np.sin(theta)], axis=1)
+        probe = dataclasses.replace(system, entity_xy=pts, exponent=np.full(len(pts), system.exponent[system.warden_index]))
+        gain, cosine = geometry(probe, xy[t], xp=np)
+        g_c, g_e = beam_gains(gain, steering_phase(antenna_x[t], cosine, system.wavelength), w_c[t], w_e[t], xp=np)
+        worst = max(worst, float((g_c / (g_e + system.noise_w)).max() / rho_max))
+    return worst
+
+
+def check_random(args: argparse.Namespace) -> None:
+    import uavma
+    from uavma.rollout import run_episode
+
+    print("| radius (m) | episodes | covert violations (model) | worst rho / rho_max (dense check) | covert sum rate | ms per step |")
+    print("|---|---|---|---|---|---|")
+    for radius in [float(r) for r in args.radii.split(",")]:
+        config = uavma.Config().with_overrides({"scenario.warden_radius": radius, "action.layer": "feasible", "radio.steering": args.steering})
+        env = uavma.make_env(config)
+        rng = np.random.default_rng(0)
+        t0 = time.perf_counter()
+        episodes = [run_episode(env, lambda obs, rng=rng, dim=env.action_space.shape[0]: rng.uniform(-1, 1, dim), seed=i) for i in range(args.episodes)]
+        per_step = 1e3 * (time.perf_counter() - t0) / (args.episodes * config.scenario.slots)
+        worst = max(worst_ratio(config, e.plan.position[:, :2], e.antenna_x, e.w_c, e.w_e, args.points, rng) for e in episodes)
+        violations = sum(e.metrics["covert_violations"] for e in episodes)
+        rate = float(np.mean([e.metrics["covert_sum_rate"] for e in episodes]))
+        print(f"| {radius:g} | {args.episodes} | {violations} | {worst:.7f} | {rate:.1f} | {per_step:.1f} |", flush=True)
+
+
+def check_plans(folders: list[Path], points: int) -> None:
+    from uavma.experiments.beams import load_mission
+
+    rng = np.random.default_rng(0)
+    print("| mission | warden radius (m) | covertness | slots | worst rho / rho_max (dense check) |")
+    print("|---|---|---|---|---|")
+    for folder in folders:
+        m = load_mission(folder)
+        s = m.config.scenario
+        xy = np.asarray(s.start) + np.vstack([np.zeros((1, 2)), np.cumsum(m.velocity * s.slot_duration, axis=0)])
+        worst = worst_ratio(m.config, xy, m.antenna_x, m.w_c, m.w_e, points, rng)
+        print(f"| {folder} | {s.warden_radius:g} | {m.config.radio.covertness:g} | {len(m.w_c)} | {worst:.7f} |", flush=True)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -26,36 +93,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--episodes", type=int, default=3)
     parser.add_argument("--points", type=int, default=20_000)
     parser.add_argument("--steering", default="paper", choices=["paper", "ula"])
+    parser.add_argument("--plans", nargs="*", type=Path, default=[], help="Mission folders to check instead of random actions.")
+    parser.add_argument("--plans-under", type=Path, default=None, help="Check every folder below this one holding a plan.npz.")
     args = parser.parse_args(argv)
-
-    import uavma
-    from uavma.model.physics import SystemModel, beam_gains, geometry, max_covert_ratio, steering_phase
-    from uavma.rollout import run_episode
-
-    rho_max = max_covert_ratio(uavma.Config().radio.covertness)
-    print("| radius (m) | episodes | covert violations (model) | worst rho / rho_max (dense check) | covert sum rate | ms per step |")
-    print("|---|---|---|---|---|---|")
-    for radius in [float(r) for r in args.radii.split(",")]:
-        config = uavma.Config().with_overrides({"scenario.warden_radius": radius, "action.layer": "feasible", "radio.steering": args.steering})
-        env = uavma.make_env(config)
-        rng = np.random.default_rng(0)
-        t0 = time.perf_counter()
-        episodes = [run_episode(env, lambda obs: rng.uniform(-1, 1, env.action_space.shape[0]), seed=i) for i in range(args.episodes)]
-        per_step = 1e3 * (time.perf_counter() - t0) / (args.episodes * config.scenario.slots)
-        system = SystemModel.from_config(config)
-        worst = 0.0
-        for e in episodes:
-            for t in range(config.scenario.slots):
-                r = radius * np.sqrt(rng.uniform(0, 1, args.points))
-                theta = rng.uniform(0, 2 * np.pi, args.points)
-                pts = np.asarray(config.scenario.warden) + np.stack([r * np.cos(theta), r * np.sin(theta)], axis=1)
-                probe = dataclasses.replace(system, entity_xy=pts, exponent=np.full(len(pts), system.exponent[system.warden_index]))
-                gain, cosine = geometry(probe, e.plan.position[t, :2], xp=np)
-                g_c, g_e = beam_gains(gain, steering_phase(e.antenna_x[t], cosine, system.wavelength), e.w_c[t], e.w_e[t], xp=np)
-                worst = max(worst, float((g_c / (g_e + system.noise_w)).max() / rho_max))
-        violations = sum(e.metrics["covert_violations"] for e in episodes)
-        rate = float(np.mean([e.metrics["covert_sum_rate"] for e in episodes]))
-        print(f"| {radius:g} | {args.episodes} | {violations} | {worst:.7f} | {rate:.1f} | {per_step:.1f} |", flush=True)
+    folders = list(args.plans)
+    if args.plans_under is not None:
+        folders += sorted(p.parent for p in args.plans_under.rglob("plan.npz"))
+    if folders:
+        check_plans(folders, args.points)
+    else:
+        check_random(args)
     return 0
 
 
