@@ -26,3 +26,26 @@ def test_failed_write_leaves_the_old_file_and_no_temporary(tmp_path: Path) -> No
         raise RuntimeError("interrupted")
     assert target.read_text() == "old"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["result.csv"]
+
+
+def test_session_clock_counts_every_session_and_survives_a_kill(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import json
+
+    from uavma.experiments import jobs
+
+    now = [100.0]
+    monkeypatch.setattr(jobs.time, "perf_counter", lambda: now[0])
+    path = tmp_path / "run.json"
+    first = jobs.SessionClock({"budget": 1}, path)
+    assert json.loads(path.read_text())["sessions"] == [{"started": first.record["sessions"][0]["started"]}]
+    now[0] += 30.0
+    first.refresh()  # less than a minute since the last write: nothing written
+    assert "wall_s" not in json.loads(path.read_text())["sessions"][0]
+    now[0] += 45.0
+    first.refresh()  # a session killed after this point still counts 75 s
+    assert json.loads(path.read_text())["sessions"][0]["wall_s"] == pytest.approx(75.0)
+    second = jobs.SessionClock(json.loads(path.read_text()), path)  # resumed in a new session
+    now[0] += 10.0
+    second.refresh(final=True)
+    sessions = json.loads(path.read_text())["sessions"]
+    assert [s["wall_s"] for s in sessions] == pytest.approx([75.0, 10.0])

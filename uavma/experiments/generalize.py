@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from uavma._io import atomic_write_json, atomic_write_text
+from uavma._io import atomic_write_text
 from uavma.errors import ConfigError
 from uavma.model.config import Config
 from uavma.model.layout import HELDOUT_NAME, heldout_layouts, with_layout
@@ -341,7 +341,7 @@ def generalize(
     """Train, plan, evaluate on the held-out layouts and write tables, figures and the report."""
     import platform
 
-    from uavma.experiments.jobs import available_cores, execute
+    from uavma.experiments.jobs import SessionClock, available_cores, execute
 
     base = {"quick": QUICK, "full": FULL}[mode]
     budget = GeneralizeBudget(
@@ -369,15 +369,13 @@ def generalize(
     cores = available_cores()
     n_jobs = jobs or cores
     record["machine"] = f"{platform.processor() or platform.machine()}, {cores} cores"
-    record.setdefault("sessions", []).append({"started": time.strftime("%Y-%m-%dT%H:%M:%S")})
-    atomic_write_json(path, record)
-    t0 = time.perf_counter()
+    clock = SessionClock(record, path)
     try:
         threads = max(1, cores // n_jobs) if backend == "local" else 1
-        execute(_jobs(out, budget, config), n_jobs, threads, backend=backend, address=address, progress=progress, desc=f"generalize --{mode}")
+        execute(_jobs(out, budget, config), n_jobs, threads, backend=backend, address=address, progress=progress, desc=f"generalize --{mode}",
+                on_refresh=clock.refresh)
         rows = _evaluate(out, budget, config, progress)
     finally:
-        record["sessions"][-1]["wall_s"] = time.perf_counter() - t0
-        atomic_write_json(path, record)
+        clock.refresh(final=True)
     write_outputs(out, config, budget, record, rows)
     return out

@@ -22,7 +22,7 @@ from typing import Any, Callable, Iterable
 from uavma.model.config import Config
 from uavma.experiments.methods import method_by_name
 
-__all__ = ["Job", "job_status", "episodes_done", "run_job", "execute", "available_cores"]
+__all__ = ["Job", "job_status", "episodes_done", "run_job", "execute", "available_cores", "SessionClock"]
 
 
 @dataclass(frozen=True)
@@ -236,3 +236,25 @@ def _execute_ray(todo: list[Job], n_jobs: int, threads: int, address: str | None
     finally:
         if started_here:
             ray.shutdown()
+
+
+class SessionClock:
+    """The wall time of this session of a resumable command, kept in ``record["sessions"]`` and
+    written to ``path`` (atomically) at least once a minute, so that a session killed with -9
+    still counts to its last minute.  ``record`` holds the earlier sessions, if any."""
+
+    def __init__(self, record: dict[str, Any], path: Path) -> None:
+        from uavma._io import atomic_write_json
+
+        self._write = lambda: atomic_write_json(path, record)
+        self.record = record
+        record.setdefault("sessions", []).append({"started": time.strftime("%Y-%m-%dT%H:%M:%S")})
+        self._t0 = self._saved = time.perf_counter()
+        self._write()
+
+    def refresh(self, final: bool = False) -> None:
+        now = time.perf_counter()
+        if final or now - self._saved >= 60.0:
+            self.record["sessions"][-1]["wall_s"] = now - self._t0
+            self._write()
+            self._saved = now

@@ -21,15 +21,13 @@ from __future__ import annotations
 import json
 import platform
 import sys
-import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from uavma._io import atomic_write_json
 from uavma.errors import ConfigError
 from uavma.model.config import ACTION_LAYERS, Config
-from uavma.experiments.jobs import Job, available_cores, execute
+from uavma.experiments.jobs import Job, SessionClock, available_cores, execute
 from uavma.experiments.methods import METHODS, method_by_name
 
 __all__ = ["Budget", "QUICK", "FULL", "reproduction_jobs", "reproduce", "LAYERS"]
@@ -136,25 +134,12 @@ def reproduce(
     _check_budget(out, record)
     config.save(out / "config.yaml")
     previous = json.loads((out / "reproduce.json").read_text()) if (out / "reproduce.json").exists() else {}
-    record["sessions"] = previous.get("sessions", []) + [{"started": time.strftime("%Y-%m-%dT%H:%M:%S")}]
-    atomic_write_json(out / "reproduce.json", record)
-
-    t0 = time.perf_counter()
-    saved = t0
-
-    def save_wall(final: bool = False) -> None:
-        # at least once a minute, so that a session killed with -9 still counts (to its last minute)
-        nonlocal saved
-        now = time.perf_counter()
-        if final or now - saved >= 60.0:
-            record["sessions"][-1]["wall_s"] = now - t0
-            atomic_write_json(out / "reproduce.json", record)
-            saved = now
-
+    record["sessions"] = previous.get("sessions", [])
+    clock = SessionClock(record, out / "reproduce.json")
     try:
         execute(reproduction_jobs(out, budget, config, methods, layers), n_jobs, threads, backend=backend, address=address, progress=progress,
-                desc=f"reproduce --{mode}", on_refresh=save_wall)
+                desc=f"reproduce --{mode}", on_refresh=clock.refresh)
     finally:
-        save_wall(final=True)
+        clock.refresh(final=True)
     write_outputs(out, config, record)
     return out
