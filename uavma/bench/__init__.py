@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import platform
+from collections.abc import Iterator
 
-__all__ = ["pin_to_cores", "machine_line"]
+__all__ = ["pin_to_cores", "machine_line", "affinity", "set_affinity", "restored_affinity_and_threads"]
 
 
 def pin_to_cores(cores: int) -> list[int]:
@@ -21,3 +23,32 @@ def pin_to_cores(cores: int) -> list[int]:
 
 def machine_line() -> str:
     return f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, Python {platform.python_version()}"
+
+
+def affinity() -> set[int] | None:
+    """This process's CPUs, where the OS tells."""
+    try:
+        return os.sched_getaffinity(0)
+    except (AttributeError, OSError):
+        return None
+
+
+def set_affinity(cores: set[int] | None) -> None:
+    if cores is not None:
+        try:
+            os.sched_setaffinity(0, cores)
+        except OSError:
+            pass
+
+
+@contextlib.contextmanager
+def restored_affinity_and_threads() -> Iterator[None]:
+    """Give back the CPUs and torch threads a benchmark pinned, so the next one starts from the same machine."""
+    import torch
+
+    cores, threads = affinity(), torch.get_num_threads()
+    try:
+        yield
+    finally:
+        set_affinity(cores)
+        torch.set_num_threads(threads)

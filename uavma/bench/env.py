@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from uavma.bench import machine_line, pin_to_cores
+from uavma.bench import machine_line, pin_to_cores, restored_affinity_and_threads
 
 __all__ = ["bench_env"]
 
@@ -89,6 +89,12 @@ def _batched_rates(env: Any, batch: int, rng: np.random.Generator) -> dict[str, 
 
 
 def bench_env(steps: int = 20000, batch: int = 100_000, seed: int = 0, num_envs: int = 256) -> dict[str, Any]:
+    """Every number of the module docstring, pinned to one core and one torch thread (both restored afterwards)."""
+    with restored_affinity_and_threads():
+        return _bench_env(steps, batch, seed, num_envs)
+
+
+def _bench_env(steps: int, batch: int, seed: int, num_envs: int) -> dict[str, Any]:
     import gymnasium as gym
 
     import uavma

@@ -21,16 +21,18 @@ Stable-Baselines3 is the optional ``[bench]`` extra; without it only our agents 
 from __future__ import annotations
 
 import csv
-import sys
 import os
 import statistics
+import sys
 import tempfile
 import time
 from typing import Any
 
 import numpy as np
 
+from uavma.bench import affinity as _affinity
 from uavma.bench import machine_line, pin_to_cores
+from uavma.bench import set_affinity as _set_affinity
 
 __all__ = ["bench_train", "report", "update_flops", "matmul_gflops"]
 
@@ -169,21 +171,6 @@ def bench_train(algos: tuple[str, ...] = ("sac", "moe-sac"), threads: tuple[int,
         torch.set_num_threads(previous)
         _set_affinity(affinity)
     return results
-
-
-def _affinity() -> set[int] | None:
-    try:
-        return os.sched_getaffinity(0)
-    except (AttributeError, OSError):
-        return None
-
-
-def _set_affinity(cores: set[int] | None) -> None:
-    if cores is not None:
-        try:
-            os.sched_setaffinity(0, cores)
-        except OSError:
-            pass
 
 
 def report(result: dict[str, Any]) -> str:

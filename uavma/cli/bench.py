@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import click
 
@@ -36,6 +37,15 @@ def bench_env_cmd(steps: int, batch: int, num_envs: int, as_json: bool) -> None:
 @click.option("--json", "as_json", is_flag=True, help="Print the raw numbers as JSON.")
 def bench_train_cmd(algos: str, threads_: str, episodes: int, repeats: int, sb3: bool, as_json: bool) -> None:
     """Training steps/s of SAC and MoE-SAC vs Stable-Baselines3's SAC on uavma/CovertWPT-v0."""
+    names, counts = _train_args(algos, threads_)
+    from uavma.bench.train import bench_train, report
+
+    result = bench_train(names, counts, episodes, repeats, sb3)
+    click.echo(json.dumps(result, indent=2) if as_json else report(result))
+
+
+def _train_args(algos: str, threads_: str) -> tuple[tuple[str, ...], tuple[int, ...]]:
+    """The checked ``--algos`` and ``--threads`` of ``bench train``/``bench all``."""
     from uavma.agents import ALGORITHMS
     from uavma.cli import UserError
 
@@ -49,10 +59,73 @@ def bench_train_cmd(algos: str, threads_: str, episodes: int, repeats: int, sb3:
         raise UserError(f"--threads: expected comma-separated integers, got {threads_!r}") from None
     if any(t < 1 for t in counts):
         raise UserError(f"--threads: every count must be >= 1, got {threads_!r}")
-    from uavma.bench.train import bench_train, report
+    return names, counts
 
-    result = bench_train(names, counts, episodes, repeats, sb3)
+
+def _planner_seeds(seeds: str) -> tuple[int, ...]:
+    from uavma.cli import UserError
+
+    try:
+        out = tuple(int(s) for s in seeds.split(","))
+    except ValueError:
+        raise UserError(f"--seeds: expected comma-separated integers, got {seeds!r}") from None
+    if not out or any(s < 0 for s in out):
+        raise UserError(f"--seeds: every seed must be >= 0, got {seeds!r}")
+    return out
+
+
+@bench.command("planner")
+@click.option("--seeds", default="0,1,2", show_default=True, help="Comma-separated seeds, one plan each.")
+@click.option("--restarts", type=click.IntRange(min=1), default=8, show_default=True)
+@click.option("--iterations", type=click.IntRange(min=1), default=None, help="Evaluations per restart (default: the Planner's).")
+@click.option("--threads", type=click.IntRange(min=1), default=2, show_default=True)
+@click.option("--json", "as_json", is_flag=True, help="Print the raw numbers as JSON.")
+def bench_planner_cmd(seeds: str, restarts: int, iterations: int | None, threads: int, as_json: bool) -> None:
+    """Seconds per plan of the Planner on the preset, and the objective it reaches, per seed."""
+    from uavma.bench.planner import bench_planner, report
+
+    result = bench_planner(_planner_seeds(seeds), restarts, iterations, threads)
     click.echo(json.dumps(result, indent=2) if as_json else report(result))
+
+
+@bench.command("all")
+@click.option("--steps", type=click.IntRange(min=100), default=20000, show_default=True, help="bench env: single-environment steps.")
+@click.option("--batch", type=click.IntRange(min=1), default=100_000, show_default=True, help="bench env: slots of the batched physics.")
+@click.option("--num-envs", type=click.IntRange(min=1), default=256, show_default=True, help="bench env: missions per call of the vector environment.")
+@click.option("--algos", default="sac,moe-sac", show_default=True, help="bench train: agents to time.")
+@click.option("--threads", "threads_", default="1,2", show_default=True, help="bench train: torch thread counts.")
+@click.option("--episodes", type=click.IntRange(min=1), default=20, show_default=True, help="bench train: timed episodes.")
+@click.option("--repeats", type=click.IntRange(min=1), default=1, show_default=True, help="bench train: alternating rounds.")
+@click.option("--sb3/--no-sb3", default=True, show_default=True, help="bench train: also time Stable-Baselines3's SAC.")
+@click.option("--planner-seeds", default="0,1,2", show_default=True, help="bench planner: seeds.")
+@click.option("--planner-restarts", type=click.IntRange(min=1), default=8, show_default=True)
+@click.option("--planner-iterations", type=click.IntRange(min=1), default=None)
+@click.option("--out", type=click.Path(dir_okay=False, path_type=Path), default=None, help="Also write the report (Markdown) and FILE.json here, atomically.")
+def bench_all_cmd(steps: int, batch: int, num_envs: int, algos: str, threads_: str, episodes: int, repeats: int, sb3: bool,
+                  planner_seeds: str, planner_restarts: int, planner_iterations: int | None, out: Path | None) -> None:
+    """Every benchmark in one run, side by side: environment (single, vector, batched physics),
+    training vs SB3's SAC, and the Planner; each section names its threads."""
+    from uavma._io import atomic_write_json, atomic_write_text
+    from uavma.bench import env as env_bench
+    from uavma.bench import planner as planner_bench
+    from uavma.bench import train as train_bench
+
+    names, counts = _train_args(algos, threads_)
+    seeds = _planner_seeds(planner_seeds)
+    results = {
+        "env": env_bench.bench_env(steps=steps, batch=batch, num_envs=num_envs),
+        "train": train_bench.bench_train(names, counts, episodes, repeats, sb3),
+        "planner": planner_bench.bench_planner(seeds, planner_restarts, planner_iterations, max(counts)),
+    }
+    text = "\n\n".join([
+        f"## Environment and physics (`uavma bench env`)\n\n```text\n{env_bench.report(results['env'])}\n```",
+        f"## Training (`uavma bench train`)\n\n```text\n{train_bench.report(results['train'])}\n```",
+        f"## Planner (`uavma bench planner`)\n\n{planner_bench.report(results['planner'])}",
+    ])
+    click.echo(text)
+    if out is not None:
+        atomic_write_text(out, text + "\n")
+        atomic_write_json(out.with_suffix(".json"), results)
 
 
 COMMANDS = [bench]
