@@ -256,11 +256,11 @@ def observe(
     batch = np.shape(uav_xy)[:-1]
     phase = steering_phase(antenna_x, cosine[..., rows], system.wavelength)  # (..., R, N)
     amplitude = (np.sqrt(gain[..., rows]) * channel_scale)[..., None]  # (z_u/d)^(alpha/2) <= 1
-    parts = (
-        np.reshape(t_fraction, (*batch, 1)),
-        np.reshape(amplitude * np.cos(phase), (*batch, -1)),
-        np.reshape(amplitude * np.sin(phase), (*batch, -1)),
-        np.reshape((targets - uav_xy[..., None, :]) / side, (*batch, -1)),
+    parts = (  # ndarray.reshape: np.reshape's wrapper costs microseconds per call on one environment
+        np.asarray(t_fraction, dtype=np.float64).reshape(*batch, 1),
+        (amplitude * np.cos(phase)).reshape(*batch, -1),
+        (amplitude * np.sin(phase)).reshape(*batch, -1),
+        ((targets - uav_xy[..., None, :]) / side).reshape(*batch, -1),
         (antenna_x[..., 1:] - antenna_x[..., :-1]) / system.array_length,
     )
     return np.concatenate(parts, axis=-1, dtype=np.float32)
