@@ -35,4 +35,6 @@ def test_bench_all_reports_every_section_and_gives_back_the_machine(tmp_path: Pa
 
 def test_bench_bad_seeds_name_the_option(capsys) -> None:
     assert main(["bench", "planner", "--seeds", "0,x"]) == 2
-    assert "--seeds" in capsys.readouterr().err
+    assert capsys.readouterr().err.startswith("uavma: error: --seeds:")
+    assert main(["bench", "all", "--planner-seeds", "-1"]) == 2
+    assert capsys.readouterr().err.startswith("uavma: error: --planner-seeds:")

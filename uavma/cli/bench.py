@@ -62,15 +62,15 @@ def _train_args(algos: str, threads_: str) -> tuple[tuple[str, ...], tuple[int, 
     return names, counts
 
 
-def _planner_seeds(seeds: str) -> tuple[int, ...]:
+def _planner_seeds(seeds: str, option: str = "--seeds") -> tuple[int, ...]:
     from uavma.cli import UserError
 
     try:
         out = tuple(int(s) for s in seeds.split(","))
     except ValueError:
-        raise UserError(f"--seeds: expected comma-separated integers, got {seeds!r}") from None
+        raise UserError(f"{option}: expected comma-separated integers, got {seeds!r}") from None
     if not out or any(s < 0 for s in out):
-        raise UserError(f"--seeds: every seed must be >= 0, got {seeds!r}")
+        raise UserError(f"{option}: every seed must be >= 0, got {seeds!r}")
     return out
 
 
@@ -111,7 +111,7 @@ def bench_all_cmd(steps: int, batch: int, num_envs: int, algos: str, threads_: s
     from uavma.bench import train as train_bench
 
     names, counts = _train_args(algos, threads_)
-    seeds = _planner_seeds(planner_seeds)
+    seeds = _planner_seeds(planner_seeds, "--planner-seeds")
     results = {
         "env": env_bench.bench_env(steps=steps, batch=batch, num_envs=num_envs),
         "train": train_bench.bench_train(names, counts, episodes, repeats, sb3),
