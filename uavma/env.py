@@ -106,8 +106,7 @@ class CovertWPTEnv(gym.Env[np.ndarray, np.ndarray]):
         m = self.config.num_iot
         self._start = np.asarray(self.system.start, dtype=np.float64)
         self._destination = np.asarray(self.system.destination, dtype=np.float64)
-        self._lo, self._hi = self.system.lo, self.system.hi
-        self._side = self._hi - self._lo
+        self._side = self.system.hi - self.system.lo
         self._ula = ula_positions(r.antennas, r.wavelength)
         # rows of the observed channels: covert user first, then IoT nodes 1..M
         self._obs_rows = np.array([self.system.covert_index, *range(m)])
@@ -143,7 +142,8 @@ class CovertWPTEnv(gym.Env[np.ndarray, np.ndarray]):
             raise RuntimeError("step() called after the episode ended; call reset() first")
         act, moved = self._physical_action(action)
         q = self._q
-        q_next, left_area = self._fly(q, act.velocity)
+        q_next, left = self.system.fly(q, act.velocity)
+        left_area = bool(left)
         velocity = (q_next - q) / self.system.slot_duration if left_area else act.velocity
         slot = slot_metrics(self.system, q, act.antenna_x, act.w_c, act.w_e, velocity, xp=NUMPY, geom=self._geom)
         energy, rate = float(slot.harvested_energy.sum()), float(slot.covert_rate)
@@ -153,7 +153,9 @@ class CovertWPTEnv(gym.Env[np.ndarray, np.ndarray]):
         self._t += 1
         terminated = self._t >= self.horizon
         reached = bool(self.system.reached(dist_after))
-        reward, terms = self._reward(energy, rate, propulsion, covert_ok, left_area, dist_after, reached if terminated else None, moved)
+        rm = self.reward_model
+        reward, terms = rm.slot_reward(energy, rate, propulsion, left_area, not covert_ok, self._dist, dist_after, rm.terminal(reached) if terminated else 0.0,
+                                       None if self.layer is None else (moved["arrival"], moved["covert"] + moved["interference"]))
 
         self._q = q_next
         self._dist = dist_after
@@ -202,27 +204,6 @@ class CovertWPTEnv(gym.Env[np.ndarray, np.ndarray]):
             return act, dict(_NOT_MOVED)
         act, layer_moves = self.layer(act, self._q, self.horizon - self._t - 1, *self._geom, xp=NUMPY, system=self.system)
         return act, {name: float(value) for name, value in layer_moves._asdict().items()}
-
-    def _fly(self, q: np.ndarray, velocity: np.ndarray) -> tuple[np.ndarray, bool]:
-        """The next way-point, clipped onto the area, and whether the commanded one left it."""
-        commanded = q + velocity * self.system.slot_duration
-        q_next = np.minimum(np.maximum(commanded, self._lo), self._hi)
-        return q_next, bool((q_next != commanded).any())
-
-    def _reward(self, energy: float, rate: float, propulsion: float, covert_ok: bool, left_area: bool, dist_after: float,
-                reached: bool | None, moved: dict[str, float]) -> tuple[float, dict[str, float]]:
-        """The slot's reward and its terms (SPEC §6; ``reached`` is given at the last slot only)."""
-        rm = self.reward_model
-        r_objective = rm.objective(energy, rate, propulsion)
-        r_penalty = rm.penalty(left_area, not covert_ok)
-        r_shaping = rm.shaping(self._dist, dist_after)
-        r_terminal = rm.terminal(reached) if reached is not None else 0.0
-        reward = r_objective - r_penalty + r_shaping + r_terminal
-        r_projection = 0.0
-        if self.layer is not None:
-            r_projection = rm.projection_penalty(moved["arrival"], moved["covert"] + moved["interference"])
-            reward -= r_projection
-        return reward, {"objective": r_objective, "penalty": -r_penalty, "shaping": r_shaping, "terminal": r_terminal, "projection": -r_projection}
 
     # -- helpers ------------------------------------------------------------------------------
     def _use_layout(self, config: Config) -> None:

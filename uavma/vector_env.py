@@ -87,11 +87,8 @@ class CovertWPTVectorEnv(VectorEnv):
         act = single.projection(np.clip(y, -1.0, 1.0), cosine=cosine)
         if single.layer is not None:
             act, moves = single.layer(act, self._q, single.horizon - self._t - 1, gain, cosine, system=system)
-        delta = system.slot_duration
-        commanded = self._q + act.velocity * delta
-        q_next = np.minimum(np.maximum(commanded, single._lo), single._hi)
-        left_area = np.any(q_next != commanded, axis=-1)
-        velocity = np.where(left_area[:, None], (q_next - self._q) / delta, act.velocity)
+        q_next, left_area = system.fly(self._q, act.velocity)
+        velocity = np.where(left_area[:, None], (q_next - self._q) / system.slot_duration, act.velocity)
         slot = slot_metrics(system, self._q, act.antenna_x, act.w_c, act.w_e, velocity, geom=(gain, cosine))
         energy = slot.harvested_energy.sum(-1)
         covert_ok = np.asarray(slot.covert_ok, dtype=bool)
@@ -100,10 +97,8 @@ class CovertWPTVectorEnv(VectorEnv):
         terminated = self._t + 1 >= single.horizon
         reached = np.asarray(system.reached(dist_after), dtype=bool)
         rm = single.reward_model
-        reward = rm.objective(energy, slot.covert_rate, slot.propulsion_energy) - rm.penalty(left_area, ~covert_ok) + rm.shaping(self._dist, dist_after)
-        reward = reward + np.where(terminated, np.where(reached, rm.weights.arrival_bonus, -rm.weights.arrival_bonus), 0.0)
-        if single.layer is not None:
-            reward = reward - rm.projection_penalty(moves.arrival, moves.covert + moves.interference)
+        reward, _ = rm.slot_reward(energy, slot.covert_rate, slot.propulsion_energy, left_area, ~covert_ok, self._dist, dist_after,
+                                   np.where(terminated, rm.terminal(reached), 0.0), None if single.layer is None else (moves.arrival, moves.covert + moves.interference))
 
         self._t += 1
         self._q, self._dist, self._antenna_x = q_next, dist_after, act.antenna_x

@@ -74,6 +74,20 @@ class RewardModel:
         """``w_shaping (||q_t - q_d|| - ||q_{t+1} - q_d||)``: progress towards the destination, per metre."""
         return self.weights.w_shaping * (distance_before - distance_after)
 
-    def terminal(self, reached: bool) -> float:
-        """``+arrival_bonus`` when the last way-point is within the arrival radius, else ``-arrival_bonus``."""
-        return self.weights.arrival_bonus if reached else -self.weights.arrival_bonus
+    def terminal(self, reached: Array) -> Array:
+        """``+arrival_bonus`` when the last way-point is within the arrival radius, else ``-arrival_bonus``
+        (a bool or a bool array)."""
+        return self.weights.arrival_bonus * (2.0 * reached - 1.0)
+
+    def slot_reward(self, energy: Array, covert_rate: Array, propulsion_energy: Array, left_area: Array, covert_violation: Array,
+                    distance_before: Array, distance_after: Array, terminal: Array, layer_moved: tuple[Array, Array] | None = None) -> tuple[Array, dict[str, Array]]:
+        """The reward of one slot (SPEC §6) and its terms: objective - penalties + shaping + terminal
+        (``terminal``: :meth:`terminal` at the last slot, else 0) - the projection penalty of the
+        feasible layer (``layer_moved``: how far it moved the velocity and the precoders; None
+        without the layer).  Scalars for one environment, arrays for many."""
+        r_objective = self.objective(energy, covert_rate, propulsion_energy)
+        r_penalty = self.penalty(left_area, covert_violation)
+        r_shaping = self.shaping(distance_before, distance_after)
+        r_projection = self.projection_penalty(*layer_moved) if layer_moved is not None else 0.0
+        reward = r_objective - r_penalty + r_shaping + terminal - r_projection
+        return reward, {"objective": r_objective, "penalty": -r_penalty, "shaping": r_shaping, "terminal": terminal, "projection": -r_projection}

@@ -8,6 +8,7 @@ scenario through it rather than through the config.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -85,15 +86,22 @@ class SystemModel:
     def covert_index(self) -> int:
         return self.num_iot
 
-    @property
+    @cached_property
     def lo(self) -> np.ndarray:
-        """(x_min, y_min) of the area, m."""
+        """(x_min, y_min) of the area, m (computed once: the environments read it every step)."""
         return np.array([self.area[0], self.area[2]])
 
-    @property
+    @cached_property
     def hi(self) -> np.ndarray:
         """(x_max, y_max) of the area, m."""
         return np.array([self.area[1], self.area[3]])
+
+    def fly(self, uav_xy: np.ndarray, velocity: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """One slot of the environment's flight: the next way-point ``q + v delta`` (..., 2) clipped
+        onto the area, and whether the commanded one left it (...,) bool."""
+        commanded = uav_xy + velocity * self.slot_duration
+        q_next = np.minimum(np.maximum(commanded, self.lo), self.hi)
+        return q_next, (q_next != commanded).any(-1)
 
     def waypoints(self, velocity: Array, xp: Any = None) -> Array:
         """``q_0..q_T`` (..., T+1, 2) of flying ``velocity`` (..., T, 2) from the start:
