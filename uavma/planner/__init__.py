@@ -6,7 +6,7 @@ with gradients through the environment's own physics.
 - :mod:`uavma.planner.run`: restarts, their checkpoints, the checked result, ``plan()`` and ``save_plan()``.
 """
 
-from uavma.planner.optimizer import RestartResult, optimize_restart
+from uavma.planner.optimizer import RestartResult, optimize_restarts
 from uavma.planner.problem import PlannerSettings, PlanProblem, PlanTerms, planning_config, zero_forcing_precoders
 from uavma.planner.run import PLANNER_METHOD, CheckpointMismatch, PlanResult, plan, replay_episode, save_plan
 
@@ -19,7 +19,7 @@ __all__ = [
     "plan",
     "save_plan",
     "replay_episode",
-    "optimize_restart",
+    "optimize_restarts",
     "zero_forcing_precoders",
     "PLANNER_METHOD",
     "CheckpointMismatch",

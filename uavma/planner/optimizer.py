@@ -18,7 +18,7 @@ import torch
 
 from uavma.planner.problem import PlanProblem, augmented_lagrangian
 
-__all__ = ["RestartResult", "optimize_restart", "optimize_restarts"]
+__all__ = ["RestartResult", "optimize_restarts"]
 
 
 @dataclass
@@ -226,8 +226,3 @@ def optimize_restarts(problem: PlanProblem, restarts: list[int], seed: int, bar:
         results.append(RestartResult(restart=k, actions=y, objective=float(batch.best_objective[i]), max_violation=float(batch.best_violation[i]),
                                      evaluations=int(batch.evaluations[i]), wall_s=wall))
     return results
-
-
-def optimize_restart(problem: PlanProblem, restart: int, seed: int, bar: Any = None) -> RestartResult:
-    """:func:`optimize_restarts` of one restart."""
-    return optimize_restarts(problem, [restart], seed, bar)[0]
