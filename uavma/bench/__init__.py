@@ -7,7 +7,7 @@ import os
 import platform
 from collections.abc import Iterator
 
-__all__ = ["pin_to_cores", "machine_line", "affinity", "set_affinity", "restored_affinity_and_threads"]
+__all__ = ["pin_to_cores", "machine_line", "restored_affinity_and_threads"]
 
 
 def pin_to_cores(cores: int) -> list[int]:
@@ -25,7 +25,7 @@ def machine_line() -> str:
     return f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, Python {platform.python_version()}"
 
 
-def affinity() -> set[int] | None:
+def _affinity() -> set[int] | None:
     """This process's CPUs, where the OS tells."""
     try:
         return os.sched_getaffinity(0)
@@ -33,7 +33,7 @@ def affinity() -> set[int] | None:
         return None
 
 
-def set_affinity(cores: set[int] | None) -> None:
+def _set_affinity(cores: set[int] | None) -> None:
     if cores is not None:
         try:
             os.sched_setaffinity(0, cores)
@@ -46,9 +46,9 @@ def restored_affinity_and_threads() -> Iterator[None]:
     """Give back the CPUs and torch threads a benchmark pinned, so the next one starts from the same machine."""
     import torch
 
-    cores, threads = affinity(), torch.get_num_threads()
+    cores, threads = _affinity(), torch.get_num_threads()
     try:
         yield
     finally:
-        set_affinity(cores)
+        _set_affinity(cores)
         torch.set_num_threads(threads)

@@ -36,12 +36,12 @@ def _vector_rates(num_envs: int, calls: int, seed: int) -> dict[str, float]:
     import uavma
 
     out: dict[str, float] = {}
-    rng = np.random.default_rng(seed)
-    actions = rng.uniform(-1, 1, size=(calls, num_envs, 27)).astype(np.float32)
-    for layer in ("paper", "feasible"):
-        env = gym.make_vec(uavma.ENV_ID, num_envs=num_envs, vectorization_mode="vector_entry_point", config={"action": {"layer": layer}})
+    envs = {layer: gym.make_vec(uavma.ENV_ID, num_envs=num_envs, vectorization_mode="vector_entry_point", config={"action": {"layer": layer}})
+            for layer in ("paper", "feasible")}
+    actions = np.random.default_rng(seed).uniform(-1, 1, size=(calls, *envs["paper"].action_space.shape)).astype(np.float32)
+    for layer, env in envs.items():
         env.reset(seed=seed)
-        out[f"vector_{layer}"] = _rate(lambda: [env.step(a) for a in actions], calls * num_envs)
+        out[f"vector_{layer}"] = _rate(lambda env=env: [env.step(a) for a in actions], calls * num_envs)
     try:
         from stable_baselines3.common.vec_env import DummyVecEnv
     except ImportError:

@@ -30,9 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from uavma.bench import affinity as _affinity
-from uavma.bench import machine_line, pin_to_cores
-from uavma.bench import set_affinity as _set_affinity
+from uavma.bench import machine_line, pin_to_cores, restored_affinity_and_threads
 
 __all__ = ["bench_train", "report", "update_flops", "matmul_gflops"]
 
@@ -143,34 +141,37 @@ def bench_train(algos: tuple[str, ...] = ("sac", "moe-sac"), threads: tuple[int,
         results["sb3"] = stable_baselines3.__version__
     from tqdm.auto import tqdm
 
-    previous, affinity = torch.get_num_threads(), _affinity()
     names = (*algos, *(["sb3-sac"] if sb3 else []))
     bar = tqdm(total=len(threads) * repeats * len(names), desc="bench train", unit="run", disable=not progress)
     try:
         for t in threads:
-            _set_affinity(affinity)
-            cores = pin_to_cores(t)
-            samples: dict[str, list[float]] = {name: [] for name in names}
-            load = [os.getloadavg()[0]]
-            for _ in range(repeats):
-                for name in samples:
-                    bar.set_postfix_str(f"{name}, {t} thread(s)")
-                    samples[name].append(_sb3(t, episodes) if name == "sb3-sac" else _ours(name, t, episodes))
-                    load.append(os.getloadavg()[0])
-                    bar.update(1)
-            peak = matmul_gflops(t)
-            entry: dict[str, Any] = {"cores": cores, "matmul_gflops": peak, "load_average_1min": load, "steps_per_s": {k: statistics.median(v) for k, v in samples.items()},
-                                     "samples": samples}
-            sps = entry["steps_per_s"]
-            if sb3:
-                entry["ratio_to_sb3"] = {a: sps[a] / sps["sb3-sac"] for a in algos}
-            entry["fraction_of_matmul_peak"] = {a: flops[a] * sps[a] / (peak * 1e9) for a in algos}
-            results["by_threads"][str(t)] = entry
+            with restored_affinity_and_threads():  # every thread count starts from the whole machine
+                results["by_threads"][str(t)] = _measure(t, names, algos, flops, episodes, repeats, bar)
     finally:
         bar.close()
-        torch.set_num_threads(previous)
-        _set_affinity(affinity)
     return results
+
+
+def _measure(threads: int, names: tuple[str, ...], algos: tuple[str, ...], flops: dict[str, int], episodes: int, repeats: int, bar: Any) -> dict[str, Any]:
+    """One thread count of :func:`bench_train`, pinned to as many cores: median steps/s per agent,
+    their ratio to SB3's SAC and their fraction of the measured matmul peak."""
+    cores = pin_to_cores(threads)
+    samples: dict[str, list[float]] = {name: [] for name in names}
+    load = [os.getloadavg()[0]]
+    for _ in range(repeats):
+        for name in samples:
+            bar.set_postfix_str(f"{name}, {threads} thread(s)")
+            samples[name].append(_sb3(threads, episodes) if name == "sb3-sac" else _ours(name, threads, episodes))
+            load.append(os.getloadavg()[0])
+            bar.update(1)
+    peak = matmul_gflops(threads)
+    entry: dict[str, Any] = {"cores": cores, "matmul_gflops": peak, "load_average_1min": load, "steps_per_s": {k: statistics.median(v) for k, v in samples.items()},
+                             "samples": samples}
+    sps = entry["steps_per_s"]
+    if "sb3-sac" in names:
+        entry["ratio_to_sb3"] = {a: sps[a] / sps["sb3-sac"] for a in algos}
+    entry["fraction_of_matmul_peak"] = {a: flops[a] * sps[a] / (peak * 1e9) for a in algos}
+    return entry
 
 
 def report(result: dict[str, Any]) -> str:
