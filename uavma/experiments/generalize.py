@@ -341,7 +341,7 @@ def generalize(
     """Train, plan, evaluate on the held-out layouts and write tables, figures and the report."""
     import platform
 
-    from uavma.experiments.jobs import SessionClock, available_cores, execute
+    from uavma.experiments.jobs import SessionClock, available_cores, execute, threads_per_job
 
     base = {"quick": QUICK, "full": FULL}[mode]
     budget = GeneralizeBudget(
@@ -371,7 +371,7 @@ def generalize(
     record["machine"] = f"{platform.processor() or platform.machine()}, {cores} cores"
     clock = SessionClock(record, path)
     try:
-        threads = max(1, cores // n_jobs) if backend == "local" else 1
+        threads = threads_per_job(n_jobs, backend)
         execute(_jobs(out, budget, config), n_jobs, threads, backend=backend, address=address, progress=progress, desc=f"generalize --{mode}",
                 on_refresh=clock.refresh)
         rows = _evaluate(out, budget, config, progress)

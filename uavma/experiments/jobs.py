@@ -22,7 +22,7 @@ from typing import Any, Callable, Iterable
 from uavma.model.config import Config
 from uavma.experiments.methods import method_by_name
 
-__all__ = ["Job", "job_status", "episodes_done", "run_job", "execute", "available_cores", "SessionClock"]
+__all__ = ["Job", "job_status", "episodes_done", "run_job", "execute", "available_cores", "threads_per_job", "SessionClock"]
 
 
 @dataclass(frozen=True)
@@ -52,6 +52,12 @@ class Job:
 
 def available_cores() -> int:
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
+def threads_per_job(n_jobs: int, backend: str) -> int:
+    """Torch threads of each job: this machine's cores split between ``n_jobs`` local jobs; one per
+    Ray task (each asks for one CPU)."""
+    return max(1, available_cores() // n_jobs) if backend == "local" else 1
 
 
 def episodes_done(run_dir: str | Path) -> int:

@@ -27,7 +27,7 @@ from typing import Any
 
 from uavma.errors import ConfigError
 from uavma.model.config import ACTION_LAYERS, Config
-from uavma.experiments.jobs import Job, SessionClock, available_cores, execute
+from uavma.experiments.jobs import Job, SessionClock, available_cores, execute, threads_per_job
 from uavma.experiments.methods import METHODS, method_by_name
 
 __all__ = ["Budget", "QUICK", "FULL", "reproduction_jobs", "reproduce", "LAYERS"]
@@ -115,7 +115,7 @@ def reproduce(
         raise ConfigError(f"--backend: must be 'local' or 'ray', got {backend!r}")
     if n_jobs < 1:
         raise ConfigError(f"--jobs: must be >= 1, got {n_jobs}")
-    threads = max(1, cores // n_jobs) if backend == "local" else 1
+    threads = threads_per_job(n_jobs, backend)
     config = config or Config()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -30,7 +30,7 @@ import numpy as np
 from uavma._io import atomic_write_json, atomic_write_text
 from uavma.errors import ConfigError
 from uavma.model.config import Config, split_assignment
-from uavma.experiments.jobs import Job, available_cores, execute
+from uavma.experiments.jobs import Job, available_cores, execute, threads_per_job
 from uavma.experiments.methods import method_by_name
 from uavma.experiments.results import TABLE_METRICS, load_run, mean_std
 
@@ -230,7 +230,7 @@ def sweep(
             raise ConfigError(f"--out: {out} holds a sweep with another grid, base config or episode budget; use a new --out")
     atomic_write_json(out / "sweep.json", spec)
     n_jobs = jobs or available_cores()
-    threads = max(1, available_cores() // n_jobs) if backend == "local" else 1
+    threads = threads_per_job(n_jobs, backend)
     job_list = sweep_jobs(out, base, grid, methods, seeds, episodes, planner_restarts)
     t0 = time.perf_counter()
     execute(job_list, n_jobs, threads, backend=backend, address=address, progress=progress, desc="sweep")
