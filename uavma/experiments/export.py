@@ -24,6 +24,7 @@ import shutil
 from pathlib import Path
 
 from uavma._io import atomic_path
+from uavma.experiments.jobs import folder_finished
 
 __all__ = ["SUFFIXES", "SKIPPED_DIRS", "export_results", "unfinished"]
 
@@ -34,11 +35,12 @@ SKIPPED_DIRS = frozenset({"checkpoints", "restarts"})
 
 
 def unfinished(folder: Path) -> bool:
-    """True for the folder of a job that has not finished: a training run without its final
-    evaluation, or a planning with saved restarts but no plan yet."""
+    """True for the folder of a job that has not finished (:func:`uavma.experiments.jobs.folder_finished`):
+    a training run (``run.json``) without its final evaluation, or a planning with saved restarts
+    but no plan yet."""
     if (folder / "run.json").exists():
-        return not (folder / "eval" / "metrics.json").exists()
-    return (folder / "restarts").is_dir() and not (folder / "metrics.json").exists()
+        return not folder_finished(folder, trains=True)
+    return (folder / "restarts").is_dir() and not folder_finished(folder, trains=False)
 
 
 def export_results(src: str | os.PathLike[str], dest: str | os.PathLike[str]) -> list[Path]:

@@ -22,7 +22,7 @@ from typing import Any, Callable, Iterable
 from uavma.model.config import Config
 from uavma.experiments.methods import method_by_name
 
-__all__ = ["Job", "job_status", "episodes_done", "run_job", "execute", "available_cores", "threads_per_job", "SessionClock"]
+__all__ = ["Job", "job_status", "folder_finished", "episodes_done", "run_job", "execute", "available_cores", "threads_per_job", "SessionClock"]
 
 
 @dataclass(frozen=True)
@@ -69,14 +69,17 @@ def episodes_done(run_dir: str | Path) -> int:
         return max(0, sum(1 for _ in fh) - 1)
 
 
+def folder_finished(run_dir: str | Path, trains: bool) -> bool:
+    """Whether a job's folder holds its result: a training job's final evaluation
+    (``eval/metrics.json``), the Planner's plan (``metrics.json``)."""
+    return (Path(run_dir) / ("eval/metrics.json" if trains else "metrics.json")).exists()
+
+
 def job_status(job: Job) -> str:
     """``finished`` (trained and evaluated), ``interrupted`` (some work saved) or ``pending``."""
-    run_dir = Path(job.run_dir)
-    if not job.trains:
-        return "finished" if (run_dir / "metrics.json").exists() else "pending"
-    if (run_dir / "eval" / "metrics.json").exists():
+    if folder_finished(job.run_dir, job.trains):
         return "finished"
-    return "interrupted" if (run_dir / "run.json").exists() else "pending"
+    return "interrupted" if job.trains and (Path(job.run_dir) / "run.json").exists() else "pending"
 
 
 def _die_with_parent() -> None:
