@@ -14,6 +14,9 @@ scenario:
   - [260.0, 170.0]
   covert_user: [100.0, 230.0]
   warden: [260.0, 40.0]
+  randomize_layout: false
+  min_separation: 30.0
+  warden_radius: 0.0
 radio:
   antennas: 5
   array_length: 1.0
@@ -29,3 +32,4 @@ uav_power: {P0: 79.86, Pi: 88.63, U_tip: 120.0, v0: 4.03, d0: 0.6, rho: 1.225, s
   A: 0.503}
 reward: {w_energy: 1.0, w_rate: 1.0, w_propulsion: 1.0, w_shaping: 0.02, boundary_penalty: 2.0,
   covert_penalty: 2.0, arrival_bonus: 10.0}
+action: {layer: paper, null_energy_at_user: true, projection_penalty: 1.0, beam_frame: raw}
