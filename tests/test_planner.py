@@ -182,6 +182,24 @@ def test_restarts_are_saved_reused_and_checked(tmp_path):
         plan(config.with_overrides({"radio.covertness": 0.2}), restarts=1, iterations=50, progress=False, out_dir=tmp_path)
 
 
+def test_workers_give_the_same_plan_and_resume(tmp_path):
+    """Batches side by side in worker processes: the same batches as one process, so the same plan
+    bit for bit; each finished restart is saved and reused."""
+    config, settings = small_config(), PlannerSettings(iterations=40, batch=2)
+    serial = plan(config, restarts=5, settings=settings, progress=False)
+    parallel = plan(config, restarts=5, settings=settings, progress=False, workers=2, out_dir=tmp_path)
+    assert parallel.workers == 2 and serial.workers == 1
+    np.testing.assert_array_equal(parallel.actions, serial.actions)
+    assert parallel.best_restart == serial.best_restart and parallel.objective == serial.objective
+    assert [r.objective for r in parallel.restarts] == [r.objective for r in serial.restarts]
+    assert len({r.objective for r in serial.restarts}) == 5  # the restarts do differ
+    assert sorted(p.name for p in (tmp_path / "restarts").glob("restart_*.npz")) == [f"restart_{k:03d}.npz" for k in range(5)]
+    again = plan(config, restarts=6, settings=settings, progress=False, workers=2, out_dir=tmp_path)
+    assert [r.reused for r in again.restarts] == [True] * 5 + [False]
+    with pytest.raises(ValueError, match="workers"):
+        plan(config, restarts=1, workers=0, progress=False)
+
+
 def test_save_plan_outputs(tmp_path):
     config = small_config()
     result = plan(config, variant="fixed_antenna", restarts=1, iterations=100, progress=False)
@@ -215,6 +233,8 @@ def test_cli_plan_exit_codes(tmp_path, capsys):
     # another problem in the same folder: one-line user error, exit 2
     assert main([*base, "--iterations", "7", "--out", str(tmp_path / "ok")]) == 2
     assert "holds restarts of a different planning problem" in capsys.readouterr().err
+    assert main([*base, "--workers", "0", "--out", str(tmp_path / "w")]) == 2
+    assert "--workers" in capsys.readouterr().err and not (tmp_path / "w").exists()
 
 
 def test_settings_are_validated():

@@ -78,13 +78,14 @@ def _planner_seeds(seeds: str, option: str = "--seeds") -> tuple[int, ...]:
 @click.option("--seeds", default="0,1,2", show_default=True, help="Comma-separated seeds, one plan each.")
 @click.option("--restarts", type=click.IntRange(min=1), default=8, show_default=True)
 @click.option("--iterations", type=click.IntRange(min=1), default=None, help="Evaluations per restart (default: the Planner's).")
-@click.option("--threads", type=click.IntRange(min=1), default=2, show_default=True)
+@click.option("--workers", type=click.IntRange(min=1), default=2, show_default=True, help="Processes sharing the restarts.")
+@click.option("--threads", type=click.IntRange(min=1), default=1, show_default=True, help="Torch threads per worker.")
 @click.option("--json", "as_json", is_flag=True, help="Print the raw numbers as JSON.")
-def bench_planner_cmd(seeds: str, restarts: int, iterations: int | None, threads: int, as_json: bool) -> None:
+def bench_planner_cmd(seeds: str, restarts: int, iterations: int | None, workers: int, threads: int, as_json: bool) -> None:
     """Seconds per plan of the Planner on the preset, and the objective it reaches, per seed."""
     from uavma.bench.planner import bench_planner, report
 
-    result = bench_planner(_planner_seeds(seeds), restarts, iterations, threads)
+    result = bench_planner(_planner_seeds(seeds), restarts, iterations, threads, workers)
     click.echo(json.dumps(result, indent=2) if as_json else report(result))
 
 
@@ -115,7 +116,7 @@ def bench_all_cmd(steps: int, batch: int, num_envs: int, algos: str, threads_: s
     results = {
         "env": env_bench.bench_env(steps=steps, batch=batch, num_envs=num_envs),
         "train": train_bench.bench_train(names, counts, episodes, repeats, sb3),
-        "planner": planner_bench.bench_planner(seeds, planner_restarts, planner_iterations, max(counts)),
+        "planner": planner_bench.bench_planner(seeds, planner_restarts, planner_iterations, threads=1, workers=max(counts)),
     }
     text = "\n\n".join([
         f"## Environment and physics (`uavma bench env`)\n\n```text\n{env_bench.report(results['env'])}\n```",

@@ -9,16 +9,13 @@ the Planner ``metrics.json``).  A per-folder file lock guarantees one writer per
 from __future__ import annotations
 
 import concurrent.futures as cf
-import ctypes
-import multiprocessing as mp
 import os
-import signal
-import sys
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterable
 
+from uavma._procs import init_worker, process_context
 from uavma.model.config import Config
 from uavma.experiments.methods import method_by_name
 
@@ -80,22 +77,6 @@ def job_status(job: Job) -> str:
     if folder_finished(job.run_dir, job.trains):
         return "finished"
     return "interrupted" if job.trains and (Path(job.run_dir) / "run.json").exists() else "pending"
-
-
-def _die_with_parent() -> None:
-    """A killed experiment must not leave its trainings running (Linux: PR_SET_PDEATHSIG)."""
-    if sys.platform.startswith("linux"):
-        try:
-            ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)
-        except OSError:
-            pass
-
-
-def _worker_init(threads: int) -> None:
-    _die_with_parent()
-    import torch
-
-    torch.set_num_threads(threads)
 
 
 def run_job(job: Job, threads: int = 1) -> dict[str, Any]:
@@ -203,8 +184,7 @@ def execute(
 
     try:
         if backend == "local":
-            ctx = mp.get_context("forkserver" if sys.platform.startswith("linux") else "spawn")
-            with cf.ProcessPoolExecutor(max_workers=n_jobs, mp_context=ctx, initializer=_worker_init, initargs=(threads,)) as pool:
+            with cf.ProcessPoolExecutor(max_workers=n_jobs, mp_context=process_context(), initializer=init_worker, initargs=(threads,)) as pool:
                 futures = {pool.submit(run_job, j, threads): j for j in todo}
                 pending = set(futures)
                 while pending:

@@ -121,21 +121,25 @@ class _Batch:
 
     def line_search(self, x: torch.Tensor, f: torch.Tensor, d: torch.Tensor, gd: torch.Tensor, t0: torch.Tensor, rows: torch.Tensor) -> torch.Tensor:
         """Per row, the largest step of ``t0 * (1, 1/2, 1/4, ...)`` along ``d`` that satisfies Armijo's
-        condition (0 when none of :data:`_MAX_BACKTRACKS` does): the first four trials of every
-        row in one batched evaluation, then halving, one batched evaluation per halving."""
-        steps = t0.clone()
+        condition (0 when none of :data:`_MAX_BACKTRACKS` does): the first trial of every row in one
+        batched evaluation (it passes for most rows), then, if a row is still pending, the next three
+        in one, then halving, one batched evaluation per halving."""
         chosen = torch.zeros_like(t0)
         pending = rows.clone()
-        factors = torch.tensor([1.0, 0.5, 0.25, 0.125], dtype=torch.float64)
-        trials = factors[:, None] * steps[None]  # (4, R)
-        values = self.value((x[None] + trials[..., None] * d[None]).reshape(-1, x.shape[-1])).reshape(len(factors), -1)
-        ok = pending[None] & torch.isfinite(values) & (values <= f[None] + _ARMIJO * trials * gd[None])
-        first = torch.argmax(ok.to(torch.int8), dim=0)  # the largest passing step
-        found = ok.any(0)
-        chosen = torch.where(found, trials.gather(0, first[None])[0], chosen)
-        pending &= ~found
+        steps = t0.clone()
+        for factors in ((1.0,), (0.5, 0.25, 0.125)):
+            if not bool(pending.any()):
+                return chosen
+            factors = torch.tensor(factors, dtype=torch.float64)
+            trials = factors[:, None] * steps[None]  # (k, R)
+            values = self.value((x[None] + trials[..., None] * d[None]).reshape(-1, x.shape[-1])).reshape(len(factors), -1)
+            ok = pending[None] & torch.isfinite(values) & (values <= f[None] + _ARMIJO * trials * gd[None])
+            first = torch.argmax(ok.to(torch.int8), dim=0)  # the largest passing step
+            found = ok.any(0)
+            chosen = torch.where(found, trials.gather(0, first[None])[0], chosen)
+            pending &= ~found
         steps = steps * 0.0625
-        for _ in range(_MAX_BACKTRACKS - len(factors)):
+        for _ in range(_MAX_BACKTRACKS - 4):
             if not bool(pending.any()):
                 break
             value = self.value(x + steps[:, None] * d)

@@ -50,7 +50,7 @@ class PlannerSettings:
 
     iterations: int = 2000  # L-BFGS iterations (one objective+gradient evaluation each) per restart
     inner_steps: int = 500  # L-BFGS iterations between multiplier updates
-    batch: int = 8  # restarts optimized together as one batched problem
+    batch: int = 4  # restarts optimized together as one batched problem (its cost grows with them)
     history: int = 100  # L-BFGS memory
     penalty_init: float = 10.0  # mu of the first outer iteration
     penalty_growth: float = 4.0  # mu *= growth when the violation did not shrink enough

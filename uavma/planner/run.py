@@ -1,20 +1,22 @@
 """``uavma plan``: the model-based reference optimizer of the whole mission, run and checked.
 
 Several restarts (restart 0: the straight line; then random via-point detours; zero-forcing
-precoders as the starting beams) run one after the other (:mod:`uavma.planner.optimizer`); each
-finished restart is saved in the output folder and reused when the same command runs again.  The
-best restart is checked with :func:`uavma.evaluate_plan`, reported feasible only if every
-constraint holds there, and replayed in the environment so that its ``reward`` is comparable with
-the DRL methods'.  See docs/planner.md.
+precoders as the starting beams) run in batches, each one batched problem
+(:mod:`uavma.planner.optimizer`), one batch after the other or side by side in ``workers``
+processes (the same batches either way, so the same plan bit for bit); each finished restart is
+saved in the output folder and reused when the same command runs again.  The best restart is checked with :func:`uavma.evaluate_plan`,
+reported feasible only if every constraint holds there, and replayed in the environment so that
+its ``reward`` is comparable with the DRL methods'.  See docs/planner.md.
 """
 
 from __future__ import annotations
 
+import concurrent.futures as cf
 import json
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any, Iterator, NamedTuple
 
 import numpy as np
 import torch
@@ -42,8 +44,9 @@ class PlanResult:
     variant: str
     actions: np.ndarray  # (T, D) normalized actions in the environment's box
     mission: Episode  # the plan: its SPEC §8 totals (reward from the replay), evaluate_plan metrics, objective
-    wall_s: float  # optimization time of all restarts (including reused ones) + the final check
-    threads: int
+    wall_s: float  # elapsed optimization time (plus the recorded time of reused restarts) + the final check
+    threads: int  # torch threads of each process
+    workers: int
     seed: int
     settings: PlannerSettings
     restarts: list[RestartResult] = field(default_factory=list)
@@ -109,6 +112,7 @@ class PlanResult:
             "violated_constraints": self.violated_constraints,
             "wall_s": self.wall_s,
             "threads": self.threads,
+            "workers": self.workers,
             "seed": self.seed,
             "restarts": len(self.restarts),
             "best_restart": self.best_restart,
@@ -143,7 +147,7 @@ class _Checked(NamedTuple):
         return (False, -len(self.metrics.violated_constraints()), -self.restart.max_violation)
 
 
-def _finish(problem: PlanProblem, results: list[RestartResult], seed: int, threads: int, t_check: float) -> PlanResult:
+def _finish(problem: PlanProblem, results: list[RestartResult], seed: int, threads: int, workers: int, optimize_s: float, t_check: float) -> PlanResult:
     config, variant = problem.config, problem.variant
     checked = []
     for r in results:
@@ -168,8 +172,9 @@ def _finish(problem: PlanProblem, results: list[RestartResult], seed: int, threa
         variant=variant,
         actions=best.restart.actions,
         mission=episode,
-        wall_s=sum(r.wall_s for r in results) + (time.perf_counter() - t_check),
+        wall_s=optimize_s + (time.perf_counter() - t_check),
         threads=threads,
+        workers=workers,
         seed=seed,
         settings=problem.settings,
         restarts=results,
@@ -244,6 +249,7 @@ def plan(
     progress: bool = True,
     out_dir: str | Path | None = None,
     settings: PlannerSettings | None = None,
+    workers: int = 1,
 ) -> PlanResult:
     """Optimize the whole plan of ``config`` (the paper preset by default) for ``variant``.
 
@@ -253,10 +259,14 @@ def plan(
         restarts: number of restarts (restart 0 is the straight-line warm start).
         iterations: objective+gradient evaluations per restart (overrides ``settings.iterations``).
         seed: seeds the random restarts; restart k depends only on ``(seed, k)``.
-        threads: ``torch.set_num_threads`` during the optimization (restored afterwards).
+        threads: ``torch.set_num_threads`` during the optimization (restored afterwards), in each
+            worker process when ``workers > 1``.
         progress: show a tqdm bar (restart, iteration, objective, max constraint violation).
         out_dir: if given, every finished restart is saved in ``out_dir/restarts/`` and reused by
             a later call with the same config, variant, seed and settings (interrupt and resume).
+        workers: processes that optimize the batches of ``settings.batch`` restarts side by side
+            (the same batches as one process would, so the plan is the same bit for bit; only
+            faster, on ``workers * threads`` cores, when there are several batches).
 
     Returns:
         The best restart's plan, re-checked with :func:`uavma.evaluate_plan`; ``feasible`` tells
@@ -265,10 +275,9 @@ def plan(
     from tqdm.auto import tqdm
 
     config = planning_config(Config.coerce(config))
-    if restarts < 1:
-        raise ValueError(f"restarts: must be >= 1, got {restarts!r}")
-    if threads < 1:
-        raise ValueError(f"threads: must be >= 1, got {threads!r}")
+    for name, value in (("restarts", restarts), ("threads", threads), ("workers", workers)):
+        if value < 1:
+            raise ValueError(f"{name}: must be >= 1, got {value!r}")
     settings = settings or PlannerSettings()
     if iterations is not None:
         settings = PlannerSettings(**{**asdict(settings), "iterations": int(iterations)})
@@ -281,17 +290,75 @@ def plan(
         results: list[RestartResult | None] = [(_load_restart(ckpt, k) if ckpt is not None else None) for k in range(restarts)]
         reused = sum(r is not None for r in results)
         missing = [k for k in range(restarts) if results[k] is None]
+
+        def keep(r: RestartResult) -> None:
+            if ckpt is not None:
+                _save_restart(ckpt, r)
+            results[r.restart] = r
+
+        t_optimize = time.perf_counter()
         with tqdm(total=restarts * settings.iterations, initial=reused * settings.iterations, desc="plan", unit="it", disable=not progress, dynamic_ncols=True) as bar:
             # the missing restarts in batches of settings.batch, each batch one batched problem
-            for first in range(0, len(missing), settings.batch):
-                for r in optimize_restarts(problem, missing[first : first + settings.batch], seed, bar):
-                    if ckpt is not None:
-                        _save_restart(ckpt, r)
-                    results[r.restart] = r
+            batches = [missing[first : first + settings.batch] for first in range(0, len(missing), settings.batch)]
+            if workers == 1 or len(batches) <= 1:
+                for batch in batches:
+                    for r in optimize_restarts(problem, batch, seed, bar):
+                        keep(r)
+            else:
+                for r in _optimize_in_workers(problem, batches, seed, threads, workers, bar):
+                    keep(r)
         t_check = time.perf_counter()
-        return _finish(problem, [r for r in results if r is not None], seed, threads, t_check)
+        optimize_s = (t_check - t_optimize) + sum(r.wall_s for r in results if r is not None and r.reused)
+        return _finish(problem, [r for r in results if r is not None], seed, threads, workers, optimize_s, t_check)
     finally:
         torch.set_num_threads(previous_threads)
+
+
+# ---------------------------------------------------------------------------------------------
+# batches of restarts in worker processes
+
+_ITERATIONS_DONE: Any = None  # a worker's handle on the parent's shared iteration counter
+
+
+class _CountingBar:
+    """What :func:`optimize_restarts` needs of a progress bar, counting into the parent's counter."""
+
+    def update(self, n: int) -> None:
+        with _ITERATIONS_DONE.get_lock():
+            _ITERATIONS_DONE.value += int(n)
+
+    def set_postfix(self, *args: Any, **kwargs: Any) -> None:
+        pass
+
+
+def _init_planner_worker(threads: int, counter: Any) -> None:
+    from uavma._procs import init_worker
+
+    global _ITERATIONS_DONE
+    init_worker(threads)
+    _ITERATIONS_DONE = counter
+
+
+def _optimize_batch(problem: PlanProblem, restarts: list[int], seed: int) -> list[RestartResult]:
+    return optimize_restarts(problem, restarts, seed, _CountingBar())
+
+
+def _optimize_in_workers(problem: PlanProblem, batches: list[list[int]], seed: int, threads: int, workers: int, bar: Any) -> Iterator[RestartResult]:
+    """Every batch optimized in one of ``workers`` processes, exactly as the serial loop would
+    (same batches, same threads, hence the same iterates), yielded as each batch finishes."""
+    from uavma._procs import process_context
+
+    ctx = process_context()
+    counter = ctx.Value("q", 0)
+    start = bar.n
+    with cf.ProcessPoolExecutor(max_workers=min(workers, len(batches)), mp_context=ctx, initializer=_init_planner_worker, initargs=(threads, counter)) as pool:
+        pending = {pool.submit(_optimize_batch, problem, batch, seed) for batch in batches}
+        while pending:
+            finished, pending = cf.wait(pending, timeout=0.5)
+            bar.n = start + counter.value
+            bar.refresh()
+            for fut in finished:
+                yield from fut.result()  # re-raises a worker's error here
 
 
 def save_plan(result: PlanResult, out_dir: str | Path) -> None:
