@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import sys
 
 import numpy as np
 import pytest
@@ -198,6 +199,49 @@ def test_workers_give_the_same_plan_and_resume(tmp_path):
     assert [r.reused for r in again.restarts] == [True] * 5 + [False]
     with pytest.raises(ValueError, match="workers"):
         plan(config, restarts=1, workers=0, progress=False)
+
+
+def _descendants(pid: int) -> set[int]:
+    """Process ids below ``pid`` (Linux /proc)."""
+    import os
+
+    parents = {}
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/stat") as fh:
+                    parents[int(entry)] = int(fh.read().rsplit(")", 1)[1].split()[1])
+            except OSError:
+                pass
+    found, frontier = set(), {pid}
+    while frontier:
+        frontier = {p for p, parent in parents.items() if parent in frontier} - found
+        found |= frontier
+    return found
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_ctrl_c_stops_the_workers_at_once(tmp_path):
+    """Ctrl-C sent to the command alone (not its process group): exit 130 without waiting for the
+    batches (5 restarts: two batches, two workers), and no worker left running."""
+    import os
+    import signal
+    import subprocess
+    import time
+
+    args = [sys.executable, "-m", "uavma", "plan", "--set", "scenario.slots=3", "--set", "scenario.destination=[60,60]",
+            "--restarts", "5", "--iterations", "1000000", "--workers", "2", "--out", str(tmp_path / "plan")]
+    proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    deadline = time.monotonic() + 60
+    while len(_descendants(proc.pid)) < 3 and time.monotonic() < deadline:  # the fork server and two workers
+        time.sleep(0.2)
+    workers = _descendants(proc.pid)
+    assert len(workers) >= 3
+    proc.send_signal(signal.SIGINT)
+    assert proc.wait(timeout=30) == 130  # a million iterations per restart would take hours
+    time.sleep(1.0)
+    alive = {p for p in workers if os.path.exists(f"/proc/{p}") and open(f"/proc/{p}/stat").read().rsplit(")", 1)[1].split()[0] != "Z"}
+    assert not alive
 
 
 def test_save_plan_outputs(tmp_path):

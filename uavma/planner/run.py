@@ -11,7 +11,6 @@ its ``reward`` is comparable with the DRL methods'.  See docs/planner.md.
 
 from __future__ import annotations
 
-import concurrent.futures as cf
 import json
 import time
 from dataclasses import asdict, dataclass, field
@@ -332,10 +331,13 @@ class _CountingBar:
 
 
 def _init_planner_worker(threads: int, counter: Any) -> None:
+    import signal
+
     from uavma._procs import init_worker
 
     global _ITERATIONS_DONE
     init_worker(threads)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's: it terminates the pool
     _ITERATIONS_DONE = counter
 
 
@@ -345,20 +347,22 @@ def _optimize_batch(problem: PlanProblem, restarts: list[int], seed: int) -> lis
 
 def _optimize_in_workers(problem: PlanProblem, batches: list[list[int]], seed: int, threads: int, workers: int, bar: Any) -> Iterator[RestartResult]:
     """Every batch optimized in one of ``workers`` processes, exactly as the serial loop would
-    (same batches, same threads, hence the same iterates), yielded as each batch finishes."""
+    (same batches, same threads, hence the same iterates), yielded as each batch finishes.  Leaving
+    early (an error, Ctrl-C) terminates the workers at once."""
     from uavma._procs import process_context
 
     ctx = process_context()
     counter = ctx.Value("q", 0)
     start = bar.n
-    with cf.ProcessPoolExecutor(max_workers=min(workers, len(batches)), mp_context=ctx, initializer=_init_planner_worker, initargs=(threads, counter)) as pool:
-        pending = {pool.submit(_optimize_batch, problem, batch, seed) for batch in batches}
+    with ctx.Pool(min(workers, len(batches)), initializer=_init_planner_worker, initargs=(threads, counter)) as pool:
+        pending = [pool.apply_async(_optimize_batch, (problem, batch, seed)) for batch in batches]
         while pending:
-            finished, pending = cf.wait(pending, timeout=0.5)
+            pending[0].wait(0.5)
             bar.n = start + counter.value
             bar.refresh()
-            for fut in finished:
-                yield from fut.result()  # re-raises a worker's error here
+            for job in [j for j in pending if j.ready()]:
+                pending.remove(job)
+                yield from job.get()  # re-raises a worker's error here
 
 
 def save_plan(result: PlanResult, out_dir: str | Path) -> None:
