@@ -232,13 +232,20 @@ def test_ctrl_c_stops_the_workers_at_once(tmp_path):
     args = [sys.executable, "-m", "uavma", "plan", "--set", "scenario.slots=3", "--set", "scenario.destination=[60,60]",
             "--restarts", "5", "--iterations", "1000000", "--workers", "2", "--out", str(tmp_path / "plan")]
     proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    deadline = time.monotonic() + 60
-    while len(_descendants(proc.pid)) < 3 and time.monotonic() < deadline:  # the fork server and two workers
-        time.sleep(0.2)
-    workers = _descendants(proc.pid)
-    assert len(workers) >= 3
-    proc.send_signal(signal.SIGINT)
-    assert proc.wait(timeout=30) == 130  # a million iterations per restart would take hours
+    try:
+        deadline = time.monotonic() + 60
+        while len(_descendants(proc.pid)) < 3 and time.monotonic() < deadline:  # the fork server and two workers
+            time.sleep(0.2)
+        workers = _descendants(proc.pid)
+        assert len(workers) >= 3
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=30) == 130  # a million iterations per restart would take hours
+    finally:
+        if proc.poll() is None:  # a failed test must not leave the plan running
+            for pid in _descendants(proc.pid):
+                os.kill(pid, signal.SIGKILL)
+            proc.kill()
+            proc.wait()
     time.sleep(1.0)
     alive = {p for p in workers if os.path.exists(f"/proc/{p}") and open(f"/proc/{p}/stat").read().rsplit(")", 1)[1].split()[0] != "Z"}
     assert not alive
