@@ -201,18 +201,22 @@ def test_workers_give_the_same_plan_and_resume(tmp_path):
         plan(config, restarts=1, workers=0, progress=False)
 
 
+def _proc_stat(pid: int) -> tuple[str, int] | None:
+    """``(state, parent pid)`` of a live process (Linux /proc), None once it is gone."""
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            state, ppid = fh.read().rsplit(")", 1)[1].split()[:2]
+    except OSError:
+        return None
+    return state, int(ppid)
+
+
 def _descendants(pid: int) -> set[int]:
     """Process ids below ``pid`` (Linux /proc)."""
     import os
 
-    parents = {}
-    for entry in os.listdir("/proc"):
-        if entry.isdigit():
-            try:
-                with open(f"/proc/{entry}/stat") as fh:
-                    parents[int(entry)] = int(fh.read().rsplit(")", 1)[1].split()[1])
-            except OSError:
-                pass
+    stats = {int(e): _proc_stat(int(e)) for e in os.listdir("/proc") if e.isdigit()}
+    parents = {p: st[1] for p, st in stats.items() if st is not None}
     found, frontier = set(), {pid}
     while frontier:
         frontier = {p for p, parent in parents.items() if parent in frontier} - found
@@ -247,7 +251,7 @@ def test_ctrl_c_stops_the_workers_at_once(tmp_path):
             proc.kill()
             proc.wait()
     time.sleep(1.0)
-    alive = {p for p in workers if os.path.exists(f"/proc/{p}") and open(f"/proc/{p}/stat").read().rsplit(")", 1)[1].split()[0] != "Z"}
+    alive = {p for p in workers if (stat := _proc_stat(p)) is not None and stat[0] != "Z"}  # neither gone nor a zombie
     assert not alive
 
 

@@ -127,10 +127,10 @@ class _Batch:
         chosen = torch.zeros_like(t0)
         pending = rows.clone()
         steps = t0.clone()
-        for factors in ((1.0,), (0.5, 0.25, 0.125)):
+        for group in _FIRST_TRIALS:
             if not bool(pending.any()):
                 return chosen
-            factors = torch.tensor(factors, dtype=torch.float64)
+            factors = torch.tensor(group, dtype=torch.float64)
             trials = factors[:, None] * steps[None]  # (k, R)
             values = self.value((x[None] + trials[..., None] * d[None]).reshape(-1, x.shape[-1])).reshape(len(factors), -1)
             ok = pending[None] & torch.isfinite(values) & (values <= f[None] + _ARMIJO * trials * gd[None])
@@ -138,8 +138,8 @@ class _Batch:
             found = ok.any(0)
             chosen = torch.where(found, trials.gather(0, first[None])[0], chosen)
             pending &= ~found
-        steps = steps * 0.0625
-        for _ in range(_MAX_BACKTRACKS - 4):
+        steps = steps * 0.5**_FIRST_COUNT
+        for _ in range(_MAX_BACKTRACKS - _FIRST_COUNT):
             if not bool(pending.any()):
                 break
             value = self.value(x + steps[:, None] * d)
@@ -191,6 +191,9 @@ class _Batch:
 #: Armijo constant and the most halvings of one line search.
 _ARMIJO = 1e-4
 _MAX_BACKTRACKS = 30
+#: the first trial steps (factors of t0, halving), grouped by the batched evaluation they share
+_FIRST_TRIALS = ((1.0,), (0.5, 0.25, 0.125))
+_FIRST_COUNT = sum(map(len, _FIRST_TRIALS))
 
 
 def optimize_restarts(problem: PlanProblem, restarts: list[int], seed: int, bar: Any = None) -> list[RestartResult]:

@@ -4,9 +4,10 @@ Several restarts (restart 0: the straight line; then random via-point detours; z
 precoders as the starting beams) run in batches, each one batched problem
 (:mod:`uavma.planner.optimizer`), one batch after the other or side by side in ``workers``
 processes (the same batches either way, so the same plan bit for bit); each finished restart is
-saved in the output folder and reused when the same command runs again.  The best restart is checked with :func:`uavma.evaluate_plan`,
-reported feasible only if every constraint holds there, and replayed in the environment so that
-its ``reward`` is comparable with the DRL methods'.  See docs/planner.md.
+saved in the output folder and reused when the same command runs again.  The best restart is
+checked with :func:`uavma.evaluate_plan`, reported feasible only if every constraint holds there,
+and replayed in the environment so that its ``reward`` is comparable with the DRL methods'.  See
+docs/planner.md.
 """
 
 from __future__ import annotations
