@@ -160,12 +160,15 @@ def _solve(objective_target: np.ndarray, start: np.ndarray, constraints: list[di
     return res
 
 
-def _assert_closest(got: np.ndarray, target: np.ndarray, solver_x: np.ndarray) -> None:
-    """Equal to the solver's point to 1e-9 (relative to the problem's scale), and not farther from
-    the target than the solver's point (which meets the constraints only to the solver's tolerance)."""
+def _assert_closest(got: np.ndarray, target: np.ndarray, reference: np.ndarray, agree: float = 1e-9) -> None:
+    """Equal to the reference point to ``agree`` (relative to the problem's scale), and not farther
+    from the target than it (to 1e-9; the callers check that ``got`` meets the constraints).  With
+    SLSQP as the reference, ``agree`` is 1e-7: scipy 1.17's SLSQP stops up to ~1.2e-8 from the exact
+    point on some of these problems, whatever the restarts; the distance test, with the set's
+    convexity, is what pins the projection down."""
     scale = max(1.0, float(np.linalg.norm(target)))
-    np.testing.assert_allclose(got, solver_x, rtol=0, atol=1e-9 * scale)
-    assert np.linalg.norm(got - target) <= np.linalg.norm(solver_x - target) + 1e-9 * scale
+    np.testing.assert_allclose(got, reference, rtol=0, atol=agree * scale)
+    assert np.linalg.norm(got - target) <= np.linalg.norm(reference - target) + 1e-9 * scale
 
 
 @pytest.mark.parametrize("seed", range(30))
@@ -183,7 +186,7 @@ def test_slab_projection_is_the_closest_point(seed) -> None:
 
     res = _solve(_real(w), _real(w) * 0.5, [{"type": "ineq", "fun": lambda z: bound**2 - abs(np.vdot(a, _complex(z))) ** 2, "jac": jac}])
     assert abs(np.vdot(a, _complex(res.x))) <= bound * (1 + 1e-8)
-    _assert_closest(_real(got), _real(w), res.x)
+    _assert_closest(_real(got), _real(w), res.x, agree=1e-7)
     assert abs(np.vdot(a, got)) == pytest.approx(bound, rel=1e-12)
     # inside the slab: the identity
     inside = w * (0.99 * bound / abs(np.vdot(a, w)))
@@ -240,7 +243,7 @@ def test_velocity_projection_is_the_closest_point(seed) -> None:
         if all(np.all(c["fun"](res.x) >= -1e-10) for c in cons) and (best is None or res.fun < best.fun):
             best = res
     assert best is not None
-    _assert_closest(got / k, vs, best.x)
+    _assert_closest(got / k, vs, best.x, agree=1e-7)
     # feasible
     assert np.linalg.norm(got) <= 35.0 * (1 + 1e-12)
     assert np.linalg.norm(q + got - dest) <= reach + 1e-7
