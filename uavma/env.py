@@ -197,7 +197,9 @@ class CovertWPTEnv(gym.Env[np.ndarray, np.ndarray]):
         y = np.asarray(action, dtype=np.float64)
         if y.shape != self._action_shape:
             raise ValueError(f"action: expected shape {self._action_shape}, got {y.shape}")
-        if not np.isfinite(y).all():
+        # y @ y is finite only if every entry is (a sum of squares cannot cancel): one cheap call
+        # on the common path, the entry-wise test only to report an overflow or the bad entries
+        if not math.isfinite(y @ y) and not np.isfinite(y).all():
             raise ValueError(f"action: contains NaN or inf at index {np.flatnonzero(~np.isfinite(y)).tolist()}")
         act = self.projection(np.minimum(np.maximum(y, -1.0), 1.0), xp=NUMPY, cosine=self._geom[1])
         if self.layer is None:
@@ -234,7 +236,7 @@ def observe(
     """The observation (module docstring) of one environment or, with leading batch axes, of many:
     ``t_fraction`` (...,), ``uav_xy`` (..., 2), ``antenna_x`` (..., N), ``gain``/``cosine`` (..., E),
     ``targets`` (..., 3+M, 2) -> float32 (..., 1 + 2N(M+1) + 2(3+M) + N-1)."""
-    batch = np.shape(uav_xy)[:-1]
+    batch = uav_xy.shape[:-1]  # the attribute: np.shape's dispatch costs microseconds on one environment
     phase = steering_phase(antenna_x, cosine[..., rows], system.wavelength)  # (..., R, N)
     amplitude = (np.sqrt(gain[..., rows]) * channel_scale)[..., None]  # (z_u/d)^(alpha/2) <= 1
     parts = (  # ndarray.reshape: np.reshape's wrapper costs microseconds per call on one environment

@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 from array_api_compat import array_namespace
 
-__all__ = ["NUMPY", "namespace", "const"]
+__all__ = ["NUMPY", "namespace", "const", "component"]
 
 #: array_api_compat's NumPy namespace (what ``array_namespace(ndarray)`` returns).
 NUMPY = array_namespace(np.zeros(1))
@@ -23,3 +23,10 @@ def const(xp: Any, value: np.ndarray, like: Any = None) -> Any:
     if xp is NUMPY:
         return value
     return xp.asarray(value, dtype=like.dtype) if like is not None else xp.asarray(value)
+
+
+def component(a: Any, k: int) -> Any:
+    """``a[..., k]``, but for one sample (``a`` 1-D) a NumPy scalar instead of a 0-d array: the same
+    numbers, and each later operation on it costs ~0.06 us instead of a ufunc call's ~1 us (the
+    single environment's hot path).  Batched arrays and torch tensors are returned as ``a[..., k]``."""
+    return a[..., k][()]

@@ -16,6 +16,7 @@ import math
 from typing import Any, NamedTuple
 
 import numpy as np
+from uavma.model._array import component
 from uavma.model._array import const as _const
 from uavma.model._array import namespace as _ns
 from uavma.model.config import UavPower
@@ -129,7 +130,7 @@ def beam_gains(gain: Array, phase: Array, w_c: Array, w_e: Array, xp: Any = None
     xp = _ns(xp, phase)
     cos, sin = xp.cos(phase), xp.sin(phase)
     w = xp.concat([w_c[..., None], w_e[..., None]], axis=-1)  # (..., N, 2)
-    w_re, w_im = xp.real(w), xp.imag(w)
+    w_re, w_im = w.real, w.imag  # the attributes: xp.real/xp.imag cost a dispatch each on one slot
     re = cos @ w_re + sin @ w_im  # (..., E, 2)
     im = cos @ w_im - sin @ w_re
     power = gain[..., None] * (re * re + im * im)
@@ -175,7 +176,8 @@ def hover_power(p: UavPower) -> float:
 def propulsion_energy(velocity: Array, slot_duration: float, p: UavPower, xp: Any = None) -> Array:
     """Propulsion energy ``E_u = delta P(||v||)`` (J) of flying ``velocity`` (..., 2) for one slot."""
     xp = _ns(xp, velocity)
-    speed_sq = velocity[..., 0] ** 2 + velocity[..., 1] ** 2
+    vx, vy = component(velocity, 0), component(velocity, 1)
+    speed_sq = vx * vx + vy * vy  # not ** 2: a NumPy scalar's ** is pow(), an array's is x * x
     return slot_duration * propulsion_power(speed_sq, p, xp)
 
 
@@ -374,9 +376,10 @@ def slot_metrics(
     gain_c, gain_e = beam_gains(gain, phase, w_c, w_e, xp)  # (..., E)
     m, c, w = system.num_iot, system.covert_index, system.warden_index
     energy = harvested_energy(gain_c[..., :m], gain_e[..., :m], system.eh_efficiency, system.slot_duration)
-    rate = covert_rate(gain_c[..., c], gain_e[..., c], system.noise_w, xp)
-    zeta0, _ = warden_powers(gain_c[..., w], gain_e[..., w], system.noise_w)
-    rho = gain_c[..., w] / zeta0  # = (zeta1 - zeta0) / zeta0 without the cancellation
+    rate = covert_rate(component(gain_c, c), component(gain_e, c), system.noise_w, xp)
+    gain_c_w = component(gain_c, w)
+    zeta0, _ = warden_powers(gain_c_w, component(gain_e, w), system.noise_w)
+    rho = gain_c_w / zeta0  # = (zeta1 - zeta0) / zeta0 without the cancellation
     if system.warden_radius > 0:  # the worst case over the Warden's disc
         rho, _ = worst_warden(system, uav_xy, antenna_x, w_c, w_e, xp)
     xi_star = detection_error(rho, xp)
@@ -397,7 +400,7 @@ def slot_metrics(
 def power_feasible(w_c: Array, w_e: Array, max_power_w: float, xp: Any = None) -> Array:
     """``||w_c||^2 + ||w_e||^2 <= p_max`` (up to :data:`FEASIBILITY_RTOL`)."""
     xp = _ns(xp, w_c)
-    power = (xp.abs(w_c) ** 2).sum(-1) + (xp.abs(w_e) ** 2).sum(-1)
+    power = xp.real(xp.vecdot(w_c, w_c) + xp.vecdot(w_e, w_e))  # vecdot conjugates its first argument
     return power <= max_power_w * (1.0 + FEASIBILITY_RTOL)
 
 
@@ -407,12 +410,13 @@ def antenna_feasible(antenna_x: Array, array_length: float, wavelength: float, x
     tol = FEASIBILITY_RTOL * array_length
     # with every spacing >= lambda/2 > 0 the positions are sorted: checking the ends suffices
     spaced = (antenna_x[..., 1:] - antenna_x[..., :-1] >= wavelength / 2 - tol).all(-1)
-    return spaced & (antenna_x[..., 0] >= -tol) & (antenna_x[..., -1] <= array_length + tol)
+    return spaced & (component(antenna_x, 0) >= -tol) & (component(antenna_x, -1) <= array_length + tol)
 
 
 def speed_feasible(velocity: Array, max_speed: float) -> Array:
     """``||v|| <= v_max``."""
-    speed_sq = velocity[..., 0] ** 2 + velocity[..., 1] ** 2
+    vx, vy = component(velocity, 0), component(velocity, 1)
+    speed_sq = vx * vx + vy * vy
     return speed_sq <= (max_speed * (1.0 + FEASIBILITY_RTOL)) ** 2
 
 
@@ -421,5 +425,5 @@ def inside_area(uav_xy: Array, area: tuple[float, float, float, float]) -> Array
     :data:`FEASIBILITY_RTOL` of the side, so a position clipped onto the edge counts as inside)."""
     x0, x1, y0, y1 = area
     tol = FEASIBILITY_RTOL * max(x1 - x0, y1 - y0)
-    x, y = uav_xy[..., 0], uav_xy[..., 1]
+    x, y = component(uav_xy, 0), component(uav_xy, 1)
     return (x >= x0 - tol) & (x <= x1 + tol) & (y >= y0 - tol) & (y <= y1 + tol)

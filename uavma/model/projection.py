@@ -27,7 +27,7 @@ from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 import numpy as np
-from uavma.model._array import const, namespace
+from uavma.model._array import component, const, namespace
 from uavma.errors import ConfigError
 from uavma.model.config import Config
 from uavma.model.physics import SystemModel, steering_vector
@@ -160,7 +160,7 @@ class ActionProjection:
             # ball ||w_c||^2 + ||w_e||^2 <= p_max (scale by sqrt(p_max / P) when P > p_max)
             power = self.max_power_w * (block * block).sum(-1)
             block = block * (math.sqrt(self.max_power_w) * xp.sqrt(self.max_power_w / xp.maximum(power, self.max_power_w)))[..., None]
-            parts = xp.reshape(block, (*batch, 2, 2, n))  # [c/e][re/im][n]
+            parts = block.reshape((*batch, 2, 2, n))  # [c/e][re/im][n]; the method: xp.reshape's dispatch costs ~1 us
             w = parts[..., 0, :] + 1j * parts[..., 1, :]  # (..., 2, N) complex
             w_c, w_e = w[..., 0, :], w[..., 1, :]
         return PhysicalAction(velocity=v, w_c=w_c, w_e=w_e, antenna_x=antenna_x)
@@ -169,7 +169,7 @@ class ActionProjection:
         """Antenna positions from the span and spacing logits at column ``i`` of ``y``."""
         n = self.num_antennas
         if self.has_antennas:
-            span = (y[..., i] + 1.0) / 2.0
+            span = (component(y, i) + 1.0) / 2.0
             free = self.array_length - (n - 1) * self.wavelength / 2.0
             # kappa*y lies in [-4, 4], so exp needs no max-shift
             e = xp.exp(SPACING_TEMPERATURE * y[..., i + 1 : i + n])
@@ -201,7 +201,7 @@ class ActionProjection:
         if cosine is None:
             raise ValueError("cosine: action.beam_frame 'channel' needs the direction cosines at the UAV's position")
         n = self.num_antennas
-        parts = xp.reshape(block, (*block.shape[:-1], 2, 2, n))  # [c/e][re/im][n]
+        parts = block.reshape((*block.shape[:-1], 2, 2, n))  # [c/e][re/im][n]
         coefficients = parts[..., 0, :] + 1j * parts[..., 1, :]  # (..., 2, N)
         frame = self.channel_frame(antenna_x, cosine, xp)
         w = math.sqrt(self.max_power_w) * (frame[..., None, :, :] @ coefficients[..., None])[..., 0]  # (..., 2, N)
