@@ -10,6 +10,10 @@ agents are timed through the real training loop (:func:`uavma.training.train`, i
 is measured in the same process, one after the other, with ``--repeats`` alternating rounds (the
 median is reported), because other jobs may share the machine.
 
+``--together K`` (default 3) adds the issue's form of the target: K seeds of each agent training
+at the same time, one process with one torch thread each, on every core (as ``uavma reproduce``
+trains the seeds of a method), SB3's SAC the same way; per-run steps/s and their ratio.
+
 The fraction of the machine's limit: the FLOPs of one update (forward and backward of every
 network involved, counted by ``torch.utils.flop_counter`` on the agent's real ``update``; matmuls
 only, which are all but a few percent of the arithmetic) times the updates per second, divided by
@@ -71,7 +75,7 @@ def update_flops(algo: str, obs_dim: int, act_dim: int, hp: dict[str, Any] | Non
     return int(counter.get_total_flops() // cycle)
 
 
-def _ours(algo: str, threads: int, episodes: int) -> float:
+def _ours(algo: str, threads: int, episodes: int, seed: int = 0) -> float:
     from uavma.agents import hp_class
     from uavma.model.config import Config
     from uavma.training import train
@@ -79,14 +83,14 @@ def _ours(algo: str, threads: int, episodes: int) -> float:
     # the clock starts after the episodes that hold the uniform-random warm-up steps
     warmup_episodes = -(-hp_class(algo)().learning_starts // Config().scenario.slots)
     with tempfile.TemporaryDirectory(prefix="uavma-bench-") as tmp:
-        train(algo, tmp, episodes=warmup_episodes + episodes, seed=0, threads=threads, progress=False, checkpoint_every=10**9)
+        train(algo, tmp, episodes=warmup_episodes + episodes, seed=seed, threads=threads, progress=False, checkpoint_every=10**9)
         with open(f"{tmp}/progress.csv", encoding="utf-8") as fh:
             rows = list(csv.DictReader(fh))
     first, last = rows[warmup_episodes - 1], rows[-1]
     return (int(last["steps"]) - int(first["steps"])) / (float(last["wall_s"]) - float(first["wall_s"]))
 
 
-def _sb3(threads: int, episodes: int) -> float:
+def _sb3(threads: int, episodes: int, seed: int = 0) -> float:
     import torch
     from stable_baselines3 import SAC
     from stable_baselines3.common.callbacks import BaseCallback
@@ -107,7 +111,7 @@ def _sb3(threads: int, episodes: int) -> float:
 
     env = uavma.make_env()
     model = SAC("MlpPolicy", env, learning_rate=3e-4, buffer_size=1_000_000, learning_starts=learning_starts, batch_size=256,
-                tau=0.005, gamma=0.99, train_freq=1, gradient_steps=1, policy_kwargs={"net_arch": [256, 256]}, seed=0, device="cpu", verbose=0)
+                tau=0.005, gamma=0.99, train_freq=1, gradient_steps=1, policy_kwargs={"net_arch": [256, 256]}, seed=seed, device="cpu", verbose=0)
     model.set_logger(Logger(folder=None, output_formats=[]))  # else SB3 leaves an empty SB3-<date> dir in /tmp
     clock = Clock()
     steps = 40 * episodes
@@ -116,8 +120,10 @@ def _sb3(threads: int, episodes: int) -> float:
 
 
 def bench_train(algos: tuple[str, ...] = ("sac", "moe-sac"), threads: tuple[int, ...] = (1, 2), episodes: int = 20, repeats: int = 1, sb3: bool = True,
-                progress: bool = True) -> dict[str, Any]:
-    """Median training steps/s per agent and thread count (see the module docstring)."""
+                progress: bool = True, together: int = 3) -> dict[str, Any]:
+    """Median training steps/s per agent and thread count (see the module docstring); with
+    ``together`` >= 1 also the per-run steps/s of that many seeds training at once on the whole
+    machine (:func:`_measure_together`)."""
     import torch
 
     import uavma
@@ -142,14 +148,56 @@ def bench_train(algos: tuple[str, ...] = ("sac", "moe-sac"), threads: tuple[int,
     from tqdm.auto import tqdm
 
     names = (*algos, *(["sb3-sac"] if sb3 else []))
-    bar = tqdm(total=len(threads) * repeats * len(names), desc="bench train", unit="run", disable=not progress)
+    bar = tqdm(total=(len(threads) * repeats + (repeats if together else 0)) * len(names), desc="bench train", unit="run", disable=not progress)
     try:
         for t in threads:
             with restored_affinity_and_threads():  # every thread count starts from the whole machine
                 results["by_threads"][str(t)] = _measure(t, names, algos, flops, episodes, repeats, bar)
+        if together:
+            results["together"] = _measure_together(together, names, algos, episodes, repeats, bar)
     finally:
         bar.close()
     return results
+
+
+def _one_run(name: str, episodes: int, seed: int) -> float:
+    """Steps/s of one training run with one torch thread (in a worker process)."""
+    return _sb3(1, episodes, seed) if name == "sb3-sac" else _ours(name, 1, episodes, seed)
+
+
+def _measure_together(runs: int, names: tuple[str, ...], algos: tuple[str, ...], episodes: int, repeats: int, bar: Any) -> dict[str, Any]:
+    """``runs`` seeds of each agent training at once, one process with one torch thread each, on
+    every core of this process -- how ``uavma reproduce`` trains the seeds of a method.  Per-run
+    steps/s is the median over the runs (each timed after its own warm-up), ``total`` their sum;
+    the ratio compares per-run steps/s with SB3's SAC trained the same way."""
+    from uavma._procs import process_context
+
+    cores = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
+    per_run: dict[str, list[float]] = {name: [] for name in names}
+    total: dict[str, list[float]] = {name: [] for name in names}
+    ctx = process_context()
+    for _ in range(repeats):
+        for name in names:
+            bar.set_postfix_str(f"{name}, {runs} runs at once")
+            with ctx.Pool(runs, initializer=_init_together_worker, initargs=(cores,)) as pool:
+                rates = pool.starmap(_one_run, [(name, episodes, seed) for seed in range(runs)])
+            per_run[name].append(statistics.median(rates))
+            total[name].append(sum(rates))
+            bar.update(1)
+    entry: dict[str, Any] = {"runs": runs, "cores": cores, "threads_per_run": 1,
+                             "per_run_steps_per_s": {k: statistics.median(v) for k, v in per_run.items()},
+                             "total_steps_per_s": {k: statistics.median(v) for k, v in total.items()}, "samples": per_run}
+    if "sb3-sac" in names:
+        entry["ratio_to_sb3"] = {a: entry["per_run_steps_per_s"][a] / entry["per_run_steps_per_s"]["sb3-sac"] for a in algos}
+    return entry
+
+
+def _init_together_worker(cores: list[int]) -> None:
+    from uavma._procs import init_worker
+
+    init_worker(1)
+    if cores:  # the forkserver may have been started while a benchmark pinned this process to fewer cores
+        os.sched_setaffinity(0, cores)
 
 
 def _measure(threads: int, names: tuple[str, ...], algos: tuple[str, ...], flops: dict[str, int], episodes: int, repeats: int, bar: Any) -> dict[str, Any]:
@@ -190,4 +238,10 @@ def report(result: dict[str, Any]) -> str:
             if name in entry["fraction_of_matmul_peak"]:
                 extra += f"  {100 * entry['fraction_of_matmul_peak'][name]:.0f}% of matmul peak"
             lines.append(f"  {name:<8} {sps:7.1f} steps/s{extra}")
+    if "together" in result:
+        entry = result["together"]
+        lines.append(f"-- {entry['runs']} seeds of each agent training at once, one process x {entry['threads_per_run']} thread each, cores {entry['cores']}")
+        for name, sps in entry["per_run_steps_per_s"].items():
+            extra = f"  x{entry['ratio_to_sb3'][name]:.2f} SB3" if name in entry.get("ratio_to_sb3", {}) else ""
+            lines.append(f"  {name:<8} {sps:7.1f} steps/s per run ({entry['total_steps_per_s'][name]:.1f} in all){extra}")
     return "\n".join(lines)

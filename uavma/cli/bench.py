@@ -34,13 +34,14 @@ def bench_env_cmd(steps: int, batch: int, num_envs: int, as_json: bool) -> None:
 @click.option("--episodes", type=click.IntRange(min=1), default=20, show_default=True, help="Timed training episodes (40 steps each) after the warm-up.")
 @click.option("--repeats", type=click.IntRange(min=1), default=1, show_default=True, help="Alternating rounds; the median is reported.")
 @click.option("--sb3/--no-sb3", default=True, show_default=True, help="Also time Stable-Baselines3's SAC (the [bench] extra).")
+@click.option("--together", type=click.IntRange(min=0), default=3, show_default=True, help="Also time this many seeds per agent training at once, one thread each (0: skip).")
 @click.option("--json", "as_json", is_flag=True, help="Print the raw numbers as JSON.")
-def bench_train_cmd(algos: str, threads_: str, episodes: int, repeats: int, sb3: bool, as_json: bool) -> None:
+def bench_train_cmd(algos: str, threads_: str, episodes: int, repeats: int, sb3: bool, together: int, as_json: bool) -> None:
     """Training steps/s of SAC and MoE-SAC vs Stable-Baselines3's SAC on uavma/CovertWPT-v0."""
     names, counts = _train_args(algos, threads_)
     from uavma.bench.train import bench_train, report
 
-    result = bench_train(names, counts, episodes, repeats, sb3)
+    result = bench_train(names, counts, episodes, repeats, sb3, together=together)
     click.echo(json.dumps(result, indent=2) if as_json else report(result))
 
 
@@ -98,11 +99,12 @@ def bench_planner_cmd(seeds: str, restarts: int, iterations: int | None, workers
 @click.option("--episodes", type=click.IntRange(min=1), default=20, show_default=True, help="bench train: timed episodes.")
 @click.option("--repeats", type=click.IntRange(min=1), default=1, show_default=True, help="bench train: alternating rounds.")
 @click.option("--sb3/--no-sb3", default=True, show_default=True, help="bench train: also time Stable-Baselines3's SAC.")
+@click.option("--together", type=click.IntRange(min=0), default=3, show_default=True, help="bench train: seeds per agent training at once (0: skip).")
 @click.option("--planner-seeds", default="0,1,2", show_default=True, help="bench planner: seeds.")
 @click.option("--planner-restarts", type=click.IntRange(min=1), default=8, show_default=True)
 @click.option("--planner-iterations", type=click.IntRange(min=1), default=None)
 @click.option("--out", type=click.Path(dir_okay=False, path_type=Path), default=None, help="Also write the report (Markdown) and FILE.json here, atomically.")
-def bench_all_cmd(steps: int, batch: int, num_envs: int, algos: str, threads_: str, episodes: int, repeats: int, sb3: bool,
+def bench_all_cmd(steps: int, batch: int, num_envs: int, algos: str, threads_: str, episodes: int, repeats: int, sb3: bool, together: int,
                   planner_seeds: str, planner_restarts: int, planner_iterations: int | None, out: Path | None) -> None:
     """Every benchmark in one run, side by side: environment (single, vector, batched physics),
     training vs SB3's SAC, and the Planner; each section names its threads."""
@@ -115,7 +117,7 @@ def bench_all_cmd(steps: int, batch: int, num_envs: int, algos: str, threads_: s
     seeds = _planner_seeds(planner_seeds, "--planner-seeds")
     results = {
         "env": env_bench.bench_env(steps=steps, batch=batch, num_envs=num_envs),
-        "train": train_bench.bench_train(names, counts, episodes, repeats, sb3),
+        "train": train_bench.bench_train(names, counts, episodes, repeats, sb3, together=together),
         "planner": planner_bench.bench_planner(seeds, planner_restarts, planner_iterations, threads=1, workers=max(counts)),
     }
     text = "\n\n".join([
