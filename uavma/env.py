@@ -131,7 +131,7 @@ class CovertWPTEnv(gym.Env[np.ndarray, np.ndarray]):
             self._use_layout(self.config)
         self._t = 0
         self._q = self._start.copy()
-        self._dist = math.dist(self._destination_t, self._q)
+        self._dist = math.dist(self._destination_t, self._q.tolist())
         self._geom = geometry(self.system, self._q, xp=NUMPY)  # of the current position, reused by step()
         self._antenna_x = self._ula.copy()
         self._totals = EpisodeTotals()
@@ -149,7 +149,7 @@ class CovertWPTEnv(gym.Env[np.ndarray, np.ndarray]):
         energy, rate = float(slot.harvested_energy.sum()), float(slot.covert_rate)
         propulsion, covert_ok = float(slot.propulsion_energy), bool(slot.covert_ok)
 
-        dist_after = math.dist(self._destination_t, q_next)
+        dist_after = math.dist(self._destination_t, q_next.tolist())  # a list: 5x faster than iterating the array
         self._t += 1
         terminated = self._t >= self.horizon
         reached = bool(self.system.reached(dist_after))
