@@ -22,7 +22,19 @@ def pin_to_cores(cores: int) -> list[int]:
 
 
 def machine_line() -> str:
-    return f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, Python {platform.python_version()}"
+    """Architecture, CPU model and its widest vector extension (Linux), CPUs, Python: the speed
+    and, through the math libraries' kernels, the last bits of the results depend on them."""
+    cpu = ""
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as fh:
+            info = fh.read()
+        model = next((line.split(":", 1)[1].strip() for line in info.splitlines() if line.startswith("model name")), "")
+        flags = set(next((line.split(":", 1)[1].split() for line in info.splitlines() if line.startswith("flags")), []))
+        simd = next((name for flag, name in (("amx_tile", "AVX-512/AMX"), ("avx512f", "AVX-512"), ("avx2", "AVX2")) if flag in flags), "")
+        cpu = ", ".join(x for x in (model, simd) if x)
+    except OSError:
+        pass
+    return ", ".join(x for x in (platform.processor() or platform.machine(), cpu, f"{os.cpu_count()} CPUs", f"Python {platform.python_version()}") if x)
 
 
 def _affinity() -> set[int] | None:
