@@ -27,9 +27,9 @@ def machine_line() -> str:
     cpu = ""
     try:
         with open("/proc/cpuinfo", encoding="utf-8") as fh:
-            info = fh.read()
-        model = next((line.split(":", 1)[1].strip() for line in info.splitlines() if line.startswith("model name")), "")
-        flags = set(next((line.split(":", 1)[1].split() for line in info.splitlines() if line.startswith("flags")), []))
+            fields = dict(line.split(":", 1) for line in fh.read().split("\n\n")[0].splitlines() if ":" in line)  # the first CPU
+        fields = {key.strip(): value.strip() for key, value in fields.items()}
+        model, flags = fields.get("model name", ""), set(fields.get("flags", "").split())
         simd = next((name for flag, name in (("amx_tile", "AVX-512/AMX"), ("avx512f", "AVX-512"), ("avx2", "AVX2")) if flag in flags), "")
         cpu = ", ".join(x for x in (model, simd) if x)
     except OSError:

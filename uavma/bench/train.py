@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from uavma.bench import machine_line, pin_to_cores, restored_affinity_and_threads
+from uavma.bench import _affinity, _set_affinity, machine_line, pin_to_cores, restored_affinity_and_threads
 
 __all__ = ["bench_train", "report", "update_flops", "matmul_gflops"]
 
@@ -160,9 +160,9 @@ def bench_train(algos: tuple[str, ...] = ("sac", "moe-sac"), threads: tuple[int,
     return results
 
 
-def _one_run(name: str, episodes: int, seed: int) -> float:
-    """Steps/s of one training run with one torch thread (in a worker process)."""
-    return _sb3(1, episodes, seed) if name == "sb3-sac" else _ours(name, 1, episodes, seed)
+def _one_run(name: str, threads: int, episodes: int, seed: int = 0) -> float:
+    """Steps/s of one training run of ``name`` (an agent of ours or ``sb3-sac``)."""
+    return _sb3(threads, episodes, seed) if name == "sb3-sac" else _ours(name, threads, episodes, seed)
 
 
 def _measure_together(runs: int, names: tuple[str, ...], algos: tuple[str, ...], episodes: int, repeats: int, bar: Any) -> dict[str, Any]:
@@ -172,15 +172,15 @@ def _measure_together(runs: int, names: tuple[str, ...], algos: tuple[str, ...],
     the ratio compares per-run steps/s with SB3's SAC trained the same way."""
     from uavma._procs import process_context
 
-    cores = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
+    cores = sorted(_affinity() or [])
     per_run: dict[str, list[float]] = {name: [] for name in names}
     total: dict[str, list[float]] = {name: [] for name in names}
     ctx = process_context()
     for _ in range(repeats):
         for name in names:
             bar.set_postfix_str(f"{name}, {runs} runs at once")
-            with ctx.Pool(runs, initializer=_init_together_worker, initargs=(cores,)) as pool:
-                rates = pool.starmap(_one_run, [(name, episodes, seed) for seed in range(runs)])
+            with ctx.Pool(runs, initializer=_init_together_worker, initargs=(_affinity(),)) as pool:
+                rates = pool.starmap(_one_run, [(name, 1, episodes, seed) for seed in range(runs)])
             per_run[name].append(statistics.median(rates))
             total[name].append(sum(rates))
             bar.update(1)
@@ -192,12 +192,11 @@ def _measure_together(runs: int, names: tuple[str, ...], algos: tuple[str, ...],
     return entry
 
 
-def _init_together_worker(cores: list[int]) -> None:
+def _init_together_worker(cores: set[int] | None) -> None:
     from uavma._procs import init_worker
 
     init_worker(1)
-    if cores:  # the forkserver may have been started while a benchmark pinned this process to fewer cores
-        os.sched_setaffinity(0, cores)
+    _set_affinity(cores)  # the forkserver may have been started while a benchmark pinned this process to fewer cores
 
 
 def _measure(threads: int, names: tuple[str, ...], algos: tuple[str, ...], flops: dict[str, int], episodes: int, repeats: int, bar: Any) -> dict[str, Any]:
@@ -209,7 +208,7 @@ def _measure(threads: int, names: tuple[str, ...], algos: tuple[str, ...], flops
     for _ in range(repeats):
         for name in samples:
             bar.set_postfix_str(f"{name}, {threads} thread(s)")
-            samples[name].append(_sb3(threads, episodes) if name == "sb3-sac" else _ours(name, threads, episodes))
+            samples[name].append(_one_run(name, threads, episodes))
             load.append(os.getloadavg()[0])
             bar.update(1)
     peak = matmul_gflops(threads)

@@ -176,9 +176,13 @@ def hover_power(p: UavPower) -> float:
 def propulsion_energy(velocity: Array, slot_duration: float, p: UavPower, xp: Any = None) -> Array:
     """Propulsion energy ``E_u = delta P(||v||)`` (J) of flying ``velocity`` (..., 2) for one slot."""
     xp = _ns(xp, velocity)
+    return slot_duration * propulsion_power(speed_squared(velocity), p, xp)
+
+
+def speed_squared(velocity: Array) -> Array:
+    """``||v||^2`` of ``velocity`` (..., 2), m^2/s^2; for one velocity a NumPy scalar."""
     vx, vy = component(velocity, 0), component(velocity, 1)
-    speed_sq = vx * vx + vy * vy  # not ** 2: a NumPy scalar's ** is pow(), an array's is x * x
-    return slot_duration * propulsion_power(speed_sq, p, xp)
+    return vx * vx + vy * vy  # not ** 2: a NumPy scalar's ** is pow(), an array's is x * x
 
 
 # ---------------------------------------------------------------------------------------------
@@ -415,9 +419,7 @@ def antenna_feasible(antenna_x: Array, array_length: float, wavelength: float, x
 
 def speed_feasible(velocity: Array, max_speed: float) -> Array:
     """``||v|| <= v_max``."""
-    vx, vy = component(velocity, 0), component(velocity, 1)
-    speed_sq = vx * vx + vy * vy
-    return speed_sq <= (max_speed * (1.0 + FEASIBILITY_RTOL)) ** 2
+    return speed_squared(velocity) <= (max_speed * (1.0 + FEASIBILITY_RTOL)) ** 2
 
 
 def inside_area(uav_xy: Array, area: tuple[float, float, float, float]) -> Array:
