@@ -132,7 +132,12 @@ def project_velocity_reachable(
     lo_, hi_ = const(xp, np.asarray(lo, dtype=np.float64), p), const(xp, np.asarray(hi, dtype=np.float64), p)
     dest = const(xp, np.asarray(destination, dtype=np.float64), p) + xp.zeros_like(p)
     r2 = reach_radius + xp.zeros_like(p[..., 0])
-    inside = (_norm(p - dest, xp) <= r2) & xp.all((p >= lo_) & (p <= hi_), axis=-1) & ((velocity * velocity).sum(-1) <= max_speed**2)
+    # the plane's two coordinates as separate arrays: a reduction over an axis of length 2 costs a
+    # strided loop per element, the sum of the two coordinates is the same number
+    px, py, ux, uy, dx, dy = p[..., 0], p[..., 1], uav_xy[..., 0], uav_xy[..., 1], dest[..., 0], dest[..., 1]
+    lox, loy, hix, hiy = lo_[0], lo_[1], hi_[0], hi_[1]
+    vx, vy = velocity[..., 0], velocity[..., 1]
+    inside = (_hypot(px - dx, py - dy, xp) <= r2) & (px >= lox) & (px <= hix) & (py >= loy) & (py <= hiy) & (vx * vx + vy * vy <= max_speed**2)
     if bool(xp.all(inside)):  # the common case, and exactly the identity
         return velocity
     if velocity.ndim == 2 and bool(xp.any(inside)):  # a batch: search only where the velocity must move
@@ -141,41 +146,47 @@ def project_velocity_reachable(
         out[outside] = project_velocity_reachable(velocity[outside], uav_xy[outside], destination, r2[outside], max_speed, slot_duration, lo, hi, xp)
         return out
     r1 = step + xp.zeros_like(r2)
+    full = lambda value: value + 0 * px  # noqa: E731  a constant coordinate, broadcast like px
     # the last of the first four is not a KKT point but the best try when the set is empty:
     # full speed towards the destination
-    candidates = [p, _onto_disc(p, uav_xy, r1, xp), _onto_disc(p, dest, r2, xp), _onto_disc(dest, uav_xy, r1, xp)]
-    invalid = [xp.zeros_like(r1)] * 4
-    for axis in (0, 1):  # single half-planes x >= lo, x <= hi, y >= lo, y <= hi
-        for bound in (lo_[axis], hi_[axis]):
-            c = xp.stack([bound + 0 * p[..., 0], p[..., 1]], axis=-1) if axis == 0 else xp.stack([p[..., 0], bound + 0 * p[..., 1]], axis=-1)
-            candidates.append(c)
-            invalid.append(xp.zeros_like(r1))
-    for c, bad in _circle_circle(uav_xy, r1, dest, r2, xp):
-        candidates.append(c)
-        invalid.append(bad)
-    for center, radius in ((uav_xy, r1), (dest, r2)):
-        for c, bad in _circle_lines(center, radius, lo_, hi_, xp):
-            candidates.append(c)
-            invalid.append(bad)
-    for x in (lo_[0], hi_[0]):
-        for y in (lo_[1], hi_[1]):
-            candidates.append(xp.stack([x + 0 * p[..., 0], y + 0 * p[..., 1]], axis=-1))
-            invalid.append(xp.zeros_like(r1))
-    cand = xp.stack(candidates, axis=-2)  # (..., K, 2)
-    bad = xp.stack(invalid, axis=-1) > 0  # (..., K)
+    xs, ys = [px], [py]
+    for (x, y), (cx, cy), radius in (((px, py), (ux, uy), r1), ((px, py), (dx, dy), r2), ((dx, dy), (ux, uy), r1)):
+        x, y = _onto_disc(x, y, cx, cy, radius, xp)
+        xs.append(x)
+        ys.append(y)
+    for bound in (lox, hix):  # single half-planes x >= lo, x <= hi, y >= lo, y <= hi
+        xs.append(full(bound))
+        ys.append(py)
+    for bound in (loy, hiy):
+        xs.append(px)
+        ys.append(full(bound))
+    (x1, y1), (x2, y2), concentric = _circle_circle(ux, uy, r1, dx, dy, r2, xp)
+    xs += [x1, x2]
+    ys += [y1, y2]
+    for cx, cy, radius in ((ux, uy, r1), (dx, dy, r2)):
+        for x, y in _circle_lines(cx, cy, radius, lox, loy, hix, hiy, xp):
+            xs.append(x)
+            ys.append(y)
+    for x in (lox, hix):
+        for y in (loy, hiy):
+            xs.append(full(x))
+            ys.append(full(y))
+    cand_x, cand_y = xp.stack(xs, axis=-1), xp.stack(ys, axis=-1)  # (..., K)
+    bad = xp.zeros_like(cand_x, dtype=xp.bool)  # only the circles' crossings can be undefined
+    bad[..., 8:10] = concentric[..., None]
     scale = max(step, float(np.max(np.asarray(hi, dtype=np.float64) - np.asarray(lo, dtype=np.float64))))
     violation = xp.maximum(
-        xp.maximum(_norm(cand - uav_xy[..., None, :], xp) - r1[..., None], _norm(cand - dest[..., None, :], xp) - r2[..., None]),
-        xp.maximum(xp.max(lo_ - cand, axis=-1), xp.max(cand - hi_, axis=-1)),
+        xp.maximum(_hypot(cand_x - ux[..., None], cand_y - uy[..., None], xp) - r1[..., None], _hypot(cand_x - dx[..., None], cand_y - dy[..., None], xp) - r2[..., None]),
+        xp.maximum(xp.maximum(lox - cand_x, loy - cand_y), xp.maximum(cand_x - hix, cand_y - hiy)),
     )
     violation = xp.where(bad | xp.isnan(violation), xp.inf, violation)
-    gap = cand - p[..., None, :]
-    distance_sq = (gap * gap).sum(-1)
+    gap_x, gap_y = cand_x - px[..., None], cand_y - py[..., None]
+    distance_sq = gap_x * gap_x + gap_y * gap_y
     key = xp.where(violation <= 1e-9 * scale, distance_sq, 1e30 * (1.0 + xp.maximum(violation, 0.0)))
-    pick = xp.argmin(key, axis=-1)
-    chosen = (cand * xp.astype(xp.arange(cand.shape[-2]) == pick[..., None], cand.dtype)[..., None]).sum(-2)
-    chosen = xp.minimum(xp.maximum(chosen, lo_), hi_)
-    v = (chosen - uav_xy) / delta
+    pick = xp.astype(xp.arange(cand_x.shape[-1]) == xp.argmin(key, axis=-1)[..., None], cand_x.dtype)
+    chosen_x = xp.minimum(xp.maximum((cand_x * pick).sum(-1), lox), hix)
+    chosen_y = xp.minimum(xp.maximum((cand_y * pick).sum(-1), loy), hiy)
+    v = xp.stack([chosen_x - ux, chosen_y - uy], axis=-1) / delta
     # exact speed limit (the candidates meet it up to rounding)
     speed_sq = (v * v).sum(-1)
     return v * xp.sqrt(max_speed**2 / xp.maximum(speed_sq, max_speed**2))[..., None]
@@ -185,47 +196,50 @@ def _norm(x: Array, xp: Any) -> Array:
     return xp.sqrt((x * x).sum(-1))
 
 
-def _onto_disc(p: Array, center: Array, radius: Array, xp: Any) -> Array:
-    d = p - center
-    length = _norm(d, xp)
+def _hypot(x: Array, y: Array, xp: Any) -> Array:
+    """``||(x, y)||`` as :func:`_norm` of the stacked pair computes it (not ``xp.hypot``, which rounds differently)."""
+    return xp.sqrt(x * x + y * y)
+
+
+def _onto_disc(x: Array, y: Array, cx: Array, cy: Array, radius: Array, xp: Any) -> tuple[Array, Array]:
+    """The point ``(x, y)`` projected onto the disc of ``radius`` about ``(cx, cy)``."""
+    ox, oy = x - cx, y - cy
+    length = _hypot(ox, oy, xp)
     scale = xp.where(length > radius, radius / xp.maximum(length, 1e-300), 1.0)
-    return center + d * scale[..., None]
+    return cx + ox * scale, cy + oy * scale
 
 
-def _circle_circle(c1: Array, r1: Array, c2: Array, r2: Array, xp: Any) -> list[tuple[Array, Array]]:
-    """The two crossing points of two circles, each with an 'invalid' mask (concentric circles).
+def _circle_circle(x1: Array, y1: Array, r1: Array, x2: Array, y2: Array, r2: Array, xp: Any) -> tuple[tuple[Array, Array], tuple[Array, Array], Array]:
+    """The two crossing points of two circles and where they are undefined (concentric circles).
 
     Where the circles do not cross (or rounding says so for touching ones), both points fall on the
-    line of centres at ``a`` from ``c1``; the violation check of the caller then judges them.
+    line of centres at ``a`` from the first centre; the violation check of the caller then judges them.
     """
-    d = c2 - c1
-    dist = _norm(d, xp)
+    ox, oy = x2 - x1, y2 - y1
+    dist = _hypot(ox, oy, xp)
     safe = xp.maximum(dist, 1e-300)
     a = (r1 * r1 - r2 * r2 + dist * dist) / (2.0 * safe)
-    bad = xp.astype(dist <= 1e-12 * (r1 + r2), r1.dtype)
-    a = xp.where(bad > 0, 0.0, a)
+    concentric = dist <= 1e-12 * (r1 + r2)
+    a = xp.where(concentric, 0.0, a)
     h = xp.sqrt(xp.maximum(r1 * r1 - a * a, 0.0))
-    u = d / safe[..., None]
-    perp = xp.stack([-u[..., 1], u[..., 0]], axis=-1)
-    base = c1 + a[..., None] * u
-    return [(base + h[..., None] * perp, bad), (base - h[..., None] * perp, bad)]
+    ux, uy = ox / safe, oy / safe
+    perp_x, perp_y = -uy, ux
+    base_x, base_y = x1 + a * ux, y1 + a * uy
+    return (base_x + h * perp_x, base_y + h * perp_y), (base_x - h * perp_x, base_y - h * perp_y), concentric
 
 
-def _circle_lines(center: Array, radius: Array, lo: Array, hi: Array, xp: Any) -> list[tuple[Array, Array]]:
+def _circle_lines(cx: Array, cy: Array, radius: Array, lox: Array, loy: Array, hix: Array, hiy: Array, xp: Any) -> list[tuple[Array, Array]]:
     """Crossing points of a circle with the four lines x = lo_x, x = hi_x, y = lo_y, y = hi_y."""
     out = []
-    for axis in (0, 1):
-        other = 1 - axis
-        for bound in (lo[axis], hi[axis]):
-            off = bound - center[..., axis]
-            # a line that misses the circle gives its foot point, which the caller's check judges
-            rest = xp.sqrt(xp.maximum(radius * radius - off * off, 0.0))
-            bad = xp.zeros_like(rest)
-            for sign in (1.0, -1.0):
-                along = center[..., other] + sign * rest
-                fixed = bound + 0 * along
-                point = xp.stack([fixed, along], axis=-1) if axis == 0 else xp.stack([along, fixed], axis=-1)
-                out.append((point, bad))
+    # a line that misses the circle gives its foot point, which the caller's check judges
+    for bound in (lox, hix):
+        off = bound - cx
+        rest = xp.sqrt(xp.maximum(radius * radius - off * off, 0.0))
+        out += [(bound + 0 * cy, cy + rest), (bound + 0 * cy, cy - rest)]
+    for bound in (loy, hiy):
+        off = bound - cy
+        rest = xp.sqrt(xp.maximum(radius * radius - off * off, 0.0))
+        out += [(cx + rest, bound + 0 * cx), (cx - rest, bound + 0 * cx)]
     return out
 
 
