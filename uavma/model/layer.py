@@ -132,8 +132,8 @@ def project_velocity_reachable(
     lo_, hi_ = const(xp, np.asarray(lo, dtype=np.float64), p), const(xp, np.asarray(hi, dtype=np.float64), p)
     dest = const(xp, np.asarray(destination, dtype=np.float64), p) + xp.zeros_like(p)
     r2 = reach_radius + xp.zeros_like(p[..., 0])
-    # the plane's two coordinates as separate arrays: a reduction over an axis of length 2 costs a
-    # strided loop per element, the sum of the two coordinates is the same number
+    # the plane's two coordinates as separate arrays: a reduction over an axis of length 2 runs a
+    # strided loop per element, and x * x + y * y is the number it gives
     px, py, ux, uy, dx, dy = p[..., 0], p[..., 1], uav_xy[..., 0], uav_xy[..., 1], dest[..., 0], dest[..., 1]
     lox, loy, hix, hiy = lo_[0], lo_[1], hi_[0], hi_[1]
     vx, vy = velocity[..., 0], velocity[..., 1]
@@ -161,6 +161,7 @@ def project_velocity_reachable(
         xs.append(px)
         ys.append(full(bound))
     (x1, y1), (x2, y2), concentric = _circle_circle(ux, uy, r1, dx, dy, r2, xp)
+    crossing = len(xs)  # where the circles' crossings go: the only candidates that can be undefined
     xs += [x1, x2]
     ys += [y1, y2]
     for cx, cy, radius in ((ux, uy, r1), (dx, dy, r2)):
@@ -172,8 +173,8 @@ def project_velocity_reachable(
             xs.append(full(x))
             ys.append(full(y))
     cand_x, cand_y = xp.stack(xs, axis=-1), xp.stack(ys, axis=-1)  # (..., K)
-    bad = xp.zeros_like(cand_x, dtype=xp.bool)  # only the circles' crossings can be undefined
-    bad[..., 8:10] = concentric[..., None]
+    bad = xp.zeros_like(cand_x, dtype=xp.bool)
+    bad[..., crossing : crossing + 2] = concentric[..., None]
     scale = max(step, float(np.max(np.asarray(hi, dtype=np.float64) - np.asarray(lo, dtype=np.float64))))
     violation = xp.maximum(
         xp.maximum(_hypot(cand_x - ux[..., None], cand_y - uy[..., None], xp) - r1[..., None], _hypot(cand_x - dx[..., None], cand_y - dy[..., None], xp) - r2[..., None]),
