@@ -43,3 +43,24 @@ def test_bench_bad_seeds_name_the_option(capsys) -> None:
     assert capsys.readouterr().err.startswith("uavma: error: --seeds:")
     assert main(["bench", "all", "--planner-seeds", "-1"]) == 2
     assert capsys.readouterr().err.startswith("uavma: error: --planner-seeds:")
+
+
+def test_train_report_gives_the_share_of_the_peak_a_target_needs() -> None:
+    """Hand-made numbers: 1 GFLOP per update, SB3 at 10 steps/s on a 40 GFLOP/s thread, so SAC at
+    2x SB3 needs 20 GFLOP/s = 50 % of the peak; three runs at once on two cores (peak 2 x 40) with
+    SB3 at 20 steps/s in all: 2 x 20 x 1 / 80 = 50 % again, and MoE-SAC (2 GFLOP) at 1.5x: 75 %."""
+    from uavma.bench.train import _target_fractions, report
+
+    flops = {"sac": 10**9, "moe-sac": 2 * 10**9}
+    one = {"cores": [0], "matmul_gflops": 40.0, "load_average_1min": [0.0], "steps_per_s": {"sac": 12.0, "moe-sac": 6.0, "sb3-sac": 10.0},
+           "ratio_to_sb3": {"sac": 1.2, "moe-sac": 0.6}, "fraction_of_matmul_peak": {"sac": 0.3, "moe-sac": 0.3},
+           "target_fraction_of_matmul_peak": _target_fractions(flops, 10.0, 40.0, ("sac", "moe-sac"))}
+    assert one["target_fraction_of_matmul_peak"] == pytest.approx({"sac": 0.5, "moe-sac": 0.75})
+    together = {"runs": 3, "cores": [0, 1], "threads_per_run": 1, "per_run_steps_per_s": {"sac": 8.0, "moe-sac": 4.0, "sb3-sac": 20 / 3},
+                "total_steps_per_s": {"sac": 24.0, "moe-sac": 12.0, "sb3-sac": 20.0}, "ratio_to_sb3": {"sac": 1.2, "moe-sac": 0.6}}
+    result = {"machine": "m", "torch": "t", "obs_dim": 1, "act_dim": 1, "episodes": 1, "repeats": 1, "flops_per_update": flops,
+              "by_threads": {"1": one}, "together": together}
+    lines = report(result).splitlines()
+    assert lines.count("  target sac x2 SB3 would need 50% of the matmul peak with these FLOPs") == 2  # one thread, and three runs on two cores
+    assert lines.count("  target moe-sac x1.5 SB3 would need 75% of the matmul peak with these FLOPs") == 2
+    assert any(line.startswith("  sac ") and "(24.0 in all)" in line and "30% of that peak" in line for line in lines)  # 24 x 1 / 80

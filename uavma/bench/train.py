@@ -17,7 +17,10 @@ trains the seeds of a method), SB3's SAC the same way; per-run steps/s and their
 The fraction of the machine's limit: the FLOPs of one update (forward and backward of every
 network involved, counted by ``torch.utils.flop_counter`` on the agent's real ``update``; matmuls
 only, which are all but a few percent of the arithmetic) times the updates per second, divided by
-the float32 matmul throughput measured here with the same threads.
+the float32 matmul throughput measured here with the same threads.  Next to it, the share of that
+peak which the issue's target ratio to SB3 (:data:`TARGET_RATIO`) would need with the same FLOPs
+per update: above 100 % no implementation of the same update can reach it on this machine.  For
+the seeds training at once the peak is the one-thread peak times the cores they share.
 
 Stable-Baselines3 is the optional ``[bench]`` extra; without it only our agents are measured.
 """
@@ -36,7 +39,10 @@ import numpy as np
 
 from uavma.bench import _affinity, _set_affinity, machine_line, pin_to_cores, restored_affinity_and_threads
 
-__all__ = ["bench_train", "report", "update_flops", "matmul_gflops"]
+__all__ = ["bench_train", "report", "update_flops", "matmul_gflops", "TARGET_RATIO"]
+
+#: the throughput targets (issue 10): steps/s of ours over SB3's SAC, same sizes, same machine
+TARGET_RATIO = {"sac": 2.0, "moe-sac": 1.5}
 
 
 def matmul_gflops(threads: int, size: int = 1024, seconds: float = 1.0) -> float:
@@ -217,8 +223,14 @@ def _measure(threads: int, names: tuple[str, ...], algos: tuple[str, ...], flops
     sps = entry["steps_per_s"]
     if "sb3-sac" in names:
         entry["ratio_to_sb3"] = {a: sps[a] / sps["sb3-sac"] for a in algos}
+        entry["target_fraction_of_matmul_peak"] = _target_fractions(flops, sps["sb3-sac"], peak, algos)
     entry["fraction_of_matmul_peak"] = {a: flops[a] * sps[a] / (peak * 1e9) for a in algos}
     return entry
+
+
+def _target_fractions(flops: dict[str, int], sb3_steps_per_s: float, peak_gflops: float, algos: tuple[str, ...]) -> dict[str, float]:
+    """Share of the matmul peak that :data:`TARGET_RATIO` x SB3's steps/s would take with ``flops`` per update."""
+    return {a: TARGET_RATIO[a] * sb3_steps_per_s * flops[a] / (peak_gflops * 1e9) for a in algos if a in TARGET_RATIO}
 
 
 def report(result: dict[str, Any]) -> str:
@@ -237,10 +249,23 @@ def report(result: dict[str, Any]) -> str:
             if name in entry["fraction_of_matmul_peak"]:
                 extra += f"  {100 * entry['fraction_of_matmul_peak'][name]:.0f}% of matmul peak"
             lines.append(f"  {name:<8} {sps:7.1f} steps/s{extra}")
+        lines += _target_lines(entry.get("target_fraction_of_matmul_peak", {}))
     if "together" in result:
         entry = result["together"]
-        lines.append(f"-- {entry['runs']} seeds of each agent training at once, one process x {entry['threads_per_run']} thread each, cores {entry['cores']}")
+        one = result["by_threads"].get("1")
+        peak = one["matmul_gflops"] * len(entry["cores"]) if one and entry["cores"] else None  # one thread per run, on every core
+        lines.append(f"-- {entry['runs']} seeds of each agent training at once, one process x {entry['threads_per_run']} thread each, cores {entry['cores']}"
+                     + (f"; {len(entry['cores'])} x the 1-thread peak = {peak:.1f} GFLOP/s" if peak else ""))
+        flops = result["flops_per_update"]
         for name, sps in entry["per_run_steps_per_s"].items():
             extra = f"  x{entry['ratio_to_sb3'][name]:.2f} SB3" if name in entry.get("ratio_to_sb3", {}) else ""
+            if peak and name in flops:
+                extra += f"  {100 * flops[name] * entry['total_steps_per_s'][name] / (peak * 1e9):.0f}% of that peak"
             lines.append(f"  {name:<8} {sps:7.1f} steps/s per run ({entry['total_steps_per_s'][name]:.1f} in all){extra}")
+        if peak and "sb3-sac" in entry["total_steps_per_s"]:
+            lines += _target_lines(_target_fractions(flops, entry["total_steps_per_s"]["sb3-sac"], peak, tuple(flops)))
     return "\n".join(lines)
+
+
+def _target_lines(fractions: dict[str, float]) -> list[str]:
+    return [f"  target {a} x{TARGET_RATIO[a]:g} SB3 would need {100 * f:.0f}% of the matmul peak with these FLOPs" for a, f in fractions.items()]
