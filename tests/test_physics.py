@@ -247,3 +247,23 @@ def test_gradients_are_finite_at_hover_and_right_above_an_entity() -> None:
     m = slot_metrics(SYS, xy, x, w, w, torch.zeros(1, 2, dtype=torch.float64))
     (m.harvested_energy.sum() + m.covert_rate.sum()).backward()
     assert torch.isfinite(xy.grad).all()
+
+
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_component_and_stack_last_are_the_plain_indexing_and_stacking(dtype) -> None:
+    """The single-sample shortcuts of ``uavma.model._array`` give the same numbers and dtype as
+    ``a[..., k]`` and ``np.stack(..., axis=-1)``, for one sample (NumPy scalars), for a batch and
+    for torch tensors."""
+    from array_api_compat import array_namespace
+
+    from uavma.model._array import NUMPY, component, stack_last
+
+    rng = np.random.default_rng(0)
+    for a in (rng.standard_normal(3).astype(dtype), rng.standard_normal((4, 3)).astype(dtype)):
+        parts = [component(a, k) for k in range(3)] + [a[..., 0] * a[..., 1]]  # scalars (one sample) or (4,) arrays
+        got, want = stack_last(parts, NUMPY), np.stack([a[..., 0], a[..., 1], a[..., 2], a[..., 0] * a[..., 1]], axis=-1)
+        assert got.dtype == want.dtype and got.shape == want.shape and np.array_equal(got, want)
+        if a.ndim == 1:
+            assert all(np.ndim(x) == 0 and not isinstance(x, np.ndarray) for x in parts[:3])  # NumPy scalars, not 0-d arrays
+    t = torch.tensor(rng.standard_normal((4, 3)))
+    assert torch.equal(stack_last([component(t, 0), component(t, 2)], array_namespace(t)), t[:, [0, 2]])

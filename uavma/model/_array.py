@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 from array_api_compat import array_namespace
 
-__all__ = ["NUMPY", "namespace", "const", "component"]
+__all__ = ["NUMPY", "namespace", "const", "component", "stack_last"]
 
 #: array_api_compat's NumPy namespace (what ``array_namespace(ndarray)`` returns).
 NUMPY = array_namespace(np.zeros(1))
@@ -30,3 +30,12 @@ def component(a: Any, k: int) -> Any:
     numbers, and each later operation on it costs ~0.06 us instead of a ufunc call's ~1 us (the
     single environment's hot path).  Batched arrays and torch tensors are returned as ``a[..., k]``."""
     return a[..., k][()]
+
+
+def stack_last(parts: list[Any], xp: Any) -> Any:
+    """``xp.stack(parts, axis=-1)``; for one sample (NumPy scalars from :func:`component`) the same
+    array built in one call, since ``np.stack`` turns each scalar into an array first (≈ 2 µs per
+    part)."""
+    if xp is NUMPY and np.ndim(parts[0]) == 0:
+        return np.array(parts)
+    return xp.stack(parts, axis=-1)

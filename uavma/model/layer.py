@@ -13,7 +13,7 @@ from typing import Any, Collection, NamedTuple
 
 import numpy as np
 
-from uavma.model._array import const, namespace
+from uavma.model._array import component, const, namespace, stack_last
 from uavma.model.config import Config
 from uavma.model.physics import SystemModel, max_covert_ratio, steering_vector
 from uavma.model.projection import PhysicalAction
@@ -134,9 +134,10 @@ def project_velocity_reachable(
     r2 = reach_radius + xp.zeros_like(p[..., 0])
     # the plane's two coordinates as separate arrays: a reduction over an axis of length 2 runs a
     # strided loop per element, and x * x + y * y is the number it gives
-    px, py, ux, uy, dx, dy = p[..., 0], p[..., 1], uav_xy[..., 0], uav_xy[..., 1], dest[..., 0], dest[..., 1]
+    # (NumPy scalars for one sample: the single environment's path)
+    px, py, ux, uy, dx, dy = (component(a, k) for a in (p, uav_xy, dest) for k in (0, 1))
     lox, loy, hix, hiy = lo_[0], lo_[1], hi_[0], hi_[1]
-    vx, vy = velocity[..., 0], velocity[..., 1]
+    vx, vy = component(velocity, 0), component(velocity, 1)
     inside = (_hypot(px - dx, py - dy, xp) <= r2) & (px >= lox) & (px <= hix) & (py >= loy) & (py <= hiy) & (vx * vx + vy * vy <= max_speed**2)
     if bool(xp.all(inside)):  # the common case, and exactly the identity
         return velocity
@@ -172,7 +173,7 @@ def project_velocity_reachable(
         for y in (loy, hiy):
             xs.append(full(x))
             ys.append(full(y))
-    cand_x, cand_y = xp.stack(xs, axis=-1), xp.stack(ys, axis=-1)  # (..., K)
+    cand_x, cand_y = stack_last(xs, xp), stack_last(ys, xp)  # (..., K)
     bad = xp.zeros_like(cand_x, dtype=xp.bool)
     bad[..., crossing : crossing + 2] = concentric[..., None]
     scale = max(step, float(np.max(np.asarray(hi, dtype=np.float64) - np.asarray(lo, dtype=np.float64))))
@@ -187,7 +188,7 @@ def project_velocity_reachable(
     pick = xp.astype(xp.arange(cand_x.shape[-1]) == xp.argmin(key, axis=-1)[..., None], cand_x.dtype)
     chosen_x = xp.minimum(xp.maximum((cand_x * pick).sum(-1), lox), hix)
     chosen_y = xp.minimum(xp.maximum((cand_y * pick).sum(-1), loy), hiy)
-    v = xp.stack([chosen_x - ux, chosen_y - uy], axis=-1) / delta
+    v = stack_last([chosen_x - ux, chosen_y - uy], xp) / delta
     # exact speed limit (the candidates meet it up to rounding)
     speed_sq = (v * v).sum(-1)
     return v * xp.sqrt(max_speed**2 / xp.maximum(speed_sq, max_speed**2))[..., None]
