@@ -64,3 +64,6 @@ def test_train_report_gives_the_share_of_the_peak_a_target_needs() -> None:
     assert lines.count("  target sac x2 SB3 would need 50% of the matmul peak with these FLOPs") == 2  # one thread, and three runs on two cores
     assert lines.count("  target moe-sac x1.5 SB3 would need 75% of the matmul peak with these FLOPs") == 2
     assert any(line.startswith("  sac ") and "(24.0 in all)" in line and "30% of that peak" in line for line in lines)  # 24 x 1 / 80
+    # one run alone keeps one core busy, so its peak is the one-thread peak: 24 x 1 / 40 = 60 %
+    together["runs"] = 1
+    assert any(line.startswith("  sac ") and "60% of that peak" in line for line in report(result).splitlines())

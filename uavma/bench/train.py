@@ -19,8 +19,8 @@ network involved, counted by ``torch.utils.flop_counter`` on the agent's real ``
 only, which are all but a few percent of the arithmetic) times the updates per second, divided by
 the float32 matmul throughput measured here with the same threads.  Next to it, the share of that
 peak which the issue's target ratio to SB3 (:data:`TARGET_RATIO`) would need with the same FLOPs
-per update: above 100 % no implementation of the same update can reach it on this machine.  For
-the seeds training at once the peak is the one-thread peak times the cores they share.
+per update: near or above 100 % no implementation of the same update can reach it on this machine.
+For the seeds training at once the peak is the one-thread peak times the cores they keep busy.
 
 Stable-Baselines3 is the optional ``[bench]`` extra; without it only our agents are measured.
 """
@@ -253,9 +253,10 @@ def report(result: dict[str, Any]) -> str:
     if "together" in result:
         entry = result["together"]
         one = result["by_threads"].get("1")
-        peak = one["matmul_gflops"] * len(entry["cores"]) if one and entry["cores"] else None  # one thread per run, on every core
+        busy = min(entry["runs"], len(entry["cores"]))  # cores the one-thread runs can keep busy
+        peak = one["matmul_gflops"] * busy if one and busy else None
         lines.append(f"-- {entry['runs']} seeds of each agent training at once, one process x {entry['threads_per_run']} thread each, cores {entry['cores']}"
-                     + (f"; {len(entry['cores'])} x the 1-thread peak = {peak:.1f} GFLOP/s" if peak else ""))
+                     + (f"; {busy} x the 1-thread peak = {peak:.1f} GFLOP/s" if peak else ""))
         flops = result["flops_per_update"]
         for name, sps in entry["per_run_steps_per_s"].items():
             extra = f"  x{entry['ratio_to_sb3'][name]:.2f} SB3" if name in entry.get("ratio_to_sb3", {}) else ""
