@@ -15,7 +15,7 @@ import numpy as np
 
 from uavma.model._array import component, const, namespace, stack_last
 from uavma.model.config import Config
-from uavma.model.physics import SystemModel, max_covert_ratio, steering_vector
+from uavma.model.physics import SystemModel, max_covert_ratio, onto_speed_disc, speed_squared, steering_vector
 from uavma.model.projection import PhysicalAction
 
 __all__ = [
@@ -137,8 +137,7 @@ def project_velocity_reachable(
     # (NumPy scalars for one sample: the single environment's path)
     px, py, ux, uy, dx, dy = (component(a, k) for a in (p, uav_xy, dest) for k in (0, 1))
     lox, loy, hix, hiy = lo_[0], lo_[1], hi_[0], hi_[1]
-    vx, vy = component(velocity, 0), component(velocity, 1)
-    inside = (_hypot(px - dx, py - dy, xp) <= r2) & (px >= lox) & (px <= hix) & (py >= loy) & (py <= hiy) & (vx * vx + vy * vy <= max_speed**2)
+    inside = (_hypot(px - dx, py - dy, xp) <= r2) & (px >= lox) & (px <= hix) & (py >= loy) & (py <= hiy) & (speed_squared(velocity) <= max_speed**2)
     if bool(xp.all(inside)):  # the common case, and exactly the identity
         return velocity
     if velocity.ndim == 2 and bool(xp.any(inside)):  # a batch: search only where the velocity must move
@@ -188,18 +187,12 @@ def project_velocity_reachable(
     pick = xp.astype(xp.arange(cand_x.shape[-1]) == xp.argmin(key, axis=-1)[..., None], cand_x.dtype)
     chosen_x = xp.minimum(xp.maximum((cand_x * pick).sum(-1), lox), hix)
     chosen_y = xp.minimum(xp.maximum((cand_y * pick).sum(-1), loy), hiy)
-    v = stack_last([chosen_x - ux, chosen_y - uy], xp) / delta
     # exact speed limit (the candidates meet it up to rounding)
-    speed_sq = (v * v).sum(-1)
-    return v * xp.sqrt(max_speed**2 / xp.maximum(speed_sq, max_speed**2))[..., None]
-
-
-def _norm(x: Array, xp: Any) -> Array:
-    return xp.sqrt((x * x).sum(-1))
+    return onto_speed_disc(stack_last([chosen_x - ux, chosen_y - uy], xp) / delta, max_speed, xp)
 
 
 def _hypot(x: Array, y: Array, xp: Any) -> Array:
-    """``||(x, y)||`` as :func:`_norm` of the stacked pair computes it (not ``xp.hypot``, which rounds differently)."""
+    """``||(x, y)||`` as ``sqrt(x * x + y * y)`` (not ``xp.hypot``, which rounds differently)."""
     return xp.sqrt(x * x + y * y)
 
 
@@ -388,7 +381,7 @@ class FeasibleLayer:
             v = project_velocity_reachable(
                 act.velocity, uav_xy, self.destination, self.reach_radius(slots_after), self.max_speed, self.slot_duration, self.lo, self.hi, xp
             )
-            moved_v = _norm(v - act.velocity, xp)
+            moved_v = xp.sqrt(speed_squared(v - act.velocity))
         return PhysicalAction(velocity=v, w_c=w_c, w_e=w_e, antenna_x=act.antenna_x), LayerMoves(moved_c, moved_e, moved_v)
 
 

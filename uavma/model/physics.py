@@ -185,6 +185,13 @@ def speed_squared(velocity: Array) -> Array:
     return vx * vx + vy * vy  # not ** 2: a NumPy scalar's ** is pow(), an array's is x * x
 
 
+def onto_speed_disc(velocity: Array, max_speed: float, xp: Any = None) -> Array:
+    """``velocity`` (..., 2) scaled radially onto the disc ``||v|| <= max_speed`` (the identity inside
+    it): the Euclidean projection onto the speed constraint."""
+    xp = _ns(xp, velocity)
+    return velocity * xp.sqrt(max_speed**2 / xp.maximum(speed_squared(velocity), max_speed**2))[..., None]
+
+
 # ---------------------------------------------------------------------------------------------
 # the Warden's radiometer (paper Propositions 1–2)
 

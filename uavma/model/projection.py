@@ -30,7 +30,7 @@ import numpy as np
 from uavma.model._array import component, const, namespace
 from uavma.errors import ConfigError
 from uavma.model.config import Config
-from uavma.model.physics import SystemModel, steering_vector
+from uavma.model.physics import SystemModel, onto_speed_disc, steering_vector
 
 __all__ = ["VARIANTS", "SPACING_TEMPERATURE", "PhysicalAction", "ActionProjection", "ula_positions", "straight_line_velocity", "check_variant"]
 
@@ -143,10 +143,7 @@ class ActionProjection:
         i = 0
         batch = y.shape[:-1]
         if self.has_velocity:
-            v = self.max_speed * y[..., 0:2]
-            # radial scaling onto the disc ||v|| <= v_max (identity inside it)
-            speed_sq = (v * v).sum(-1)
-            v = v * xp.sqrt(self.max_speed**2 / xp.maximum(speed_sq, self.max_speed**2))[..., None]
+            v = onto_speed_disc(self.max_speed * y[..., 0:2], self.max_speed, xp)
             i = 2
         else:
             v = xp.zeros((*batch, 2), dtype=y.dtype) + const(xp, self.fixed_velocity, y)  # a fresh array
