@@ -11,7 +11,7 @@ from scipy import stats
 from torch import distributions as D
 
 from uavma.agents.moe_sac import mixture_actor_loss
-from uavma.agents.networks import MoEActor, dense_weights, load_balancing_loss, mixture_log_prob, top_k_router
+from uavma.agents.networks import ROUTED_MIN_ROWS, MoEActor, StackedMLP, dense_weights, load_balancing_loss, mixture_log_prob, top_k_router
 
 
 pytestmark = pytest.mark.usefixtures("one_thread")
@@ -113,6 +113,51 @@ def test_policy_samples_have_the_mixture_statistics() -> None:
         return sum(weights[k] * stats.norm.cdf((u - mu[k, 0]) / sd[k, 0]) for k in range(len(weights)))
 
     assert stats.kstest(sample[:20_000, 0], cdf).pvalue > 1e-3
+
+
+# -- the experts, evaluated only where routed ------------------------------------------------
+@pytest.mark.parametrize("k", [1, 3])
+@pytest.mark.parametrize("batch", [ROUTED_MIN_ROWS - 1, ROUTED_MIN_ROWS + 8])  # the dense and the sorted path
+def test_routed_experts_equal_each_expert_applied_by_hand(k: int, batch: int) -> None:
+    """``StackedMLP.routed``: row b through expert index[b, j], against a per-row NumPy MLP, and its
+    gradients against the dense ``forward`` gathered (another code path: one batched matmul)."""
+    n = 5
+    mlp = StackedMLP(n, [6, 16, 12, 4], torch.Generator().manual_seed(11)).double()
+    x = torch.randn(batch, 6, dtype=torch.float64, generator=torch.Generator().manual_seed(12), requires_grad=True)
+    g = torch.Generator().manual_seed(13)
+    index = torch.stack([torch.randperm(n - 1, generator=g)[:k] for _ in range(batch)])  # expert n-1 gets no row
+    out = mlp.routed(x, index)
+    assert out.shape == (batch, k, 4)
+    weights = [(layer.weight.detach().numpy(), layer.bias.detach().numpy()[:, 0]) for layer in mlp.layers]
+    for b in range(batch):
+        for j in range(k):
+            h = x[b].detach().numpy()
+            for i, (w, bias) in enumerate(weights):
+                h = h @ w[index[b, j]] + bias[index[b, j]]
+                h = np.maximum(h, 0.0) if i < len(weights) - 1 else h
+            np.testing.assert_allclose(out[b, j].detach().numpy(), h, rtol=1e-12, atol=1e-12)
+
+    upstream = torch.randn(batch, k, 4, dtype=torch.float64, generator=g)
+    grads = torch.autograd.grad((out * upstream).sum(), [x, *mlp.parameters()])
+    dense = mlp(x)[index, torch.arange(batch).unsqueeze(1)]
+    expected = torch.autograd.grad((dense * upstream).sum(), [x, *mlp.parameters()])
+    for ours, theirs in zip(grads, expected):
+        torch.testing.assert_close(ours, theirs, rtol=1e-10, atol=1e-12)
+    for grad in grads[1:]:  # the expert no row is routed to gets no gradient
+        assert float(grad[n - 1].abs().sum()) == 0.0
+
+
+def test_actor_kept_and_deterministic_equal_the_dense_experts() -> None:
+    actor = MoEActor(obs_dim=7, act_dim=3, num_experts=6, top_k=2, hidden=16, generator=torch.Generator().manual_seed(14))
+    obs = torch.randn(50, 7, generator=torch.Generator().manual_seed(15))
+    with torch.no_grad():
+        mean, log_std, routing = actor(obs)
+        kept_mean, kept_log_std, kept_routing = actor.kept(obs)
+        rows = torch.arange(50).unsqueeze(1)
+        torch.testing.assert_close(kept_mean, mean[routing.index, rows])
+        torch.testing.assert_close(kept_log_std, log_std[routing.index, rows])
+        assert torch.equal(kept_routing.index, routing.index)
+        torch.testing.assert_close(actor.deterministic(obs), torch.tanh(mean[routing.index[:, 0], torch.arange(50)]))
 
 
 # -- auxiliary loss and gradients -----------------------------------------------------------------

@@ -3,7 +3,9 @@
 Speed is the reason for the one unusual choice here: every layer is a :class:`StackedLinear`, i.e.
 ``n`` independent affine maps stored as one ``(n, in, out)`` weight and evaluated with one
 ``torch.baddbmm``.  The twin critics are therefore one network with ``n = 2``, and the O experts of
-the MoE actor are one layer with ``n = O``: there is no Python loop over critics or experts.
+the MoE actor are one layer with ``n = O``: there is no Python loop over critics.  The experts are
+the exception: a state uses only its K kept experts, so :meth:`StackedMLP.routed` runs each expert
+on the states routed to it (a loop over the O experts, K/O of the arithmetic of evaluating all).
 
 Initialisation is PyTorch's ``nn.Linear`` default (weights and biases ``U(-1/sqrt(fan_in),
 1/sqrt(fan_in))``), drawn from an explicit ``torch.Generator`` so that a seed fixes every network
@@ -45,6 +47,9 @@ __all__ = [
 LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
 _HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
 _LOG_2 = math.log(2.0)
+#: Fewest rows for which :meth:`StackedMLP.routed` sorts rows by map (measured crossover on 2026-12-16:
+#: 8 maps 69 -> 256 -> 54, one thread, AMD EPYC; the dense path is 2x faster at 1-16 rows).
+ROUTED_MIN_ROWS = 32
 
 
 class StackedLinear(nn.Module):
@@ -80,6 +85,39 @@ class StackedMLP(nn.Module):
         for layer in hidden:
             x = layer(x, detach).relu_()  # in place: baddbmm's backward does not need its output
         return last(x, detach)
+
+    def routed(self, x: Tensor, index: Tensor) -> Tensor:
+        """Row ``b`` of ``x`` ``(B, in)`` through map ``index[b, k]`` for each ``k``: ``(B, K, out)``,
+        the same numbers as ``forward(x)[index, arange(B)[:, None]]``.
+
+        Each map runs only on the rows routed to it, so a sparse mixture (K of n maps per row) costs
+        K/n of :meth:`forward`'s arithmetic: the rows are sorted by map, each map's rows go through
+        its layers as plain matmuls, and the results are put back in ``index``'s order.  Below
+        :data:`ROUTED_MIN_ROWS` rows (acting on one state) the sorting costs more than it saves,
+        and every map runs on every row instead.
+        """
+        batch, k = index.shape
+        if batch < ROUTED_MIN_ROWS:
+            return self(x)[index, torch.arange(batch).unsqueeze(1)]
+        flat = index.reshape(-1)
+        order = torch.argsort(flat, stable=True)  # (B*K,) pairs (b, k) grouped by map
+        counts = torch.bincount(flat, minlength=self._layers[0].weight.shape[0]).tolist()
+        rows = x.index_select(0, order.div(k, rounding_mode="floor"))
+        # unbind: one backward node per layer (a select per map would add a zero-filled
+        # full-size gradient per map)
+        params = [(layer.weight.unbind(0), layer.bias.unbind(0)) for layer in self._layers]
+        outs = []
+        for j, h in enumerate(rows.split(counts)):
+            if counts[j] == 0:
+                continue
+            for i, (weight, bias) in enumerate(params):
+                h = torch.addmm(bias[j], h, weight[j])
+                if i < len(params) - 1:
+                    h = h.relu_()
+            outs.append(h)
+        inverse = torch.empty_like(order)
+        inverse[order] = torch.arange(order.numel())
+        return torch.cat(outs).index_select(0, inverse).view(batch, k, -1)
 
 
 class Critic(nn.Module):
@@ -212,8 +250,9 @@ class MoEActor(nn.Module):
 
     Each expert is one hidden layer (``hidden`` ReLU units) -> mean and log-std; the O experts are
     two :class:`StackedLinear` layers.  The router is a network of the same shape (one hidden
-    layer -> O logits).  Every expert is evaluated for every state (dense and batched: cheaper
-    than gathering per-state weights); only the K kept ones enter the policy.
+    layer -> O logits).  Only the K kept experts of a state enter the policy, and only they are
+    evaluated (:meth:`StackedMLP.routed`; :meth:`forward` evaluates all of them, for tests and
+    analysis).
     """
 
     def __init__(self, obs_dim: int, act_dim: int, num_experts: int = 8, top_k: int = 3, hidden: int = 256, generator: torch.Generator | None = None) -> None:
@@ -230,13 +269,10 @@ class MoEActor(nn.Module):
         return mean, squash_log_std(raw), top_k_router(self.router(obs)[0], self.top_k)
 
     def kept(self, obs: Tensor) -> tuple[Tensor, Tensor, Routing]:
-        """The kept experts' means and log-stds ``(B, K, D)`` (in ``routing.index`` order) and the routing.
-
-        One gather of the experts' raw outputs, squashed afterwards: cheaper than ``forward``.
-        """
+        """The kept experts' means and log-stds ``(B, K, D)`` (in ``routing.index`` order) and the
+        routing; only the kept experts are evaluated."""
         routing = top_k_router(self.router(obs)[0], self.top_k)
-        out = self.experts(obs)[routing.index, torch.arange(obs.shape[0]).unsqueeze(1)]  # (B, K, 2D)
-        mean, raw = out.chunk(2, dim=-1)
+        mean, raw = self.experts.routed(obs, routing.index).chunk(2, dim=-1)  # (B, K, D) each
         return mean, squash_log_std(raw), routing
 
     def sample(self, obs: Tensor, generator: torch.Generator | None = None) -> tuple[Tensor, Tensor, Routing, Tensor]:
@@ -256,5 +292,6 @@ class MoEActor(nn.Module):
         return torch.tanh(u), mixture_log_prob(u, mean, log_std, routing.log_weights), routing, slot
 
     def deterministic(self, obs: Tensor) -> Tensor:
-        """The mean action of the top-weighted expert, ``tanh(mean_{argmax g})``."""
-        return torch.tanh(self.kept(obs)[0][:, 0])
+        """The mean action of the top-weighted expert, ``tanh(mean_{argmax g})`` (only that expert is evaluated)."""
+        top = top_k_router(self.router(obs)[0], self.top_k).index[:, :1]
+        return torch.tanh(self.experts.routed(obs, top)[:, 0, : self.act_dim])
