@@ -67,3 +67,29 @@ def test_train_report_gives_the_share_of_the_peak_a_target_needs() -> None:
     # one run alone keeps one core busy, so its peak is the one-thread peak: 24 x 1 / 40 = 60 %
     together["runs"] = 1
     assert any(line.startswith("  sac ") and "60% of that peak" in line for line in report(result).splitlines())
+
+
+@pytest.mark.parametrize("algo", ["sac", "moe-sac"])
+def test_update_flops_equal_the_count_by_hand(algo: str) -> None:
+    """Matmul FLOPs of one update against the multiply-adds per state derived by hand
+    (docs/agents.md): the target, the critic step and the actor step; MoE-SAC's actor evaluates only
+    the K kept experts of each state."""
+    from uavma.bench.train import update_flops
+
+    o, a, h, batch = 9, 3, 16, 32
+    hp = {"batch_size": batch, "critic_hidden": [h, h]}
+    critic = (o + a) * h + h * h + h  # one of the twin critics
+    critic_late = h * h + h  # the layers whose input gradients the critic step needs
+    if algo == "sac":
+        hp["actor_hidden"] = [h, h]
+        actor = o * h + h * h + h * 2 * a
+        actor_late = h * h + h * 2 * a
+    else:
+        experts, k = 5, 2
+        hp.update(num_experts=experts, top_k=k, expert_hidden=h)
+        actor = (o * h + h * experts) + k * (o * h + h * 2 * a)  # router + the kept experts
+        actor_late = h * experts + k * h * 2 * a
+    target = actor + 2 * critic
+    critic_step = 2 * critic * 2 + 2 * critic_late  # forward and weight gradients, input gradients of layers >= 2
+    actor_step = actor + 2 * critic + 2 * critic + actor + actor_late  # fwd, critics fwd and input grads, actor weight and input grads
+    assert update_flops(algo, o, a, hp) == 2 * batch * (target + critic_step + actor_step)
