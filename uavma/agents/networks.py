@@ -41,6 +41,7 @@ __all__ = [
     "squash_log_std",
     "LOG_STD_MIN",
     "LOG_STD_MAX",
+    "ROUTED_MIN_ROWS",
 ]
 
 #: Bounds of the Gaussian log-std (CleanRL's, applied smoothly through tanh).
@@ -292,6 +293,7 @@ class MoEActor(nn.Module):
         return torch.tanh(u), mixture_log_prob(u, mean, log_std, routing.log_weights), routing, slot
 
     def deterministic(self, obs: Tensor) -> Tensor:
-        """The mean action of the top-weighted expert, ``tanh(mean_{argmax g})`` (only that expert is evaluated)."""
+        """The mean action of the top-weighted expert, ``tanh(mean_{argmax g})`` (on a batch of
+        :data:`ROUTED_MIN_ROWS` states or more, only that expert is evaluated)."""
         top = top_k_router(self.router(obs)[0], self.top_k).index[:, :1]
         return torch.tanh(self.experts.routed(obs, top)[:, 0, : self.act_dim])
