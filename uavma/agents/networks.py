@@ -267,12 +267,16 @@ class MoEActor(nn.Module):
     def forward(self, obs: Tensor) -> tuple[Tensor, Tensor, Routing]:
         """Every expert's mean and log-std ``(O, B, D)`` and the routing of the batch."""
         mean, raw = self.experts(obs).chunk(2, dim=-1)
-        return mean, squash_log_std(raw), top_k_router(self.router(obs)[0], self.top_k)
+        return mean, squash_log_std(raw), self.route(obs)
+
+    def route(self, obs: Tensor) -> Routing:
+        """The router's decision for a batch of states (:func:`top_k_router` of its logits)."""
+        return top_k_router(self.router(obs)[0], self.top_k)
 
     def kept(self, obs: Tensor) -> tuple[Tensor, Tensor, Routing]:
         """The kept experts' means and log-stds ``(B, K, D)`` (in ``routing.index`` order) and the
         routing; only the kept experts are evaluated."""
-        routing = top_k_router(self.router(obs)[0], self.top_k)
+        routing = self.route(obs)
         mean, raw = self.experts.routed(obs, routing.index).chunk(2, dim=-1)  # (B, K, D) each
         return mean, squash_log_std(raw), routing
 
@@ -295,5 +299,5 @@ class MoEActor(nn.Module):
     def deterministic(self, obs: Tensor) -> Tensor:
         """The mean action of the top-weighted expert, ``tanh(mean_{argmax g})`` (on a batch of
         :data:`ROUTED_MIN_ROWS` states or more, only that expert is evaluated)."""
-        top = top_k_router(self.router(obs)[0], self.top_k).index[:, :1]
+        top = self.route(obs).index[:, :1]
         return torch.tanh(self.experts.routed(obs, top)[:, 0, : self.act_dim])
