@@ -224,13 +224,18 @@ def _measure(threads: int, names: tuple[str, ...], algos: tuple[str, ...], flops
     if "sb3-sac" in names:
         entry["ratio_to_sb3"] = {a: sps[a] / sps["sb3-sac"] for a in algos}
         entry["target_fraction_of_matmul_peak"] = _target_fractions(flops, sps["sb3-sac"], peak, algos)
-    entry["fraction_of_matmul_peak"] = {a: flops[a] * sps[a] / (peak * 1e9) for a in algos}
+    entry["fraction_of_matmul_peak"] = {a: _peak_share(flops[a], sps[a], peak) for a in algos}
     return entry
 
 
 def _target_fractions(flops: dict[str, int], sb3_steps_per_s: float, peak_gflops: float, algos: tuple[str, ...]) -> dict[str, float]:
     """Share of the matmul peak that :data:`TARGET_RATIO` x SB3's steps/s would take with ``flops`` per update."""
-    return {a: TARGET_RATIO[a] * sb3_steps_per_s * flops[a] / (peak_gflops * 1e9) for a in algos if a in TARGET_RATIO}
+    return {a: _peak_share(flops[a], TARGET_RATIO[a] * sb3_steps_per_s, peak_gflops) for a in algos if a in TARGET_RATIO}
+
+
+def _peak_share(flops_per_update: int, steps_per_s: float, peak_gflops: float) -> float:
+    """The share of a ``peak_gflops`` matmul peak that ``steps_per_s`` updates of ``flops_per_update`` take."""
+    return flops_per_update * steps_per_s / (peak_gflops * 1e9)
 
 
 def report(result: dict[str, Any]) -> str:
@@ -261,7 +266,7 @@ def report(result: dict[str, Any]) -> str:
         for name, sps in entry["per_run_steps_per_s"].items():
             extra = f"  x{entry['ratio_to_sb3'][name]:.2f} SB3" if name in entry.get("ratio_to_sb3", {}) else ""
             if peak and name in flops:
-                extra += f"  {100 * flops[name] * entry['total_steps_per_s'][name] / (peak * 1e9):.0f}% of that peak"
+                extra += f"  {100 * _peak_share(flops[name], entry['total_steps_per_s'][name], peak):.0f}% of that peak"
             lines.append(f"  {name:<8} {sps:7.1f} steps/s per run ({entry['total_steps_per_s'][name]:.1f} in all){extra}")
         if peak and "sb3-sac" in entry["total_steps_per_s"]:
             lines += _target_lines(_target_fractions(flops, entry["total_steps_per_s"]["sb3-sac"], peak, tuple(flops)))
