@@ -31,6 +31,9 @@ def test_bench_all_reports_every_section_and_gives_back_the_machine(tmp_path: Pa
     assert together["runs"] == 2 and len(together["samples"]["sac"]) == 1 and together["per_run_steps_per_s"]["sac"] > 0
     assert together["total_steps_per_s"]["sac"] >= together["per_run_steps_per_s"]["sac"]
     assert "2 seeds of each agent training at once" in text
+    # and their share of two cores' matmul peak is in the JSON, not only in the report
+    assert together["matmul_gflops"] == pytest.approx(2 * results["train"]["by_threads"]["1"]["matmul_gflops"])
+    assert together["fraction_of_matmul_peak"]["sac"] > 0
     # the Planner section is a real plan: the same call gives the same objective
     row = results["planner"]["rows"][0]
     assert row["objective"] == pytest.approx(plan(restarts=1, iterations=10, seed=0, threads=1, progress=False).mission.objective, rel=1e-9)
@@ -49,7 +52,7 @@ def test_train_report_gives_the_share_of_the_peak_a_target_needs() -> None:
     """Hand-made numbers: 1 GFLOP per update, SB3 at 10 steps/s on a 40 GFLOP/s thread, so SAC at
     2x SB3 needs 20 GFLOP/s = 50 % of the peak; three runs at once on two cores (peak 2 x 40) with
     SB3 at 20 steps/s in all: 2 x 20 x 1 / 80 = 50 % again, and MoE-SAC (2 GFLOP) at 1.5x: 75 %."""
-    from uavma.bench.train import _target_fractions, report
+    from uavma.bench.train import _add_together_shares, _target_fractions, report
 
     flops = {"sac": 10**9, "moe-sac": 2 * 10**9}
     one = {"cores": [0], "matmul_gflops": 40.0, "load_average_1min": [0.0], "steps_per_s": {"sac": 12.0, "moe-sac": 6.0, "sb3-sac": 10.0},
@@ -58,6 +61,10 @@ def test_train_report_gives_the_share_of_the_peak_a_target_needs() -> None:
     assert one["target_fraction_of_matmul_peak"] == pytest.approx({"sac": 0.5, "moe-sac": 0.75})
     together = {"runs": 3, "cores": [0, 1], "threads_per_run": 1, "per_run_steps_per_s": {"sac": 8.0, "moe-sac": 4.0, "sb3-sac": 20 / 3},
                 "total_steps_per_s": {"sac": 24.0, "moe-sac": 12.0, "sb3-sac": 20.0}, "ratio_to_sb3": {"sac": 1.2, "moe-sac": 0.6}}
+    _add_together_shares(together, one, flops)
+    assert together["matmul_gflops"] == 80.0  # three one-thread runs keep both cores busy
+    assert together["fraction_of_matmul_peak"] == pytest.approx({"sac": 24 / 80, "moe-sac": 12 * 2 / 80})
+    assert together["target_fraction_of_matmul_peak"] == pytest.approx({"sac": 0.5, "moe-sac": 0.75})
     result = {"machine": "m", "torch": "t", "obs_dim": 1, "act_dim": 1, "episodes": 1, "repeats": 1, "flops_per_update": flops,
               "by_threads": {"1": one}, "together": together}
     lines = report(result).splitlines()
@@ -66,6 +73,8 @@ def test_train_report_gives_the_share_of_the_peak_a_target_needs() -> None:
     assert any(line.startswith("  sac ") and "(24.0 in all)" in line and "30% of that peak" in line for line in lines)  # 24 x 1 / 80
     # one run alone keeps one core busy, so its peak is the one-thread peak: 24 x 1 / 40 = 60 %
     together["runs"] = 1
+    _add_together_shares(together, one, flops)
+    assert together["matmul_gflops"] == 40.0
     assert any(line.startswith("  sac ") and "60% of that peak" in line for line in report(result).splitlines())
 
 

@@ -161,6 +161,7 @@ def bench_train(algos: tuple[str, ...] = ("sac", "moe-sac"), threads: tuple[int,
                 results["by_threads"][str(t)] = _measure(t, names, algos, flops, episodes, repeats, bar)
         if together:
             results["together"] = _measure_together(together, names, algos, episodes, repeats, bar)
+            _add_together_shares(results["together"], results["by_threads"].get("1"), flops)
     finally:
         bar.close()
     return results
@@ -228,6 +229,19 @@ def _measure(threads: int, names: tuple[str, ...], algos: tuple[str, ...], flops
     return entry
 
 
+def _add_together_shares(entry: dict[str, Any], one_thread: dict[str, Any] | None, flops: dict[str, int]) -> None:
+    """Shares of the machine's matmul peak for runs training at once: the runs keep at most one
+    core each busy, so the peak is that many times the measured one-thread peak (none without a
+    one-thread measurement)."""
+    busy = entry["cores_busy"] = min(entry["runs"], len(entry["cores"]))
+    if not one_thread or not busy:
+        return
+    peak = entry["matmul_gflops"] = one_thread["matmul_gflops"] * busy
+    entry["fraction_of_matmul_peak"] = {a: _peak_share(flops[a], entry["total_steps_per_s"][a], peak) for a in flops}
+    if "sb3-sac" in entry["total_steps_per_s"]:
+        entry["target_fraction_of_matmul_peak"] = _target_fractions(flops, entry["total_steps_per_s"]["sb3-sac"], peak, tuple(flops))
+
+
 def _target_fractions(flops: dict[str, int], sb3_steps_per_s: float, peak_gflops: float, algos: tuple[str, ...]) -> dict[str, float]:
     """Share of the matmul peak that :data:`TARGET_RATIO` x SB3's steps/s would take with ``flops`` per update."""
     return {a: _peak_share(flops[a], TARGET_RATIO[a] * sb3_steps_per_s, peak_gflops) for a in algos if a in TARGET_RATIO}
@@ -257,19 +271,15 @@ def report(result: dict[str, Any]) -> str:
         lines += _target_lines(entry.get("target_fraction_of_matmul_peak", {}))
     if "together" in result:
         entry = result["together"]
-        one = result["by_threads"].get("1")
-        busy = min(entry["runs"], len(entry["cores"]))  # cores the one-thread runs can keep busy
-        peak = one["matmul_gflops"] * busy if one and busy else None
+        peak = entry.get("matmul_gflops")
         lines.append(f"-- {entry['runs']} seeds of each agent training at once, one process x {entry['threads_per_run']} thread each, cores {entry['cores']}"
-                     + (f"; {busy} x the 1-thread peak = {peak:.1f} GFLOP/s" if peak else ""))
-        flops = result["flops_per_update"]
+                     + (f"; {entry['cores_busy']} x the 1-thread peak = {peak:.1f} GFLOP/s" if peak else ""))
         for name, sps in entry["per_run_steps_per_s"].items():
             extra = f"  x{entry['ratio_to_sb3'][name]:.2f} SB3" if name in entry.get("ratio_to_sb3", {}) else ""
-            if peak and name in flops:
-                extra += f"  {100 * _peak_share(flops[name], entry['total_steps_per_s'][name], peak):.0f}% of that peak"
+            if name in entry.get("fraction_of_matmul_peak", {}):
+                extra += f"  {100 * entry['fraction_of_matmul_peak'][name]:.0f}% of that peak"
             lines.append(f"  {name:<8} {sps:7.1f} steps/s per run ({entry['total_steps_per_s'][name]:.1f} in all){extra}")
-        if peak and "sb3-sac" in entry["total_steps_per_s"]:
-            lines += _target_lines(_target_fractions(flops, entry["total_steps_per_s"]["sb3-sac"], peak, tuple(flops)))
+        lines += _target_lines(entry.get("target_fraction_of_matmul_peak", {}))
     return "\n".join(lines)
 
 
