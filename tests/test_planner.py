@@ -8,6 +8,7 @@ import sys
 import numpy as np
 import pytest
 import torch
+from _proctree import alive, descendants
 
 from uavma import Config, evaluate_plan
 from uavma.agents.random_agent import RandomPolicy
@@ -201,29 +202,6 @@ def test_workers_give_the_same_plan_and_resume(tmp_path):
         plan(config, restarts=1, workers=0, progress=False)
 
 
-def _proc_stat(pid: int) -> tuple[str, int] | None:
-    """``(state, parent pid)`` of a live process (Linux /proc), None once it is gone."""
-    try:
-        with open(f"/proc/{pid}/stat") as fh:
-            state, ppid = fh.read().rsplit(")", 1)[1].split()[:2]
-    except OSError:
-        return None
-    return state, int(ppid)
-
-
-def _descendants(pid: int) -> set[int]:
-    """Process ids below ``pid`` (Linux /proc)."""
-    import os
-
-    stats = {int(e): _proc_stat(int(e)) for e in os.listdir("/proc") if e.isdigit()}
-    parents = {p: st[1] for p, st in stats.items() if st is not None}
-    found, frontier = set(), {pid}
-    while frontier:
-        frontier = {p for p, parent in parents.items() if parent in frontier} - found
-        found |= frontier
-    return found
-
-
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 def test_ctrl_c_stops_the_workers_at_once(tmp_path):
     """Ctrl-C sent to the command alone (not its process group): exit 130 without waiting for the
@@ -238,21 +216,19 @@ def test_ctrl_c_stops_the_workers_at_once(tmp_path):
     proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         deadline = time.monotonic() + 60
-        while len(_descendants(proc.pid)) < 3 and time.monotonic() < deadline:  # the fork server and two workers
+        while len(descendants(proc.pid)) < 3 and time.monotonic() < deadline:  # the fork server and two workers
             time.sleep(0.2)
-        workers = _descendants(proc.pid)
+        workers = descendants(proc.pid)
         assert len(workers) >= 3
         proc.send_signal(signal.SIGINT)
         assert proc.wait(timeout=30) == 130  # a million iterations per restart would take hours
     finally:
         if proc.poll() is None:  # a failed test must not leave the plan running
-            for pid in _descendants(proc.pid):
+            for pid in descendants(proc.pid):
                 os.kill(pid, signal.SIGKILL)
             proc.kill()
             proc.wait()
-    time.sleep(1.0)
-    alive = {p for p in workers if (stat := _proc_stat(p)) is not None and stat[0] != "Z"}  # neither gone nor a zombie
-    assert not alive
+    assert not alive(workers, within_s=5.0)
 
 
 def test_save_plan_outputs(tmp_path):

@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 import pytest
+from _proctree import alive, descendants
 
 from uavma.experiments.methods import METHODS
 from uavma.experiments.reproduce import reproduce
@@ -93,6 +94,42 @@ def test_killed_reproduction_resumes_and_reuses_finished_runs(tmp_path: Path) ->
         episodes = [int(r["episode"]) for r in csv.DictReader(fh)]
     assert episodes == list(range(1, 61)) or episodes == list(range(60))  # resumed: no gap, no duplicate
     assert (out / "report.md").exists()
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+@pytest.mark.parametrize("stop", ["ctrl-c", "kill -9"])
+def test_a_stopped_reproduction_leaves_no_worker_running(tmp_path: Path, stop: str) -> None:
+    """Ctrl-C in a terminal (SIGINT to the whole process group) ends the command at once with exit
+    130, though two trainings run and more are queued; SIGKILL to the command alone takes its
+    workers with it (under forkserver their OS parent is the fork server, not the command)."""
+    cmd = [sys.executable, "-m", "uavma", "reproduce", "--episodes", "100000", "--seeds", "3", "--methods", "SAC", "--layers", "paper",
+           "--jobs", "2", "--out", str(tmp_path / "rep")]
+    # SIGINT back to its default, which Python turns into KeyboardInterrupt (a backgrounded pytest ignores it)
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    runs, below = tmp_path / "rep" / "runs" / "paper" / "sac", set()
+    try:
+        deadline = time.monotonic() + 120
+        while not all((runs / f"seed{s}" / "progress.csv").exists() for s in (0, 1)):  # both workers are training
+            assert proc.poll() is None, "reproduction ended before it could be stopped"
+            assert time.monotonic() < deadline, "reproduction made no progress"
+            time.sleep(0.1)
+        below = descendants(proc.pid)  # the fork server, two workers (and the resource tracker)
+        if stop == "ctrl-c":
+            os.killpg(proc.pid, signal.SIGINT)
+            assert proc.wait(timeout=30) == 130  # 100,000 episodes per run would take days
+        else:
+            os.kill(proc.pid, signal.SIGKILL)
+            proc.wait(timeout=30)
+        assert not alive(below, within_s=10.0)
+        assert not (runs / "seed2").exists()  # the queued run never started
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        for pid in alive(descendants(proc.pid) | below):  # a failed test must not leave trainings running
+            os.kill(pid, signal.SIGKILL)
 
 
 @pytest.mark.slow

@@ -1,12 +1,16 @@
 """Local worker processes, the same way for every command that starts them (experiment jobs, the
-Planner's parallel restarts): one start method, and workers that die with their parent."""
+Planner's parallel restarts): one start method, and workers that leave Ctrl-C to the command and
+die with it."""
 
 from __future__ import annotations
 
 import ctypes
 import multiprocessing as mp
+import os
+import select
 import signal
 import sys
+import threading
 from typing import Any
 
 __all__ = ["process_context", "init_worker"]
@@ -18,17 +22,34 @@ def process_context() -> Any:
 
 
 def _die_with_parent() -> None:
-    """A killed command must not leave its workers running (Linux: PR_SET_PDEATHSIG)."""
-    if sys.platform.startswith("linux"):
-        try:
-            ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)
-        except OSError:
-            pass
+    """A killed command must not leave its workers running (Linux).  PR_SET_PDEATHSIG fires when
+    the worker's OS parent dies, which under ``forkserver`` is the fork server, and the fork server
+    lives as long as any of its workers holds its pipe: so a daemon thread also waits on a pidfd of
+    the command that started the worker and kills the worker when the command is gone."""
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)
+    except OSError:
+        pass
+    parent = mp.parent_process()
+    try:
+        pidfd = os.pidfd_open(parent.pid) if parent is not None and parent.pid is not None else None
+    except (AttributeError, OSError):  # no pidfd_open (Linux < 5.3), or the command already gone
+        pidfd = None
+    if pidfd is not None:
+        def wait_for_parent() -> None:
+            select.select([pidfd], [], [])  # readable once the process has exited
+            os.kill(os.getpid(), signal.SIGKILL)
+
+        threading.Thread(target=wait_for_parent, name="uavma-die-with-parent", daemon=True).start()
 
 
 def init_worker(threads: int) -> None:
-    """Initializer of a worker process: die with the parent, use ``threads`` torch threads."""
+    """Initializer of a worker process: die with the command, leave Ctrl-C to the command (it
+    terminates its pool), use ``threads`` torch threads."""
     _die_with_parent()
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     import torch
 
     torch.set_num_threads(threads)

@@ -8,7 +8,6 @@ the Planner ``metrics.json``).  A per-folder file lock guarantees one writer per
 
 from __future__ import annotations
 
-import concurrent.futures as cf
 import os
 import time
 from dataclasses import asdict, dataclass, field
@@ -184,14 +183,16 @@ def execute(
 
     try:
         if backend == "local":
-            with cf.ProcessPoolExecutor(max_workers=n_jobs, mp_context=process_context(), initializer=init_worker, initargs=(threads,)) as pool:
-                futures = {pool.submit(run_job, j, threads): j for j in todo}
-                pending = set(futures)
+            # leaving the block early (Ctrl-C, a worker's error) terminates the workers at once; their
+            # checkpoints stay.  (concurrent.futures would first run every queued job to its end.)
+            with process_context().Pool(n_jobs, initializer=init_worker, initargs=(threads,)) as pool:
+                pending = [(pool.apply_async(run_job, (j, threads)), j) for j in todo]
                 while pending:
-                    done, pending = cf.wait(pending, timeout=2.0)
-                    for fut in done:
-                        fut.result()  # re-raise a worker's error here
-                        finished.add(futures[fut].run_dir)
+                    pending[0][0].wait(2.0)
+                    for result, job in [p for p in pending if p[0].ready()]:
+                        result.get()  # re-raise a worker's error here
+                        finished.add(job.run_dir)
+                        pending.remove((result, job))
                     refresh()
         elif backend == "ray":
             _execute_ray(todo, n_jobs, threads, address, finished, refresh)

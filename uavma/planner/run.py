@@ -332,13 +332,10 @@ class _CountingBar:
 
 
 def _init_planner_worker(threads: int, counter: Any) -> None:
-    import signal
-
     from uavma._procs import init_worker
 
     global _ITERATIONS_DONE
-    init_worker(threads)
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's: it terminates the pool
+    init_worker(threads)  # Ctrl-C is the parent's: it terminates the pool
     _ITERATIONS_DONE = counter
 
 
