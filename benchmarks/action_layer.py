@@ -26,11 +26,9 @@ seeds, the Planner's objective for reference when ``--planner DIR`` names a plan
 from __future__ import annotations
 
 import argparse
-import concurrent.futures as cf
 import csv
 import io
 import json
-import multiprocessing as mp
 import statistics
 import tempfile
 from pathlib import Path
@@ -103,6 +101,10 @@ def run_trained(name: str, config: dict[str, Any], algo: str, seed: int, episode
     return row
 
 
+def _run_trained_args(args: tuple[Any, ...]) -> dict[str, Any]:
+    return run_trained(*args)
+
+
 def _markdown(rows: list[dict[str, Any]], planner_objective: float | None) -> str:
     head = ["projections", "method", "seeds", "objective", *(["fraction of Planner's"] if planner_objective else []), "reward",
             "harvested energy (µJ)", "covert sum rate", "propulsion (kJ)", "covert violations", "arrival"]
@@ -150,14 +152,12 @@ def main(argv: list[str] | None = None) -> int:
     seeds = [int(s) for s in args.seeds.split(",") if s]
 
     rows = [run_random(v, configs[v], args.random_episodes, seed) for v in variants for seed in seeds]
-    ctx = mp.get_context("forkserver")
-    with cf.ProcessPoolExecutor(max_workers=args.jobs, mp_context=ctx) as pool:
-        futures = [
-            pool.submit(run_trained, v, configs[v], algo, seed, args.episodes, args.runs / f"{_slug(v)}-{algo}-seed{seed}", args.threads)
-            for algo in algos for v in variants for seed in seeds
-        ]
-        for fut in cf.as_completed(futures):
-            row = fut.result()
+    from uavma._procs import init_worker, process_context
+
+    todo = [(v, configs[v], algo, seed, args.episodes, args.runs / f"{_slug(v)}-{algo}-seed{seed}", args.threads) for algo in algos for v in variants for seed in seeds]
+    # the toolkit's workers: Ctrl-C ends the script at once (the pool is terminated), checkpoints stay
+    with process_context().Pool(args.jobs, initializer=init_worker, initargs=(args.threads,)) as pool:
+        for row in pool.imap_unordered(_run_trained_args, todo):
             print(f"{row['variant']:<24} {row['method']:<8} seed {row['seed']}: objective {row['objective']:.2f}", flush=True)
             rows.append(row)
     order = {v: i for i, v in enumerate(variants)}
