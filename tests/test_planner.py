@@ -228,7 +228,7 @@ def test_ctrl_c_stops_the_workers_at_once(tmp_path):
                 os.kill(pid, signal.SIGKILL)
             proc.kill()
             proc.wait()
-    assert not alive(workers, within_s=5.0)
+    assert not alive(workers, within_s=1.0)  # as before: gone within a second
 
 
 def test_save_plan_outputs(tmp_path):
