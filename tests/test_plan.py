@@ -6,9 +6,11 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from uavma import Config, evaluate_plan
-from uavma.model.metrics import plan_objective
+from uavma.model.metrics import METRIC_COLUMNS, EpisodeTotals, plan_objective
 from uavma.model.projection import straight_line_velocity, ula_positions
 
 CFG = Config()
@@ -76,3 +78,31 @@ def test_malformed_input_names_the_argument(index, value, name, phrase) -> None:
     with pytest.raises(ValueError, match=name) as err:
         evaluate_plan(CFG, *args)
     assert phrase in str(err.value)
+
+
+_slot = st.tuples(st.floats(-1e3, 1e3), st.floats(0, 1e-2), st.floats(0, 30), st.booleans(), st.floats(0, 1e4))
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.lists(st.lists(_slot, min_size=3, max_size=3), min_size=1, max_size=12))
+def test_episode_totals_of_arrays_are_the_totals_of_each_environment(slots) -> None:
+    """The vector environment's totals (one EpisodeTotals of (K,) arrays) equal, bit for bit, those
+    each environment adds up alone from floats and bools; a slot that is not covert adds 0 to the
+    covert rate and 1 to the violations."""
+    k = len(slots[0])
+    alone = [EpisodeTotals() for _ in range(k)]
+    together = EpisodeTotals(**{name: np.zeros(k) for name in METRIC_COLUMNS})
+    for step in slots:
+        for totals, (reward, energy, rate, covert_ok, propulsion) in zip(alone, step):
+            totals.add_slot(reward, energy, rate, covert_ok, propulsion)
+        reward, energy, rate, covert_ok, propulsion = (np.array(column) for column in zip(*step))
+        together.add_slot(reward, energy, rate, covert_ok, propulsion)
+    for i, totals in enumerate(alone):
+        assert totals.covert_violations == sum(not s[i][3] for s in slots)
+        covert_rate = 0.0
+        for step in slots:
+            if step[i][3]:
+                covert_rate += step[i][2]
+        assert totals.covert_sum_rate == covert_rate
+        for name, value in totals.as_dict().items():
+            assert getattr(together, name)[i] == value, name

@@ -27,7 +27,7 @@ from gymnasium.vector.utils import batch_space
 from uavma.env import CovertWPTEnv, observe
 from uavma.model.config import Config
 from uavma.model.layout import draw_layout, with_layout
-from uavma.model.metrics import METRIC_COLUMNS
+from uavma.model.metrics import METRIC_COLUMNS, EpisodeTotals
 from uavma.model.physics import geometry, slot_metrics
 from uavma.model.system import SystemModel
 
@@ -55,7 +55,8 @@ class CovertWPTVectorEnv(VectorEnv):
         self._q = np.zeros((num_envs, 2))
         self._dist = np.zeros(num_envs)
         self._antenna_x = np.zeros((num_envs, self.single.system.num_antennas))
-        self._totals = np.zeros((num_envs, len(METRIC_COLUMNS)))
+        # the SPEC §8 totals of every sub-environment's episode: EpisodeTotals of (K,) arrays
+        self._totals = EpisodeTotals(**{name: np.zeros(num_envs) for name in METRIC_COLUMNS})
         self._entity_xy = np.broadcast_to(self.single.system.entity_xy, (num_envs, *self.single.system.entity_xy.shape)).copy()
         self._targets = np.broadcast_to(self.single._targets, (num_envs, *self.single._targets.shape)).copy()
         self._use_entities()
@@ -102,7 +103,7 @@ class CovertWPTVectorEnv(VectorEnv):
 
         self._t += 1
         self._q, self._dist, self._antenna_x = q_next, dist_after, act.antenna_x
-        self._totals += np.column_stack([reward, energy, slot.covert_rate, np.where(covert_ok, slot.covert_rate, 0.0), slot.propulsion_energy, ~covert_ok, np.zeros(self.num_envs)])
+        self._totals.add_slot(reward, energy, slot.covert_rate, covert_ok, slot.propulsion_energy)
         infos: dict[str, Any] = {
             "harvested_energy": slot.harvested_energy,
             "covert_rate": slot.covert_rate,
@@ -114,13 +115,12 @@ class CovertWPTVectorEnv(VectorEnv):
             "distance_to_destination": dist_after,
         }
         if terminated.any():
-            totals = self._totals.copy()
-            totals[:, -1] = reached
-            infos["episode_metrics"] = {name: totals[:, k] for k, name in enumerate(METRIC_COLUMNS)}
+            infos["episode_metrics"] = {name: value.copy() for name, value in self._totals.as_dict().items()}
+            infos["episode_metrics"]["reached"] = reached.astype(np.float64)
             infos["_episode_metrics"] = terminated & ~restart
         if restart.any():  # undo the step of the sub-environments that only reset
             self._t[restart], self._q[restart], self._dist[restart], self._antenna_x[restart] = fresh
-            self._totals[restart] = 0.0
+            self._zero_totals(restart)
             reward = np.where(restart, 0.0, reward)
             terminated = terminated & ~restart
         self._geom = geometry(system, self._q)
@@ -141,8 +141,12 @@ class CovertWPTVectorEnv(VectorEnv):
         self._q[mask] = single._start
         self._dist[mask] = np.hypot(*(single._destination - single._start))
         self._antenna_x[mask] = single._ula
-        self._totals[mask] = 0.0
+        self._zero_totals(mask)
         self._geom = geometry(self._system, self._q)
+
+    def _zero_totals(self, mask: np.ndarray) -> None:
+        for value in self._totals.as_dict().values():
+            value[mask] = 0.0
 
     def _use_entities(self) -> None:
         # one SystemModel whose entity positions carry the batch axis: (K, E, 2)

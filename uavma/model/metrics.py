@@ -42,13 +42,15 @@ class EpisodeTotals:
     covert_violations: int = 0
     reached: int = 0  # 0/1
 
-    def add_slot(self, reward: float, energy_J: float, rate: float, covert_ok: bool, propulsion_J: float) -> None:
+    def add_slot(self, reward: Any, energy_J: Any, rate: Any, covert_ok: Any, propulsion_J: Any) -> None:
+        """Add one slot: floats and a bool of one environment, or, elementwise, (K,) arrays of K
+        environments (the vector environment keeps its totals as an instance of (K,) arrays)."""
         self.reward += reward
         self.harvested_energy_J += energy_J
         self.sum_rate += rate
-        self.covert_sum_rate += rate if covert_ok else 0.0
+        self.covert_sum_rate += rate * covert_ok  # the rate, or exactly 0 in a slot that is not covert
         self.propulsion_energy_J += propulsion_J
-        self.covert_violations += not covert_ok
+        self.covert_violations += 1 - covert_ok
 
     @classmethod
     def from_plan(cls, plan: "PlanMetrics", reward: float) -> "EpisodeTotals":
