@@ -8,9 +8,14 @@ actor pass with backward and one Adam step over all parameters.  This is the wor
 would do per update; what it saves is the per-operation overhead, since the FLOPs per run are the
 same.  Reported: milliseconds per update per run, for each S and thread count.
 
+``--check-bits`` answers the other half of the question: would S stacked runs give each run's
+numbers bit for bit?  It builds S separate critics (twin 2x256, as every agent's) and one stacked
+copy of them, and compares the forward pass, the weight gradients and three steps of the fused
+Adam every agent uses (with the thread count of the first ``--threads`` entry).
+
 Usage::
 
-    python benchmarks/stacked_seeds.py [--runs 1,2,3,6] [--threads 1,2] [--updates 300]
+    python benchmarks/stacked_seeds.py [--runs 1,2,3,6] [--threads 1,2] [--updates 300] [--check-bits]
 """
 
 from __future__ import annotations
@@ -44,13 +49,57 @@ def per_run_ms(runs: int, threads: int, updates: int) -> float:
     return 1e3 * best / updates / runs
 
 
+def same_bits(runs: int, threads: int) -> dict[str, bool]:
+    """Whether ``runs`` critics stacked into one :class:`StackedMLP` compute, bit for bit, what
+    each computes alone: forward, weight gradients, and the parameters after 3 fused Adam steps."""
+    import torch
+
+    from uavma.agents.networks import StackedMLP
+
+    torch.set_num_threads(threads)
+    g = torch.Generator().manual_seed(0)
+    alone = [StackedMLP(2, [96, 256, 256, 1], g) for _ in range(runs)]
+    stacked = StackedMLP(2 * runs, [96, 256, 256, 1])
+    with torch.no_grad():
+        for k, layer in enumerate(stacked.layers):
+            layer.weight.copy_(torch.cat([a.layers[k].weight for a in alone]))
+            layer.bias.copy_(torch.cat([a.layers[k].bias for a in alone]))
+    xs = [torch.randn(256, 96, generator=g) for _ in range(runs)]
+    ys = [torch.randn(2, 256, 1, generator=g) for _ in range(runs)]
+    outs = []
+    for net, x, y in zip(alone, xs, ys, strict=True):  # a 2-D input goes to both critics, as in Critic
+        out = net(x)
+        (out - y).square().mean(1).sum().backward()
+        outs.append(out)
+    out = stacked(torch.stack(xs)[:, None].expand(runs, 2, 256, 96).reshape(2 * runs, 256, 96))
+    (out - torch.cat(ys)).square().mean(1).sum().backward()
+
+    def stacked_equal(attr: str) -> bool:
+        return all(torch.equal(getattr(p, attr) if attr == "grad" else p.detach(), torch.cat([getattr(q, attr) if attr == "grad" else q.detach() for q in qs]))
+                   for p, *qs in zip(stacked.parameters(), *(a.parameters() for a in alone), strict=True))
+
+    result = {"forward": torch.equal(out, torch.cat(outs)), "gradients": stacked_equal("grad")}
+    optimizers = [torch.optim.Adam(net.parameters(), lr=3e-4, fused=True) for net in [*alone, stacked]]
+    for _ in range(3):
+        for opt in optimizers:
+            opt.step()
+    result["after 3 fused Adam steps"] = stacked_equal("data")
+    return result
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--runs", default="1,2,3,6")
     parser.add_argument("--threads", default="1,2")
     parser.add_argument("--updates", type=int, default=300)
+    parser.add_argument("--check-bits", action="store_true", help="Also compare stacked and separate runs bit for bit.")
     args = parser.parse_args(argv)
     counts = [int(s) for s in args.runs.split(",")]
+    if args.check_bits:
+        threads = int(args.threads.split(",")[0])
+        for runs in counts:
+            checks = ", ".join(f"{name} {'equal' if ok else 'DIFFERENT'}" for name, ok in same_bits(runs, threads).items())
+            print(f"{runs} runs stacked vs alone, {threads} thread(s): {checks}", flush=True)
     print("| threads | runs stacked | ms per update per run | vs one run alone |")
     print("|---|---|---|---|")
     for threads in (int(t) for t in args.threads.split(",")):
