@@ -93,7 +93,7 @@ def test_episode_totals_of_arrays_are_the_totals_of_each_environment(slots) -> N
     alone = [EpisodeTotals() for _ in range(k)]
     together = EpisodeTotals(**{name: np.zeros(k) for name in METRIC_COLUMNS})
     for step in slots:
-        for totals, (reward, energy, rate, covert_ok, propulsion) in zip(alone, step):
+        for totals, (reward, energy, rate, covert_ok, propulsion) in zip(alone, step, strict=True):
             totals.add_slot(reward, energy, rate, covert_ok, propulsion)
         reward, energy, rate, covert_ok, propulsion = (np.array(column) for column in zip(*step))
         together.add_slot(reward, energy, rate, covert_ok, propulsion)
