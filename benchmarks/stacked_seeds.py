@@ -74,8 +74,8 @@ def same_bits(runs: int, threads: int) -> dict[str, bool]:
     out = stacked(torch.stack(xs)[:, None].expand(runs, 2, 256, 96).reshape(2 * runs, 256, 96))
     (out - torch.cat(ys)).square().mean(1).sum().backward()
 
-    def stacked_equal(attr: str) -> bool:
-        return all(torch.equal(getattr(p, attr) if attr == "grad" else p.detach(), torch.cat([getattr(q, attr) if attr == "grad" else q.detach() for q in qs]))
+    def stacked_equal(attr: str) -> bool:  # "grad" or "data" of every parameter
+        return all(torch.equal(getattr(p, attr), torch.cat([getattr(q, attr) for q in qs]))
                    for p, *qs in zip(stacked.parameters(), *(a.parameters() for a in alone), strict=True))
 
     result = {"forward": torch.equal(out, torch.cat(outs)), "gradients": stacked_equal("grad")}
