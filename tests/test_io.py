@@ -49,3 +49,12 @@ def test_session_clock_counts_every_session_and_survives_a_kill(tmp_path: Path, 
     second.refresh(final=True)
     sessions = json.loads(path.read_text())["sessions"]
     assert [s["wall_s"] for s in sessions] == pytest.approx([75.0, 10.0])
+
+
+def test_sessions_wall_time_gives_the_total_and_each_session() -> None:
+    from uavma.experiments.jobs import sessions_wall_time
+
+    # the last session was killed before its first write: it counts 0 s
+    record = {"sessions": [{"started": "a", "wall_s": 90.0}, {"started": "b", "wall_s": 30.0}, {"started": "c"}]}
+    assert sessions_wall_time(record) == "2.0 min over 3 session(s) (1.5 + 0.5 + 0.0 min)"
+    assert sessions_wall_time({"sessions": [{"wall_s": 90.0}]}) == "1.5 min over 1 session(s)"

@@ -32,6 +32,7 @@ import numpy as np
 
 from uavma._io import atomic_write_text
 from uavma.errors import ConfigError
+from uavma.experiments.jobs import sessions_wall_time
 from uavma.model.config import Config
 from uavma.model.layout import HELDOUT_NAME, heldout_layouts, with_layout
 
@@ -284,14 +285,13 @@ def write_outputs(out: Path, config: Config, budget: GeneralizeBudget, record: d
     atomic_write_text(out / "summary.md", _table(summary, _SUMMARY_COLUMNS))
     plot_generalization(out, rows, config, budget.layouts)
     checks = _targets(summary, budget.layouts)
-    wall = sum(s.get("wall_s", 0.0) for s in record.get("sessions", []))
     lines = [
         "# Generalization report",
         "",
         f"Mode `--{budget.mode}`: {budget.seeds} seed(s) × {budget.episodes} training episodes per policy under the feasible action layer; "
         f"{budget.layouts} held-out layouts (`{HELDOUT_NAME}`, never drawn in training); the Planner with "
         f"{budget.planner_restarts or 'its default'} restart(s) per layout. All SAC variants with the SPEC §7 defaults.",
-        f"Machine: {record.get('machine', '?')}; measured wall time {wall / 60:.1f} min over {len(record.get('sessions', []))} session(s).",
+        f"Machine: {record.get('machine', '?')}; measured wall time {sessions_wall_time(record)}.",
         "",
         "Policies: **MoE-SAC**, **SAC** and **FT** (MoE-SAC on the fixed straight trajectory) trained on a new random layout every episode; "
         "**MoE-SAC (preset)** trained on the config's own layout only; **Random** (mean of "

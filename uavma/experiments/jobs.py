@@ -18,7 +18,7 @@ from uavma._procs import init_worker, process_context
 from uavma.model.config import Config
 from uavma.experiments.methods import method_by_name
 
-__all__ = ["Job", "job_status", "folder_finished", "episodes_done", "run_job", "execute", "available_cores", "threads_per_job", "SessionClock"]
+__all__ = ["Job", "job_status", "folder_finished", "episodes_done", "run_job", "execute", "available_cores", "threads_per_job", "SessionClock", "sessions_wall_time"]
 
 
 @dataclass(frozen=True)
@@ -248,3 +248,12 @@ class SessionClock:
             self.record["sessions"][-1]["wall_s"] = now - self._t0
             self._write()
             self._saved = now
+
+
+def sessions_wall_time(record: dict[str, Any]) -> str:
+    """The measured wall time of a resumable command's folder, for its report: the total, and each
+    session's when there were several (a folder completed by re-running part of it holds more than
+    one reproduction's sessions, so the total alone would read as the time of one)."""
+    minutes = [s.get("wall_s", 0.0) / 60 for s in record.get("sessions", [])]
+    text = f"{sum(minutes):.1f} min over {len(minutes)} session(s)"
+    return text + f" ({' + '.join(f'{m:.1f}' for m in minutes)} min)" if len(minutes) > 1 else text

@@ -18,6 +18,7 @@ import numpy as np
 
 from uavma._io import atomic_write_text
 from uavma.model.config import Config
+from uavma.experiments.jobs import sessions_wall_time
 from uavma.experiments.plots import plot_all
 from uavma.experiments.results import PLANNER_LAYER, TABLE_METRICS, RunRecord, collect_layers, layer_groups, mean_std, summarize, summarize_layers
 
@@ -225,7 +226,6 @@ def write_outputs(out_dir: str | Path, config: Config, record: dict[str, Any] | 
 
 
 def _report(config: Config, record: dict[str, Any], rows: list[dict[str, Any]], gap: list[dict[str, Any]], claims: dict[str, list[Claim]]) -> str:
-    wall = sum(s.get("wall_s", 0.0) for s in record.get("sessions", []))
     layers = list(claims) or [PLANNER_LAYER]
     lines = [
         "# Reproduction report",
@@ -233,7 +233,7 @@ def _report(config: Config, record: dict[str, Any], rows: list[dict[str, Any]], 
         f"Mode `--{record.get('mode', '?')}`: {record.get('seeds', '?')} seed(s), {record.get('episodes', '?')} training episodes per run "
         f"({record.get('episodes', 0) * config.scenario.slots:,} environment steps), all SAC variants with the same hyperparameters (SPEC §7 defaults).",
         f"Machine: {record.get('machine', '?')}; {record.get('jobs', '?')} parallel job(s) with {record.get('threads_per_job', '?')} torch thread(s) each. "
-        f"Measured wall time: {wall / 60:.1f} min over {len(record.get('sessions', []))} session(s).",
+        f"Measured wall time: {sessions_wall_time(record)}.",
         f"Scenario: `config.yaml` in this folder ({'the paper preset' if config == Config() else 'modified from the paper preset'}).",
         "",
         "Action layers (`action.layer`), each method trained and evaluated under each:",
