@@ -89,12 +89,13 @@ class _Batch:
         for this evaluation it counts one and keeps their best iterate (least violation beyond the
         tolerance, then the largest objective); the others ride along, so that each restart's
         course is the one it would take alone."""
-        z = x.detach().reshape(self.shape).requires_grad_(True)
-        t = self.problem.terms(z)
-        loss = augmented_lagrangian(t, self.multipliers, self.penalty)
-        loss.sum().backward()  # the rows are independent: each gets its own gradient
+        with torch.inference_mode(False):  # autograd here only: the callers run in inference mode
+            z = x.clone().reshape(self.shape).requires_grad_(True)
+            t = self.problem.terms(z)
+            loss = augmented_lagrangian(t, self.multipliers, self.penalty)
+            loss.sum().backward()  # the rows are independent: each gets its own gradient
         grad = torch.nan_to_num(z.grad.reshape(len(self.restarts), -1), nan=0.0, posinf=0.0, neginf=0.0)
-        with torch.no_grad():
+        with torch.inference_mode():
             f = t.objective.detach()
             violation = torch.clamp(t.constraints.detach(), min=0.0).amax(-1)
             key = torch.clamp(violation - self.st.tolerance, min=0.0)
@@ -115,7 +116,7 @@ class _Batch:
         """The augmented Lagrangian without its gradient at ``x`` (B, n), the batch's rows repeated
         over the leading blocks of ``x`` (line-search trials)."""
         reps = x.shape[0] // len(self.restarts)
-        with torch.no_grad():
+        with torch.inference_mode():
             t = self.problem.terms(x.reshape(reps * self.shape[0], *self.shape[1:]))
             return augmented_lagrangian(t, self.multipliers.repeat(reps, 1), self.penalty.repeat(reps))
 
@@ -153,6 +154,10 @@ class _Batch:
         """Up to ``inner_steps`` L-BFGS iterations of every active row on the current Lagrangian,
         each with its own Armijo line search (:meth:`line_search`) and one gradient evaluation at
         the accepted point; returns the new ``x`` and each row's number of iterations."""
+        with torch.inference_mode():  # no autograd but in evaluate(): less bookkeeping per torch call
+            return self._lbfgs(x)
+
+    def _lbfgs(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         st = self.st
         f, g = self.evaluate(x, self.active & (self.evaluations < st.iterations))
         history: list[tuple[torch.Tensor, torch.Tensor, torch.Tensor]] = []
