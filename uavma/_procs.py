@@ -50,6 +50,13 @@ def init_worker(threads: int) -> None:
     terminates its pool), use ``threads`` torch threads."""
     _die_with_parent()
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    import threading
+
     import torch
+    from tqdm import tqdm
+
+    # a worker draws no bar; without this, its first tqdm (even a disabled one) creates a
+    # multiprocessing lock that the terminated worker leaks, and the command warns at exit
+    tqdm.set_lock(threading.RLock())
 
     torch.set_num_threads(threads)
