@@ -150,14 +150,11 @@ class _Batch:
             steps = steps * 0.5
         return chosen
 
+    @torch.inference_mode()  # no autograd but in evaluate(): less bookkeeping per torch call
     def lbfgs(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Up to ``inner_steps`` L-BFGS iterations of every active row on the current Lagrangian,
         each with its own Armijo line search (:meth:`line_search`) and one gradient evaluation at
         the accepted point; returns the new ``x`` and each row's number of iterations."""
-        with torch.inference_mode():  # no autograd but in evaluate(): less bookkeeping per torch call
-            return self._lbfgs(x)
-
-    def _lbfgs(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         st = self.st
         f, g = self.evaluate(x, self.active & (self.evaluations < st.iterations))
         history: list[tuple[torch.Tensor, torch.Tensor, torch.Tensor]] = []
