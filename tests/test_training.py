@@ -162,6 +162,29 @@ def test_only_termination_stops_bootstrapping(tmp_path: Path) -> None:
         load_policy(pend)
 
 
+def test_evaluation_acts_with_one_torch_thread_whatever_the_caller_uses(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The thread count changes a policy's actions in the last bits, so `uavma evaluate` (run with
+    the machine's default count) would report other metrics than a reproduction's one-thread job:
+    the policy acts with one thread, and the caller's count comes back."""
+    from uavma.experiments import evaluation
+
+    run = train("sac", tmp_path / "run", episodes=1, hp={"critic_hidden": (8,), "actor_hidden": (8,), "learning_starts": 10}, progress=False)
+    seen: list[int] = []
+    real = evaluation.run_episode
+    monkeypatch.setattr(evaluation, "run_episode", lambda env, policy, **kw: (seen.append(torch.get_num_threads()), real(env, policy, **kw))[1])
+    previous = torch.get_num_threads()
+    try:
+        torch.set_num_threads(2)
+        with_two = evaluation.evaluate_run(run, tmp_path / "two")
+        assert seen == [1] and torch.get_num_threads() == 2
+        torch.set_num_threads(1)
+        with_one = evaluation.evaluate_run(run, tmp_path / "one")
+    finally:
+        torch.set_num_threads(previous)
+    assert with_two.metrics == with_one.metrics
+    assert (tmp_path / "two" / "metrics.json").read_text() == (tmp_path / "one" / "metrics.json").read_text()
+
+
 def test_cli_train_and_evaluate(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "cli"
     assert main(["train", "--algo", "td3", "--variant", "fixed_antenna", "--episodes", "2", "--out", str(out), "--no-progress",

@@ -1,6 +1,6 @@
 """Local worker processes, the same way for every command that starts them (experiment jobs, the
 Planner's parallel restarts): one start method, and workers that leave Ctrl-C to the command and
-die with it."""
+die with it; and the torch thread count of a piece of work (:func:`torch_threads`)."""
 
 from __future__ import annotations
 
@@ -11,9 +11,27 @@ import select
 import signal
 import sys
 import threading
-from typing import Any
+from contextlib import contextmanager
+from typing import Any, Iterator
 
-__all__ = ["process_context", "init_worker"]
+__all__ = ["process_context", "init_worker", "torch_threads"]
+
+
+@contextmanager
+def torch_threads(threads: int) -> Iterator[None]:
+    """Run the block with ``torch.set_num_threads(threads)``, then restore the caller's count.
+
+    The count is part of a result, not only of its speed: torch's kernels may split a reduction
+    differently with more threads, so the same policy or run gives other last bits.
+    """
+    import torch
+
+    previous = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(previous)
 
 
 def process_context() -> Any:

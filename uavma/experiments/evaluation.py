@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from uavma._procs import torch_threads
 from uavma.agents.random_agent import RandomPolicy
 from uavma.model.config import Config
 from uavma.env import CovertWPTEnv
@@ -19,12 +20,18 @@ RANDOM_EVAL_EPISODES = 20
 
 
 def evaluate_run(run_dir: str | Path, out_dir: str | Path | None = None, extra: dict[str, Any] | None = None) -> Episode:
-    """Run a trained run's deterministic policy for one episode; save to ``out_dir`` (default RUN_DIR/eval)."""
+    """Run a trained run's deterministic policy for one episode; save to ``out_dir`` (default RUN_DIR/eval).
+
+    The policy acts with one torch thread, whatever the caller's count (restored afterwards): its
+    actions, hence the metrics, would otherwise differ in the last bits between ``uavma evaluate``
+    on a many-core machine and a reproduction's one-thread jobs.
+    """
     from uavma.training import load_policy
 
     config, variant, policy = load_policy(run_dir)
     env = CovertWPTEnv(config=config, variant=variant)
-    episode = run_episode(env, policy)
+    with torch_threads(1):
+        episode = run_episode(env, policy)
     save_episode(episode, out_dir if out_dir is not None else Path(run_dir) / "eval", {"variant": variant, **(extra or {})})
     return episode
 

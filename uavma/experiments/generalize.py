@@ -113,9 +113,9 @@ def _decision_ms(policy: Any, observations: list[np.ndarray], repeats: int = 3) 
 
 def _evaluate(out: Path, budget: GeneralizeBudget, config: Config, progress: bool) -> list[dict[str, Any]]:
     """Every policy on every held-out layout (reusing saved evaluations); one row each."""
-    import torch
     from tqdm.auto import tqdm
 
+    from uavma._procs import torch_threads
     from uavma.agents.random_agent import RandomPolicy
     from uavma.env import CovertWPTEnv
     from uavma.rollout import run_episode, save_episode
@@ -126,9 +126,7 @@ def _evaluate(out: Path, budget: GeneralizeBudget, config: Config, progress: boo
     planner = [json.loads((out / "planner" / f"layout{i:02d}" / "metrics.json").read_text()) for i in range(len(layouts))]
     cases = [(p, s) for p in POLICIES for s in range(budget.seeds)]
     rows: list[dict[str, Any]] = []
-    previous = torch.get_num_threads()
-    torch.set_num_threads(1)  # decision times are for one core
-    try:
+    with torch_threads(1):  # decision times are for one core
         with tqdm(total=len(cases) * len(layouts), desc="evaluate", unit="mission", disable=not progress, dynamic_ncols=True) as bar:
             for policy, seed in cases:
                 if policy.method == "Random":
@@ -177,8 +175,6 @@ def _evaluate(out: Path, budget: GeneralizeBudget, config: Config, progress: boo
                         }
                     )
                     bar.update(1)
-    finally:
-        torch.set_num_threads(previous)
     for i, p in enumerate(planner):
         rows.append(
             {

@@ -19,8 +19,8 @@ from pathlib import Path
 from typing import Any, Iterator, NamedTuple
 
 import numpy as np
-import torch
 
+from uavma._procs import torch_threads
 from uavma.model.config import Config
 from uavma.model.metrics import EpisodeTotals, PlanMetrics, evaluate_plan, plan_objective
 from uavma.planner.optimizer import RestartResult, optimize_restarts
@@ -284,9 +284,7 @@ def plan(
     problem = PlanProblem(config, variant, settings)
     ckpt = _checkpoint_dir(Path(out_dir), _fingerprint(config, variant, seed, settings)) if out_dir is not None else None
 
-    previous_threads = torch.get_num_threads()
-    torch.set_num_threads(threads)
-    try:
+    with torch_threads(threads):
         results: list[RestartResult | None] = [(_load_restart(ckpt, k) if ckpt is not None else None) for k in range(restarts)]
         reused = sum(r is not None for r in results)
         missing = [k for k in range(restarts) if results[k] is None]
@@ -310,8 +308,6 @@ def plan(
         t_check = time.perf_counter()
         optimize_s = (t_check - t_optimize) + sum(r.wall_s for r in results if r is not None and r.reused)
         return _finish(problem, [r for r in results if r is not None], seed, threads, workers, optimize_s, t_check)
-    finally:
-        torch.set_num_threads(previous_threads)
 
 
 # ---------------------------------------------------------------------------------------------

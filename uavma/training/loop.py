@@ -32,6 +32,7 @@ import numpy as np
 import torch
 
 import uavma
+from uavma._procs import torch_threads
 from uavma.agents import ReplayBuffer, hp_class, make_agent
 from uavma.agents.base import coerce_hp
 from uavma.agents.random_agent import RandomPolicy
@@ -156,13 +157,9 @@ def train(
 
     threads = 1 if threads is None else threads
     keep_freed_memory()
-    previous_threads = torch.get_num_threads()
-    torch.set_num_threads(threads)
-    try:
+    with torch_threads(threads):
         return _run(algo, run, meta, variant=variant, episodes=episodes, seed=seed, config=config, env_id=env_id,
                     threads=threads, progress=progress, hp=hp, checkpoint_every=checkpoint_every)
-    finally:
-        torch.set_num_threads(previous_threads)
 
 
 class _Run:
