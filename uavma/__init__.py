@@ -1,8 +1,8 @@
 """uavma: a UAV-carried movable-antenna array that powers IoT nodes by wireless power transfer and,
 under that energy signal, talks covertly to a user while a Warden listens.
 
-Public contract (SPEC §5): :class:`Config`, :func:`evaluate_plan` / :class:`PlanMetrics`, and the
-Gymnasium environment ``uavma/CovertWPT-v0`` registered on import.
+Public contract (SPEC §5, §11): :class:`Config`, :func:`evaluate_plan` / :class:`PlanMetrics`,
+:func:`solve_beams`, and the Gymnasium environment ``uavma/CovertWPT-v0`` registered on import.
 """
 
 from __future__ import annotations
@@ -12,9 +12,10 @@ import gymnasium as _gym
 from uavma.env import ENV_ID
 from uavma.errors import ConfigError
 from uavma.model.config import Config
+from uavma.model.beams import solve_beams
 from uavma.model.metrics import PlanMetrics, evaluate_plan
 
-__all__ = ["Config", "ConfigError", "PlanMetrics", "evaluate_plan", "ENV_ID", "make_env", "__version__"]
+__all__ = ["Config", "ConfigError", "PlanMetrics", "evaluate_plan", "solve_beams", "ENV_ID", "make_env", "__version__"]
 __version__ = "0.1.0"
 
 if ENV_ID not in _gym.registry:
