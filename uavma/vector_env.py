@@ -2,8 +2,8 @@
 K missions stepped in one batched NumPy call.
 
 Every sub-environment is exactly a :class:`~uavma.env.CovertWPTEnv` (same config, variant and
-action layer, random layouts included): the batch goes through the same projection, feasible
-layer, physics, reward and observation functions, with a leading axis of size K.  Autoreset is
+action layer, random layouts included): the batch goes through the same transition,
+:meth:`uavma.transition.MissionModel.step`, and observation, with a leading axis of size K.  Autoreset is
 Gymnasium's default, ``AutoresetMode.NEXT_STEP``: the step after a sub-environment's last slot
 resets it (its action is ignored) and returns its first observation with reward 0.  ``reset(seed=s)``
 seeds sub-environment i with ``s + i``, as ``SyncVectorEnv`` does, so the two give the same missions.
@@ -20,16 +20,17 @@ import dataclasses
 from typing import Any, Collection
 
 import numpy as np
+from gymnasium import spaces
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from uavma.env import CovertWPTEnv, observe
 from uavma.model.config import Config
 from uavma.model.layout import draw_layout, with_layout
 from uavma.model.metrics import METRIC_COLUMNS, EpisodeTotals
-from uavma.model.physics import geometry, slot_metrics
+from uavma.model.physics import geometry
 from uavma.model.system import SystemModel
+from uavma.transition import MissionModel
 
 __all__ = ["CovertWPTVectorEnv"]
 
@@ -43,10 +44,10 @@ class CovertWPTVectorEnv(VectorEnv):
         if not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs: must be an integer >= 1, got {num_envs!r}")
         self.num_envs = num_envs
-        self.single = CovertWPTEnv(config, variant, layer_steps)  # the model of every sub-environment
-        self.config = self.single.config
-        self.single_observation_space = self.single.observation_space
-        self.single_action_space = self.single.action_space
+        self.model = MissionModel.from_config(Config.coerce(config), variant, layer_steps)  # of every sub-environment
+        self.config = self.model.config
+        self.single_observation_space = spaces.Box(-1.0, 1.0, shape=(self.model.observation_dim,), dtype=np.float32)
+        self.single_action_space = spaces.Box(-1.0, 1.0, shape=(self.model.action_dim,), dtype=np.float32)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
         self._rngs = [seeding.np_random(None)[0] for _ in range(num_envs)]
@@ -54,11 +55,13 @@ class CovertWPTVectorEnv(VectorEnv):
         self._t = np.zeros(num_envs, dtype=np.int64)
         self._q = np.zeros((num_envs, 2))
         self._dist = np.zeros(num_envs)
-        self._antenna_x = np.zeros((num_envs, self.single.system.num_antennas))
+        system = self.model.system
+        self._antenna_x = np.zeros((num_envs, system.num_antennas))
         # the SPEC §8 totals of every sub-environment's episode: EpisodeTotals of (K,) arrays
         self._totals = EpisodeTotals(**{name: np.zeros(num_envs) for name in METRIC_COLUMNS})
-        self._entity_xy = np.broadcast_to(self.single.system.entity_xy, (num_envs, *self.single.system.entity_xy.shape)).copy()
-        self._targets = np.broadcast_to(self.single._targets, (num_envs, *self.single._targets.shape)).copy()
+        self._entity_xy = np.broadcast_to(system.entity_xy, (num_envs, *system.entity_xy.shape)).copy()
+        targets = self.model.targets(self.config)
+        self._targets = np.broadcast_to(targets, (num_envs, *targets.shape)).copy()
         self._use_entities()
 
     # -- Gymnasium API ------------------------------------------------------------------------
@@ -83,64 +86,49 @@ class CovertWPTVectorEnv(VectorEnv):
         if restart.any():  # next-step autoreset: these start a new mission and ignore their action
             self._reset_envs(restart)
             fresh = (self._t[restart].copy(), self._q[restart].copy(), self._dist[restart].copy(), self._antenna_x[restart].copy())
-        single, system = self.single, self._system
-        gain, cosine = self._geom
-        act = single.projection(np.clip(y, -1.0, 1.0), cosine=cosine)
-        if single.layer is not None:
-            act, moves = single.layer(act, self._q, single.horizon - self._t - 1, gain, cosine, system=system)
-        q_next, left_area = system.fly(self._q, act.velocity)
-        velocity = np.where(left_area[:, None], (q_next - self._q) / system.slot_duration, act.velocity)
-        slot = slot_metrics(system, self._q, act.antenna_x, act.w_c, act.w_e, velocity, geom=(gain, cosine))
-        energy = slot.harvested_energy.sum(-1)
-        covert_ok = np.asarray(slot.covert_ok, dtype=bool)
-
-        dist_after = np.hypot(*(single._destination - q_next).T)
-        terminated = self._t + 1 >= single.horizon
-        reached = np.asarray(system.reached(dist_after), dtype=bool)
-        rm = single.reward_model
-        reward, _ = rm.slot_reward(energy, slot.covert_rate, slot.propulsion_energy, left_area, ~covert_ok, self._dist, dist_after,
-                                   np.where(terminated, rm.terminal(reached), 0.0), None if single.layer is None else (moves.arrival, moves.covert + moves.interference))
-
+        tr = self.model.step(self._system, np.clip(y, -1.0, 1.0), self._q, self._t, self._dist, self._geom)
+        slot = tr.slot
         self._t += 1
-        self._q, self._dist, self._antenna_x = q_next, dist_after, act.antenna_x
-        self._totals.add_slot(reward, energy, slot.covert_rate, covert_ok, slot.propulsion_energy)
+        self._q, self._dist, self._antenna_x = tr.next_position, tr.distance, tr.antenna_x
+        self._totals.add_slot(tr.reward, slot.harvested_energy.sum(-1), slot.covert_rate, slot.covert_ok, slot.propulsion_energy)
         infos: dict[str, Any] = {
             "harvested_energy": slot.harvested_energy,
             "covert_rate": slot.covert_rate,
             "propulsion_energy": slot.propulsion_energy,
             "detection_error": slot.detection_error,
             "warden_ratio": slot.warden_ratio,
-            "covert_ok": covert_ok,
-            "left_area": left_area,
-            "distance_to_destination": dist_after,
+            "covert_ok": slot.covert_ok,
+            "left_area": tr.left_area,
+            "distance_to_destination": tr.distance,
         }
+        reward, terminated = tr.reward, tr.terminated
         if terminated.any():
             infos["episode_metrics"] = {name: value.copy() for name, value in self._totals.as_dict().items()}
-            infos["episode_metrics"]["reached"] = reached.astype(np.float64)
+            infos["episode_metrics"]["reached"] = tr.reached.astype(np.float64)
             infos["_episode_metrics"] = terminated & ~restart
         if restart.any():  # undo the step of the sub-environments that only reset
             self._t[restart], self._q[restart], self._dist[restart], self._antenna_x[restart] = fresh
             self._zero_totals(restart)
             reward = np.where(restart, 0.0, reward)
             terminated = terminated & ~restart
-        self._geom = geometry(system, self._q)
+        self._geom = geometry(self._system, self._q)
         self._autoreset = terminated.copy()
         return self._observation(), reward, terminated, np.zeros(self.num_envs, dtype=bool), infos
 
     # -- helpers ------------------------------------------------------------------------------
     def _reset_envs(self, mask: np.ndarray) -> None:
         """Start new missions in the sub-environments of ``mask`` (a new layout each, if random)."""
-        single = self.single
+        model = self.model
         if self.config.scenario.randomize_layout:
             for i in np.flatnonzero(mask):
                 layout = with_layout(self.config, draw_layout(self.config, self._rngs[i]))
                 self._entity_xy[i] = SystemModel.from_config(layout).entity_xy
-                self._targets[i] = single._offset_targets(layout)
+                self._targets[i] = model.targets(layout)
             self._use_entities()
         self._t[mask] = 0
-        self._q[mask] = single._start
-        self._dist[mask] = np.hypot(*(single._destination - single._start))
-        self._antenna_x[mask] = single._ula
+        self._q[mask] = model.start
+        self._dist[mask] = np.hypot(*(model.destination - model.start))
+        self._antenna_x[mask] = model.initial_antennas
         self._zero_totals(mask)
         self._geom = geometry(self._system, self._q)
 
@@ -150,9 +138,8 @@ class CovertWPTVectorEnv(VectorEnv):
 
     def _use_entities(self) -> None:
         # one SystemModel whose entity positions carry the batch axis: (K, E, 2)
-        self._system = dataclasses.replace(self.single.system, entity_xy=self._entity_xy.copy())
+        self._system = dataclasses.replace(self.model.system, entity_xy=self._entity_xy.copy())
         self._geom = geometry(self._system, self._q)
 
     def _observation(self) -> np.ndarray:
-        single = self.single
-        return observe(self._t / single.horizon, self._q, self._antenna_x, *self._geom, self._targets, single._obs_rows, single._channel_scale, single._side, self._system)
+        return self.model.observe(self._t, self._q, self._antenna_x, self._geom, self._targets, self._system)

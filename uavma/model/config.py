@@ -111,7 +111,7 @@ class Reward:
 
 
 #: Values of ``action.layer`` and ``action.beam_frame`` (SPEC §10).
-ACTION_LAYERS = ("paper", "feasible")
+ACTION_LAYERS = ("paper", "feasible", "solved")
 BEAM_FRAMES = ("raw", "channel")
 
 
@@ -121,8 +121,10 @@ class Action:
 
     ``layer``: ``paper`` is the paper's projection (SPEC §6) alone; ``feasible`` adds the exact
     covert, interference and arrival projections, so that every slot is covert and every episode
-    arrives whatever the agent does.  ``projection_penalty`` is subtracted from the reward per unit
-    of normalized distance the feasible layer moved the action (velocity over ``v_max``, precoders
+    arrives whatever the agent does; ``solved`` (SPEC §11) leaves the agent the velocity and the
+    antennas, projects the velocity for arrival and takes each slot's precoders from
+    :func:`uavma.solve_beams`.  ``projection_penalty`` is subtracted from the reward per unit
+    of normalized distance the layer moved the action (velocity over ``v_max``, precoders
     over ``sqrt(p_max)``).  ``beam_frame: channel`` reads the precoder entries as coefficients on the
     current channel directions of the covert user and the IoT nodes instead of per-antenna values.
     """
@@ -371,7 +373,7 @@ def _validate(c: Config) -> None:
     _validate_scenario(c.scenario)
     _validate_radio(c.radio)
     _validate_power_and_reward(c.uav_power, c.reward)
-    _validate_action(c.action, c.scenario)
+    _validate_action(c.action, c.scenario, c.reward)
 
 
 def _validate_scenario(s: Scenario) -> None:
@@ -448,11 +450,14 @@ def _validate_power_and_reward(u: UavPower, w: Reward) -> None:
         _require(getattr(w, k) >= 0, f"reward.{k}", "must be >= 0", getattr(w, k))
 
 
-def _validate_action(a: Action, s: Scenario) -> None:
+def _validate_action(a: Action, s: Scenario, w: Reward) -> None:
     _require(a.layer in ACTION_LAYERS, "action.layer", f"must be one of {', '.join(map(repr, ACTION_LAYERS))}", a.layer)
     _require(a.beam_frame in BEAM_FRAMES, "action.beam_frame", f"must be one of {', '.join(map(repr, BEAM_FRAMES))}", a.beam_frame)
     _require(isinstance(a.null_energy_at_user, bool), "action.null_energy_at_user", "must be true or false", a.null_energy_at_user)
     _require(a.projection_penalty >= 0, "action.projection_penalty", "must be >= 0", a.projection_penalty)
-    if a.layer == "feasible":
+    if a.layer in ("feasible", "solved"):
         # a radius of 0 asks for q_T == q_d exactly, which floating-point flight cannot guarantee
-        _require(s.arrival_radius > 0, "scenario.arrival_radius", "must be > 0 m with action.layer: feasible (it guarantees arrival within the radius)", s.arrival_radius)
+        _require(s.arrival_radius > 0, "scenario.arrival_radius", f"must be > 0 m with action.layer: {a.layer} (it guarantees arrival within the radius)", s.arrival_radius)
+    if a.layer == "solved":  # the solved beams maximize the objective's energy and rate terms
+        for key in ("w_energy", "w_rate"):
+            _require(getattr(w, key) >= 0, f"reward.{key}", "must be >= 0 with action.layer: solved", getattr(w, key))

@@ -281,7 +281,10 @@ class FeasibleLayer:
     @staticmethod
     def steps_of(config: Config) -> tuple[str, ...]:
         """The projections ``config`` asks for: none under ``action.layer: paper``; under
-        ``feasible`` covert and arrival, and interference when ``action.null_energy_at_user``."""
+        ``feasible`` covert and arrival, and interference when ``action.null_energy_at_user``; under
+        ``solved`` arrival alone (the solved beams are covert and interference-free by construction)."""
+        if config.action.layer == "solved":
+            return ("arrival",)
         if config.action.layer != "feasible":
             return ()
         return tuple(step for step in LAYER_STEPS if step != "interference" or config.action.null_energy_at_user)

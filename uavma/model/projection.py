@@ -84,13 +84,15 @@ class ActionProjection:
     cumsum_matrix: np.ndarray  # (N-1, N) 0/1 with (spacing @ M)[n] = sum_{j<n} spacing[j]
     beam_frame: str = "raw"
     frame_entities: tuple[int, ...] = ()  # channel frame: entity rows (covert user, IoT nodes), at most N
+    precoders: bool = True  # False under action.layer: solved (the beams come from uavma.solve_beams)
 
     @classmethod
     def from_config(cls, config: Config, variant: str = "full") -> "ActionProjection":
         return cls.from_system(SystemModel.from_config(config), variant, config.action.beam_frame)
 
     @classmethod
-    def from_system(cls, system: SystemModel, variant: str = "full", beam_frame: str = "raw") -> "ActionProjection":
+    def from_system(cls, system: SystemModel, variant: str = "full", beam_frame: str = "raw", precoders: bool = True) -> "ActionProjection":
+        """``precoders=False`` (``action.layer: solved``) drops the 4N precoder entries of the action."""
         check_variant(variant)
         n, m = system.num_antennas, system.num_iot
         return cls(
@@ -106,6 +108,7 @@ class ActionProjection:
             beam_frame=beam_frame,
             # the channel frame's directions: the covert user, then IoT nodes 1..N-1 (SystemModel's rows)
             frame_entities=(system.covert_index, *range(m))[:n],
+            precoders=precoders,
         )
 
     @property
@@ -118,15 +121,15 @@ class ActionProjection:
 
     @property
     def dim(self) -> int:
-        """Action dimension D: 2 + 4N + N for ``full`` (27 for the preset)."""
+        """Action dimension D: 2 + 4N + N for ``full`` (27 for the preset); 2 + N without the precoders."""
         n = self.num_antennas
-        return 2 * self.has_velocity + 4 * n + n * self.has_antennas
+        return 2 * self.has_velocity + 4 * n * self.precoders + n * self.has_antennas
 
     def labels(self) -> list[str]:
         """Names of the action dimensions, in order."""
         n = self.num_antennas
         names = ["vx", "vy"] if self.has_velocity else []
-        for part in ("re_w_c", "im_w_c", "re_w_e", "im_w_e"):
+        for part in ("re_w_c", "im_w_c", "re_w_e", "im_w_e") if self.precoders else ():
             names += [f"{part}[{i}]" for i in range(n)]
         if self.has_antennas:
             names += ["span"] + [f"spacing_logit[{i}]" for i in range(n - 1)]
@@ -147,7 +150,10 @@ class ActionProjection:
             i = 2
         else:
             v = xp.zeros((*batch, 2), dtype=y.dtype) + const(xp, self.fixed_velocity, y)  # a fresh array
-        antenna_x = self._antennas(y, i + 4 * n, xp)
+        antenna_x = self._antennas(y, i + 4 * n * self.precoders, xp)
+        if not self.precoders:  # action.layer: solved fills them in
+            zero = xp.zeros((*batch, n), dtype=xp.complex128)
+            return PhysicalAction(velocity=v, w_c=zero, w_e=zero, antenna_x=antenna_x)
 
         block = y[..., i : i + 4 * n]
         if self.beam_frame == "channel":
