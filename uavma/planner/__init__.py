@@ -7,7 +7,7 @@ with gradients through the environment's own physics.
 """
 
 from uavma.planner.optimizer import RestartResult, optimize_restarts
-from uavma.planner.problem import PlannerSettings, PlanProblem, PlanTerms, planning_config, zero_forcing_precoders
+from uavma.planner.problem import PlannerSettings, PlanProblem, PlanTerms, planning_config
 from uavma.planner.run import PLANNER_METHOD, CheckpointMismatch, PlanResult, plan, replay_episode, save_plan
 
 __all__ = [
@@ -20,7 +20,6 @@ __all__ = [
     "save_plan",
     "replay_episode",
     "optimize_restarts",
-    "zero_forcing_precoders",
     "PLANNER_METHOD",
     "CheckpointMismatch",
     "planning_config",

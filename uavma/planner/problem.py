@@ -1,29 +1,27 @@
 """The Planner's problem: objective and constraints of a whole plan as differentiable functions.
 
-Problem (SPEC §2, paper eq. optimization_problem)::
+Problem (SPEC §2, §11; paper eq. optimization_problem)::
 
     maximize   sum_t objective_t            (the reward without shaping, penalties, arrival bonus)
-    s.t.       rho_t <= rho_max             every slot covert (xi* >= 1 - xi; the worst case over
-                                            the Warden's disc when scenario.warden_radius > 0)
-               q_1..q_T inside the area
+    s.t.       q_1..q_T inside the area
                ||q_T - q_d|| <= arrival_radius
-               power, antenna positions, speed   (exact, by the action projection)
+               power, covertness (the worst case over the Warden's disc when
+               scenario.warden_radius > 0)  (exact, by the solved beams)
+               antenna positions, speed      (exact, by the action projection)
 
-Every quantity comes from the functions the environment calls (:mod:`uavma.model.physics`,
-:mod:`uavma.model.projection`, :mod:`uavma.model.reward`) on torch tensors in float64: no second
-copy of any formula.
+The decision variables ``z`` (T, D) are the velocities and antenna positions only: ``y = tanh(z)``
+is the action of ``action.layer: solved`` (D = 2 + N; FAP 2, FT N), mapped by the environment's
+own :class:`~uavma.model.projection.ActionProjection`.  The precoders of every slot are
+:class:`~uavma.model.beams.BeamSolver`'s at that slot's way-point and antennas, so every plan the
+Planner considers is slot-optimal in its beams, and covert by construction.
 
-Parameterization (:meth:`PlanProblem.actions`): the decision variables ``z`` (T, D+2) give
-normalized actions ``y`` in the environment's box, which the environment's
-:class:`~uavma.model.projection.ActionProjection` maps to the physical plan, with ``q_{t+1} = q_t + v_t
-delta`` from the start.  Velocity and antenna entries are ``y = tanh(z)``.  The precoders are
-written in the frame of the current channels: ``w_c = P_w r_c + k_c (r_c - P_w r_c)`` with ``P_w``
-the projector onto the complement of the Warden's channel, and ``w_e`` likewise with the covert
-user's channel, ``r = tanh(z)`` and the leak ``k = tanh(z)`` (the last two columns of ``z``).
-Every precoder is reachable (``k = 1`` gives ``w = r``), but a null at the Warden (or at the covert
-user) is ``k = 0`` and *stays* a null while the trajectory and the antennas move.  In raw
-coordinates a 5 cm shift of the trajectory breaks those nulls and costs half the objective, which
-traps any gradient method at its starting trajectory (docs/planner.md).
+The gradient of a slot's optimal value with respect to the way-point and the antennas is, by the
+envelope theorem (Danskin's theorem with constraints that move), the partial gradient of the
+slot's Lagrangian at the optimal beams and multipliers: the objective with the beams held fixed,
+minus the covert multiplier times the Warden's ratio, minus the interference multiplier times
+``h_c^H w_e`` (docs/planner.md).  Every quantity comes from the functions the environment calls
+(:mod:`uavma.model.physics`, :mod:`uavma.model.projection`, :mod:`uavma.model.reward`) on torch
+tensors in float64: no second copy of any formula.
 """
 
 from __future__ import annotations
@@ -36,33 +34,31 @@ from typing import Any, NamedTuple
 import numpy as np
 import torch
 
+from uavma.model.beams import BeamSolver
 from uavma.model.config import Action, Config
-from uavma.model.physics import SystemModel, channels, max_covert_ratio, slot_metrics
+from uavma.model.physics import SystemModel, channels, slot_metrics
 from uavma.model.projection import ActionProjection, check_variant
 from uavma.model.reward import RewardModel
 
-__all__ = ["PlannerSettings", "PlanProblem", "PlanTerms", "planning_config", "zero_forcing_precoders", "augmented_lagrangian"]
+__all__ = ["PlannerSettings", "PlanProblem", "PlanTerms", "planning_config", "augmented_lagrangian"]
 
 
 @dataclass(frozen=True)
 class PlannerSettings:
     """Hyperparameters of the augmented-Lagrangian planner (the same for every scenario)."""
 
-    iterations: int = 2000  # L-BFGS iterations (one objective+gradient evaluation each) per restart
-    inner_steps: int = 500  # L-BFGS iterations between multiplier updates
+    iterations: int = 500  # L-BFGS iterations (one objective+gradient evaluation each) per restart
+    inner_steps: int = 250  # L-BFGS iterations between multiplier updates
     batch: int = 4  # restarts optimized together as one batched problem (its cost grows with them)
     history: int = 100  # L-BFGS memory
     penalty_init: float = 10.0  # mu of the first outer iteration
     penalty_growth: float = 4.0  # mu *= growth when the violation did not shrink enough
     penalty_max: float = 1e6
     shrink: float = 0.25  # required decrease of the max violation per outer iteration
-    covert_margin: float = 1e-3  # plan for rho <= (1 - margin) rho_max
     area_margin_m: float = 0.01  # plan for way-points this far inside the area
     arrival_margin: float = 0.01  # plan for ||q_T - q_d|| <= (1 - margin) arrival_radius
     tolerance: float = 1e-6  # a scaled violation below this counts as satisfied (inside every margin)
     init_scale: float = 0.5  # std of the random antenna logits of random restarts
-    covert_share: float = 0.1  # share of p_max in w_c at the start
-    covert_leak: float = 1e-3  # leak of w_c towards the Warden at the start
 
     def __post_init__(self) -> None:
         for name in ("iterations", "inner_steps", "history", "batch"):
@@ -82,11 +78,13 @@ class PlanTerms(NamedTuple):
 
 
 class PlanProblem:
-    """Objective and constraints of a whole plan as differentiable functions of ``z`` (T, D+2).
+    """Objective and constraints of a whole plan as differentiable functions of ``z`` (T, D).
 
-    Every quantity is computed by :func:`uavma.model.physics.slot_metrics`, the
-    :class:`~uavma.model.projection.ActionProjection` of ``variant`` and
-    :meth:`uavma.model.reward.RewardModel.objective` on torch tensors (float64).
+    The precoders are solved per slot (:class:`~uavma.model.beams.BeamSolver`, NumPy, no
+    gradient); the objective carries the envelope-theorem gradient of the slots' optimal values
+    (module docstring).  Every other quantity is computed by :func:`uavma.model.physics.slot_metrics`,
+    the :class:`~uavma.model.projection.ActionProjection` of ``variant`` under ``action.layer:
+    solved`` and :meth:`uavma.model.reward.RewardModel.objective` on torch tensors (float64).
     """
 
     def __init__(self, config: Config, variant: str = "full", settings: PlannerSettings | None = None) -> None:
@@ -95,14 +93,13 @@ class PlanProblem:
         self.variant = variant
         self.settings = settings or PlannerSettings()
         self.system = SystemModel.from_config(config)
-        self.projection = ActionProjection.from_system(self.system, variant)
+        self.projection = ActionProjection.from_system(self.system, variant, precoders=False)
         self.reward_model = RewardModel.from_system(self.system, config.reward)
+        # a finer search than the environments': the envelope gradient is as exact as the multipliers
+        self.beams = BeamSolver.from_system(self.system, config.reward, step=1e-4)
         s = config.scenario
         self.slots = s.slots
-        self.action_dim = self.projection.dim
-        self.dim = self.action_dim + 2  # plus the two leak logits
-        self._w0 = 2 if self.projection.has_velocity else 0  # first precoder column of y
-        self.rho_target = max_covert_ratio(config.radio.covertness) * (1.0 - self.settings.covert_margin)
+        self.action_dim = self.dim = self.projection.dim
         self._destination = torch.tensor(s.destination, dtype=torch.float64)
         x0, x1, y0, y1 = s.area
         m = self.settings.area_margin_m
@@ -116,38 +113,42 @@ class PlanProblem:
 
     # -- the map z -> plan ----------------------------------------------------------------------
     def actions(self, z: torch.Tensor) -> torch.Tensor:
-        """Normalized actions ``y`` (..., T, D) in the environment's box (what a policy would output);
-        ``z`` may carry leading batch axes (restarts optimized together)."""
-        n, i = self.projection.num_antennas, self._w0
-        y = torch.tanh(z[..., : self.action_dim])
-        leak = torch.tanh(z[..., self.action_dim :])
-        # velocity and antennas first (the precoder entries of y do not affect them)
-        act = self.projection(y)
-        h = channels(self.system, self.system.waypoints(act.velocity)[..., :-1, :], act.antenna_x)
-        r_c = y[..., i : i + n] + 1j * y[..., i + n : i + 2 * n]
-        r_e = y[..., i + 2 * n : i + 3 * n] + 1j * y[..., i + 3 * n : i + 4 * n]
-        w_c = _null_steer(r_c, h[..., self.system.warden_index, :], leak[..., 0:1])
-        w_e = _null_steer(r_e, h[..., self.system.covert_index, :], leak[..., 1:2])
-        block = torch.cat([w_c.real, w_c.imag, w_e.real, w_e.imag], dim=-1)
-        # back into the box: a common positive factor changes nothing once the projection rescales
-        # to full power, and max|entry| > 1 implies that it does
-        block = block / torch.clamp(block.abs().amax(dim=-1, keepdim=True), min=1.0)
-        return torch.cat([y[..., :i], block, y[..., i + 4 * n :]], dim=-1)
+        """Normalized actions ``y`` (..., T, D) of ``action.layer: solved`` (what a policy would
+        output); ``z`` may carry leading batch axes (restarts optimized together)."""
+        return torch.tanh(z)
+
+    def plan(self, y: np.ndarray) -> Any:
+        """The physical plan (a :class:`~uavma.model.projection.PhysicalAction` of (..., T, ...)
+        arrays) of the actions ``y``, with the solved beams (NumPy)."""
+        act = self.projection(np.asarray(y, dtype=np.float64), xp=np)
+        xy = self.system.waypoints(act.velocity, xp=np)[..., :-1, :]
+        beams = self.beams(self.system, xy, act.antenna_x)
+        return act._replace(w_c=beams.w_c, w_e=beams.w_e)
 
     def terms(self, z: torch.Tensor) -> PlanTerms:
         """Objective, scaled constraints ``g <= 0`` and the actions of ``z``.
 
-        ``g`` stacks, in this order: T covertness terms ``log1p(rho_t / rho_target) - log 2``,
-        4T area terms (way-points 1..T, distance past each edge over the side) when the UAV moves,
-        and one arrival term ``(||q_T - q_d|| - r) / max(r, 1 m)``.
+        ``g`` stacks 4T area terms (way-points 1..T, distance past each edge over the side) when
+        the UAV moves, and one arrival term ``(||q_T - q_d|| - r) / max(r, 1 m)``.
         """
         y = self.actions(z)
         batch = y.shape[:-2]
         act = self.projection(y)
         xy = self.system.waypoints(act.velocity)
-        slot = slot_metrics(self.system, xy[..., :-1, :], act.antenna_x, act.w_c, act.w_e, act.velocity)
-        objective = self.reward_model.objective(slot.harvested_energy.sum(-1), slot.covert_rate, slot.propulsion_energy).sum(-1)
-        parts = [torch.log1p(slot.warden_ratio / self.rho_target) - math.log(2.0)]
+        here = xy[..., :-1, :]
+        with torch.no_grad():
+            beams = self.beams(self.system, here.detach().numpy(), act.antenna_x.detach().numpy())
+        w_c, w_e = torch.from_numpy(beams.w_c), torch.from_numpy(beams.w_e)
+        slot = slot_metrics(self.system, here, act.antenna_x, w_c, w_e, act.velocity)
+        objective = self.reward_model.objective(slot.harvested_energy.sum(-1), slot.covert_rate, slot.propulsion_energy)
+        # the envelope theorem: the slot's Lagrangian at the solved beams and their multipliers; the
+        # multipliers' terms are zero at the current point (active constraints), only their gradients count
+        h_c = channels(self.system, here, act.antenna_x)[..., self.system.covert_index, :]
+        leak = (h_c.conj() * w_e).sum(-1)
+        xi = torch.from_numpy(beams.interference_price)
+        moved = torch.from_numpy(beams.warden_price) * (slot.warden_ratio - slot.warden_ratio.detach()) + 2.0 * (xi.conj() * (leak - leak.detach())).real
+        objective = (objective - moved).sum(-1)
+        parts = []
         if self.projection.has_velocity:
             q = xy[..., 1:, :]
             parts.append(((self._lo - q) / self._side).reshape(*batch, -1))
@@ -168,9 +169,7 @@ class PlanProblem:
         """The starting ``z`` of restart ``restart`` (seeded by ``(seed, restart)``).
 
         Restart 0 flies the straight line with the antennas spread evenly; restart k > 0 a random
-        via-point detour with random antenna logits.  The precoders of every restart start as the
-        zero-forcing design of :func:`zero_forcing_precoders` on that trajectory, with leaks
-        ``covert_leak`` (w_c) and 0 (w_e).
+        via-point detour with random antenna logits.
         """
         s, n, st = self.config.scenario, self.projection.num_antennas, self.settings
         rng = np.random.default_rng([seed, restart])
@@ -179,28 +178,20 @@ class PlanProblem:
         else:
             velocity = _polyline_velocity(s, [s.start, _via_point(s, rng), s.destination])
         y = np.zeros((self.slots, self.dim))
-        i = self._w0
+        i = 2 if self.projection.has_velocity else 0
         if self.projection.has_velocity:
             y[:, 0:2] = velocity / s.max_speed
         if self.projection.has_antennas and restart > 0:
-            y[:, i + 4 * n : self.action_dim] = np.tanh(st.init_scale * rng.standard_normal((self.slots, n)))
-        act = self.projection(y[:, : self.action_dim], xp=np)  # this start's velocity and antennas
-        xy_all = self.system.waypoints(act.velocity, xp=np)
-        w_c, w_e = zero_forcing_precoders(self.system, xy_all[:-1], act.antenna_x, st.covert_share)
-        y[:, i : i + 4 * n] = np.concatenate([w_c.real, w_c.imag, w_e.real, w_e.imag], axis=1) / math.sqrt(self.system.max_power_w)
-        # a small leak of w_c towards the Warden: with leak exactly 0 and the covert user's channel
-        # along the Warden's, w_c = 0 would be a stationary point that no gradient method leaves
-        y[:, self.action_dim] = st.covert_leak
-        z = np.arctanh(np.clip(y, -0.999, 0.999))
-        return torch.tensor(z, dtype=torch.float64)
+            y[:, i:] = np.tanh(st.init_scale * rng.standard_normal((self.slots, n)))
+        return torch.tensor(np.arctanh(np.clip(y, -0.999, 0.999)), dtype=torch.float64)
 
 
 def planning_config(config: Config) -> Config:
-    """``config`` with the default ``action`` section: the Planner searches the physical plan itself
-    (its own parameterization, constraints by the augmented Lagrangian), so how a policy's action is
-    read (``action.beam_frame``) or corrected (``action.layer``) does not apply to it, and its plan
-    is replayed under the paper's projection, where it is executed exactly."""
-    return dataclasses.replace(config, action=Action())
+    """``config`` with ``action.layer: solved`` and the other action keys at their defaults: the
+    Planner's actions are the velocities and antennas of the solved layer, under which its plan is
+    replayed exactly (the layer's arrival projection is the identity on a plan that arrives with
+    the Planner's margin); how a policy's precoders are read or corrected does not apply to it."""
+    return dataclasses.replace(config, action=Action(layer="solved"))
 
 
 def augmented_lagrangian(t: PlanTerms, multipliers: torch.Tensor, penalty: float | torch.Tensor) -> torch.Tensor:
@@ -208,43 +199,6 @@ def augmented_lagrangian(t: PlanTerms, multipliers: torch.Tensor, penalty: float
     mu = penalty[..., None] if isinstance(penalty, torch.Tensor) and penalty.ndim else penalty  # one penalty per row of a batch
     shifted = torch.clamp(multipliers + mu * t.constraints, min=0.0)
     return -t.objective + (shifted**2 - multipliers**2).sum(-1) / (2.0 * penalty)
-
-
-def _null_steer(r: torch.Tensor, h: torch.Tensor, leak: torch.Tensor) -> torch.Tensor:
-    """``r`` with its component along ``h`` scaled by ``leak``: ``r - (1 - leak) h (h^H r) / |h|^2``."""
-    along = (h.conj() * r).sum(-1, keepdim=True) / (h.conj() * h).real.sum(-1, keepdim=True)
-    return r - (1.0 - leak) * along * h
-
-
-def zero_forcing_precoders(system: SystemModel, uav_xy: np.ndarray, antenna_x: np.ndarray, covert_share: float) -> tuple[np.ndarray, np.ndarray]:
-    """A textbook starting design (T, N) each, at full power ``p_max``: ``w_c`` is the covert
-    user's channel without its component along the Warden's channel (rho = 0, covert), with
-    ``covert_share`` of the power; ``w_e`` carries the rest along the strongest eigenvector of
-    ``sum_m h_m h_m^H`` restricted to the complement of the covert user's channel (most energy to
-    the nodes, no interference at the covert user).  With one antenna there is no null space and
-    ``w_c`` is the plain matched filter."""
-    h = np.asarray(channels(system, uav_xy, antenna_x, xp=np))  # (T, E, N)
-    n = h.shape[-1]
-    h_c, h_w = h[:, system.covert_index], h[:, system.warden_index]
-
-    def complement(v: np.ndarray) -> np.ndarray:  # I - v v^H / |v|^2, (T, N, N)
-        return np.eye(n) - v[:, :, None] * v.conj()[:, None, :] / np.sum(np.abs(v) ** 2, axis=-1)[:, None, None]
-
-    # |h^H w| is largest for w along h; project out the direction that must not hear the signal
-    w_c = np.einsum("tij,tj->ti", complement(h_w), h_c)
-    weak = np.linalg.norm(w_c, axis=-1) <= 1e-9 * np.linalg.norm(h_c, axis=-1)
-    w_c[weak] = h_c[weak]
-    nodes = h[:, : system.num_iot]
-    gram = np.einsum("tmi,tmj->tij", nodes, nodes.conj())  # sum_m h_m h_m^H
-    p_c = complement(h_c) if n > 1 else np.ones((len(h), 1, 1))
-    _, vectors = np.linalg.eigh(p_c @ gram @ p_c)
-    w_e = vectors[:, :, -1]
-    p = system.max_power_w
-    return _unit(w_c) * math.sqrt(covert_share * p), _unit(w_e) * math.sqrt((1.0 - covert_share) * p)
-
-
-def _unit(v: np.ndarray) -> np.ndarray:
-    return v / np.linalg.norm(v, axis=-1, keepdims=True)
 
 
 def _via_point(s: Any, rng: np.random.Generator) -> tuple[float, float]:

@@ -151,7 +151,7 @@ def _finish(problem: PlanProblem, results: list[RestartResult], seed: int, threa
     config, variant = problem.config, problem.variant
     checked = []
     for r in results:
-        act = problem.projection(r.actions, xp=np)
+        act = problem.plan(r.actions)  # with the solved beams
         pm = evaluate_plan(config, act.velocity, act.w_c, act.w_e, act.antenna_x)
         checked.append(_Checked(r, act, pm, plan_objective(config, pm)))
     best = max(checked, key=_Checked.rank)
