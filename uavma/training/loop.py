@@ -14,6 +14,11 @@ was taken: with the same thread count on the same machine, it produces the same 
 uninterrupted run (tested); the episodes after the checkpoint that an interruption cut off are
 run again.  ``wall_s`` is the exception: it counts training time, not the lost time.
 
+Every ``eval_every`` episodes (the checkpoint cadence by default) the deterministic policy plays
+one episode, on an environment of its own reset with a fixed seed, with one torch thread (as the
+final evaluation does); its metrics go to ``evaluations.csv`` (:data:`EVAL_COLUMNS`).  It draws
+from none of the training's generators, so the training is the same with or without it.
+
 Seeding: one ``seed`` fixes the networks, the agent's sampling, the buffer's sampling, the warm-up
 actions and the environment (reset with a seed derived from ``(seed, episode)`` every episode, so
 no environment RNG state has to be saved).
@@ -42,10 +47,15 @@ from uavma.training._malloc import keep_freed_memory
 from uavma.training.logger import LOOP_COLUMNS, EpisodeLogger
 from uavma.training.rundir import CHECKPOINT_FORMAT, POLICY_FORMAT, RunDir, RunError, run_status
 
-__all__ = ["train", "make_training_env", "DEFAULT_EPISODES", "DEFAULT_CHECKPOINT_EVERY"]
+__all__ = ["train", "make_training_env", "DEFAULT_EPISODES", "DEFAULT_CHECKPOINT_EVERY", "EVAL_COLUMNS", "EVAL_SEED"]
 
 DEFAULT_EPISODES = 1000
 DEFAULT_CHECKPOINT_EVERY = 25
+#: Columns of ``evaluations.csv``: training episodes done, training wall time, then the
+#: deterministic policy's episode (``objective`` is :func:`uavma.model.metrics.plan_objective`).
+EVAL_COLUMNS = ("episode", "wall_s", "objective", "reward", "harvested_energy_J", "covert_sum_rate", "propulsion_energy_J", "covert_violations", "reached")
+#: The reset seed of every periodic evaluation episode (fixes its layout when layouts are random).
+EVAL_SEED = 12345
 
 
 def make_training_env(env_id: str = uavma.ENV_ID, config: Config | None = None, variant: str = "full") -> Any:
@@ -181,6 +191,9 @@ class _Run:
         self.rows: list[list[Any]] = []  # the CSV rows so far (the logger appends to this list)
         self.episodes_done, self.steps, self.updates, self.wall_offset = 0, 0, 0, 0.0
         self.obs_dim = obs_dim
+        # the periodic deterministic evaluation: CovertWPT runs of learning agents
+        self.eval_env = make_training_env(env_id, config, variant) if env_id == uavma.ENV_ID and self.agent.learns else None
+        self.evaluations: list[list[Any]] = []
 
     def restore(self) -> None:
         """Continue from ``checkpoints/last.pt`` (networks, optimizers, buffer, generators, rows)."""
@@ -192,6 +205,7 @@ class _Run:
             self.buffer.load_state_dict(ckpt["buffer"])
         self.rng.bit_generator.state = json.loads(ckpt["rng"])
         self.rows = json.loads(ckpt["rows"])
+        self.evaluations = json.loads(ckpt.get("evaluations", "[]"))  # absent in checkpoints of earlier versions
         self.episodes_done, self.steps, self.updates, self.wall_offset = ckpt["episodes_done"], ckpt["steps"], ckpt["updates"], ckpt["wall_s"]
 
     def save(self, wall: float, meta: dict[str, Any]) -> None:
@@ -208,6 +222,7 @@ class _Run:
             "buffer": self.buffer.state_dict() if self.buffer is not None else None,
             "rng": _json_state(self.rng),
             "rows": json.dumps(self.rows),
+            "evaluations": json.dumps(self.evaluations),
         })
         meta.update(episodes_done=self.episodes_done, steps=self.steps, wall_s=wall, updated=_now())
         self.run.write_meta(meta)
@@ -236,6 +251,18 @@ class _Run:
         row.update(episode=self.episodes_done, steps=self.steps, updates=self.updates, episode_steps=episode_steps)
         return row
 
+    def evaluate(self, wall: float) -> None:
+        """The deterministic policy's episode now, appended to ``evaluations.csv`` (rewritten atomically)."""
+        from uavma._io import atomic_write_text
+        from uavma.rollout import run_episode
+
+        with torch_threads(1):
+            episode = run_episode(self.eval_env, self.agent.policy(), seed=EVAL_SEED)
+        m = episode.metrics
+        self.evaluations.append([self.episodes_done, wall, episode.objective, *(float(m[k]) for k in EVAL_COLUMNS[3:])])
+        lines = [",".join(EVAL_COLUMNS)] + [",".join(repr(float(v)) if isinstance(v, float) else str(v) for v in row) for row in self.evaluations]
+        atomic_write_text(self.run.evaluations, "\n".join(lines) + "\n")
+
     def save_policy(self) -> None:
         actor = self.agent.actor_module()
         self.run.save(self.run.policy, {
@@ -249,7 +276,8 @@ class _Run:
 
 
 def _run(algo: str, run: RunDir, meta: dict[str, Any] | None, *, variant: str, episodes: int, seed: int, config: Config,
-         env_id: str, threads: int, progress: bool, hp: Any, checkpoint_every: int) -> Path:
+         env_id: str, threads: int, progress: bool, hp: Any, checkpoint_every: int, eval_every: int | None = None) -> Path:
+    eval_every = eval_every or checkpoint_every
     state = _Run(algo, run, variant=variant, seed=seed, config=config, env_id=env_id, hp=hp)
     if meta is not None and run.checkpoint.exists():
         state.restore()
@@ -286,11 +314,15 @@ def _run(algo: str, run: RunDir, meta: dict[str, Any] | None, *, variant: str, e
             row["wall_s"] = wall
             state.episodes_done += 1
             logger.log(row)
+            if state.eval_env is not None and (state.episodes_done % eval_every == 0 or state.episodes_done == episodes):
+                state.evaluate(wall)
             if state.episodes_done % checkpoint_every == 0 or state.episodes_done == episodes:
                 state.save(wall, meta)
     finally:
         logger.close()
         state.env.close()
+        if state.eval_env is not None:
+            state.eval_env.close()
     state.save_policy()
     meta.update(status="finished", updated=_now())
     run.write_meta(meta)

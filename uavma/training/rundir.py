@@ -6,6 +6,8 @@ Layout::
     DIR/run.json              algo, variant, env_id, seed, episodes (requested), episodes_done,
                               hyperparameters, threads, status "running"/"finished", wall_s, ...
     DIR/progress.csv          one row per finished episode (columns: uavma.training.logger)
+    DIR/evaluations.csv       the deterministic policy's episode every ``eval_every`` episodes
+                              (uavma.training.loop.EVAL_COLUMNS; CovertWPT runs of learning agents)
     DIR/checkpoints/last.pt   everything needed to continue (written atomically)
     DIR/policy.pt             the final actor (written when the run finishes)
 
@@ -38,6 +40,7 @@ class RunDir:
         self.config = self.path / "config.yaml"
         self.meta = self.path / "run.json"
         self.progress = self.path / "progress.csv"
+        self.evaluations = self.path / "evaluations.csv"
         self.checkpoint = self.path / "checkpoints" / "last.pt"
         self.policy = self.path / "policy.pt"
 
