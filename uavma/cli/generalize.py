@@ -26,7 +26,7 @@ __all__ = ["COMMANDS"]
 def generalize(mode: str, seeds: int | None, episodes: int | None, layouts: int | None, planner_restarts: int | None, jobs: int | None,
                backend: str, address: str | None, config_path: Path | None, overrides: tuple[str, ...], out: Path) -> None:
     """Train MoE-SAC, SAC and FT on random layouts (and MoE-SAC on the config's own layout), all under
-    the feasible action layer; evaluate every final policy, FT and Random on the held-out layouts
+    the solved action layer (or feasible, with --set action.layer=feasible); evaluate every final policy, FT and Random on the held-out layouts
     against the Planner run on each; write layouts.csv, summary.{csv,md}, report.md and figures."""
     from uavma.experiments.generalize import generalize as run
 

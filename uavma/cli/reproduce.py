@@ -18,7 +18,7 @@ __all__ = ["COMMANDS"]
 @click.option("--episodes", type=click.IntRange(min=1), default=None, help="Training episodes per run (default: 150 quick, 1000 full).")
 @click.option("--jobs", type=click.IntRange(min=1), default=None, help="Parallel training processes (default: one per core; torch threads are split between them).")
 @click.option("--methods", default=None, help="Comma-separated subset, e.g. MoE-SAC,SAC,Random (default: all).")
-@click.option("--layers", default="paper,feasible", show_default=True, help="Action layers (action.layer) to train and evaluate every method under.")
+@click.option("--layers", default="paper,solved", show_default=True, help="Action layers (action.layer: paper, feasible, solved) to train and evaluate every method under.")
 @with_backend
 @config_option
 @set_option

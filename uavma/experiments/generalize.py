@@ -1,6 +1,7 @@
 """``uavma generalize``: one policy for any mission, measured on layouts it has never seen.
 
-Trains, under the feasible action layer, MoE-SAC, SAC and FT on randomized layouts
+Trains, under the solved action layer (``action.layer: solved``, SPEC §11; the config's own layer
+when it sets ``feasible``), MoE-SAC, SAC and FT on randomized layouts
 (``scenario.randomize_layout: true``) and MoE-SAC on the config's own layout only ("preset"), then
 evaluates every final deterministic policy on the held-out layouts (:func:`uavma.model.layout.heldout_layouts`)
 against the Planner run on each of them, and the Random baseline.
@@ -77,10 +78,16 @@ POLICIES: tuple[Policy, ...] = (
 RANDOM_EPISODES = 5
 
 
+def layer_of(config: Config) -> str:
+    """The action layer of the benchmark: ``solved`` unless the config asks for ``feasible`` (the
+    paper's layer never arrives on a new layout, so it is not offered here)."""
+    return "feasible" if config.action.layer == "feasible" else "solved"
+
+
 def _configs(config: Config) -> tuple[Config, Config]:
-    """(randomized, preset) training configs: the feasible layer, with and without random layouts."""
-    feasible = config.with_overrides({"action.layer": "feasible"})
-    return feasible.with_overrides({"scenario.randomize_layout": True}), feasible.with_overrides({"scenario.randomize_layout": False})
+    """(randomized, preset) training configs: the benchmark's layer, with and without random layouts."""
+    layered = config.with_overrides({"action.layer": layer_of(config)})
+    return layered.with_overrides({"scenario.randomize_layout": True}), layered.with_overrides({"scenario.randomize_layout": False})
 
 
 def _jobs(out: Path, budget: GeneralizeBudget, config: Config) -> list[Any]:
@@ -100,13 +107,16 @@ def _jobs(out: Path, budget: GeneralizeBudget, config: Config) -> list[Any]:
     return jobs
 
 
-def _decision_ms(policy: Any, observations: list[np.ndarray], repeats: int = 3) -> float:
-    """Wall time (ms) the policy takes to decide a whole mission (one call per slot), best of ``repeats``."""
+def _decision_ms(policy: Any, observations: list[np.ndarray], beams: Any = None, repeats: int = 3) -> float:
+    """Wall time (ms) the policy takes to decide a whole mission (one call per slot, and under
+    ``action.layer: solved`` one beam solve per slot, ``beams(t)``), best of ``repeats``."""
     best = math.inf
     for _ in range(repeats):
         t0 = time.perf_counter()
-        for obs in observations:
+        for t, obs in enumerate(observations):
             policy(obs)
+            if beams is not None:
+                beams(t)
         best = min(best, time.perf_counter() - t0)
     return 1e3 * best
 
@@ -150,7 +160,11 @@ def _evaluate(out: Path, budget: GeneralizeBudget, config: Config, progress: boo
                             observations: list[np.ndarray] = []
                             recording = lambda obs: (observations.append(obs), act(obs))[1]  # noqa: E731
                             episode = run_episode(env, recording, options=options)
-                            decision = _decision_ms(act, observations)
+                            solve = None
+                            if env.model.beams is not None:  # the mission's own beam solves, one slot at a time
+                                xy, x = episode.trajectory[:-1, :2], episode.antenna_x
+                                solve = lambda t, system=env.system: env.model.beams(system, xy[t], x[t])  # noqa: E731
+                            decision = _decision_ms(act, observations, solve)
                             mean = {**episode.metrics, "objective": episode.objective}
                         extra = {"policy": policy.name, "seed": seed, "layout": i, "layout_set": HELDOUT_NAME, "layout_positions": layout.to_dict(),
                                  "decision_ms": decision, **mean}
@@ -257,7 +271,8 @@ def _targets(summary: list[dict[str, Any]], layouts: int) -> list[tuple[str, boo
     if moe is None:
         return []
     checks = [
-        ("MoE-SAC (random layouts) averages ≥ 0.8 × the Planner's objective per layout", moe["fraction_of_planner_mean"] >= 0.8, f"{moe['fraction_of_planner_mean']:.3f}"),
+        ("MoE-SAC (random layouts) averages ≥ 0.9 × the Planner's objective per layout", moe["fraction_of_planner_mean"] >= 0.9, f"{moe['fraction_of_planner_mean']:.3f}"),
+        ("… and ≥ 0.7 × on its worst layout", moe["fraction_of_planner_min"] >= 0.7, f"{moe['fraction_of_planner_min']:.3f}"),
         ("… with 0 covert violations", moe["covert_violations_total"] == 0, f"{moe['covert_violations_total']:.0f}"),
         (f"… and {layouts}/{layouts} arrivals (per seed)", moe["arrivals"] == moe["missions"], f"{moe['arrivals']}/{moe['missions']}"),
     ]
@@ -266,7 +281,7 @@ def _targets(summary: list[dict[str, Any]], layouts: int) -> list[tuple[str, boo
             checks.append((f"… and beats {other} on average", moe["objective_mean"] > by[other]["objective_mean"], f"{moe['objective_mean']:.3g} vs {by[other]['objective_mean']:.3g}"))
     if "Planner" in by:
         speedup = by["Planner"]["decision_ms_mean"] / moe["decision_ms_mean"]
-        checks.append(("Decision time for a whole mission ≤ 20 ms on one core", moe["decision_ms_mean"] <= 20.0, f"{moe['decision_ms_mean']:.3g} ms"))
+        checks.append(("Decision time for a whole mission ≤ 20 ms on one core (beam solves included)", moe["decision_ms_mean"] <= 20.0, f"{moe['decision_ms_mean']:.3g} ms"))
         checks.append(("… ≥ 10⁴ × faster than the Planner", speedup >= 1e4, f"{speedup:.3g} ×"))
     return checks
 
@@ -284,7 +299,7 @@ def write_outputs(out: Path, config: Config, budget: GeneralizeBudget, record: d
     lines = [
         "# Generalization report",
         "",
-        f"Mode `--{budget.mode}`: {budget.seeds} seed(s) × {budget.episodes} training episodes per policy under the feasible action layer; "
+        f"Mode `--{budget.mode}`: {budget.seeds} seed(s) × {budget.episodes} training episodes per policy under the `{layer_of(config)}` action layer; "
         f"{budget.layouts} held-out layouts (`{HELDOUT_NAME}`, never drawn in training); the Planner with "
         f"{budget.planner_restarts or 'its default'} restart(s) per layout. All SAC variants with the SPEC §7 defaults.",
         f"Machine: {record.get('machine', '?')}; measured wall time {sessions_wall_time(record)}.",
@@ -352,7 +367,7 @@ def generalize(
         if value < 1:
             raise ConfigError(f"{key}: must be >= 1, got {value}")
     config = config or Config()
-    _configs(config)  # the feasible layer must be valid for this config (e.g. arrival_radius > 0)
+    _configs(config)  # the layer must be valid for this config (e.g. arrival_radius > 0)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     record: dict[str, Any] = {"budget": budget.__dict__, "config": config.to_dict(), "layout_set": HELDOUT_NAME}

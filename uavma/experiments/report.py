@@ -193,6 +193,7 @@ def check_claims(rows: list[dict[str, Any]], groups: dict[str, list[RunRecord]])
 _LAYER_TEXT = {
     "paper": "the paper's action projection and penalties (SPEC §6)",
     "feasible": "the feasible action layer after the paper's projection: covert, interference and arrival projections (SPEC §10, docs/action-layer.md)",
+    "solved": "the agent chooses the velocity and the antennas (arrival projection of `feasible`); each slot's precoders are solved, `uavma.solve_beams` (SPEC §11, docs/beams.md)",
 }
 
 
@@ -239,7 +240,7 @@ def _report(config: Config, record: dict[str, Any], rows: list[dict[str, Any]], 
         "Action layers (`action.layer`), each method trained and evaluated under each:",
         "",
         *[f"- `{layer}`: {_LAYER_TEXT.get(layer, layer)}." for layer in claims],
-        f"- `{PLANNER_LAYER}`: the Planner optimizes the physical plan itself (the same for every layer).",
+        f"- `{PLANNER_LAYER}`: the Planner optimizes the velocities and antennas of the whole mission itself, with solved beams (the same for every layer).",
         "",
         "Metrics of the table and the bar chart are those of each run's **final deterministic policy** "
         "(one episode; Random: the mean of 20 random episodes), mean ± std over seeds. Training curves are per training episode.",

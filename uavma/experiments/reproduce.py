@@ -5,7 +5,7 @@ Layout of the output folder::
     DIR/reproduce.json            budget, config, timings
     DIR/config.yaml               the scenario every run used
     DIR/runs/<layer>/<method>/seed<k>/  one training run each (see uavma.training) under action
-                                        layer <layer> (paper, feasible), with eval/ holding the final
+                                        layer <layer> (paper, feasible, solved), with eval/ holding the final
                                         deterministic policy's episode (metrics, plan, trajectory)
     DIR/runs/planner/seed<k>/           the model-based planner's plan (plan.npz, metrics.json,
                                         trajectory.csv); it does not depend on the layer
@@ -30,10 +30,12 @@ from uavma.model.config import ACTION_LAYERS, Config
 from uavma.experiments.jobs import Job, SessionClock, available_cores, execute, threads_per_job
 from uavma.experiments.methods import METHODS, method_by_name
 
-__all__ = ["Budget", "QUICK", "FULL", "reproduction_jobs", "reproduce", "LAYERS"]
+__all__ = ["Budget", "QUICK", "FULL", "reproduction_jobs", "reproduce", "LAYERS", "DEFAULT_LAYERS"]
 
-#: The action layers a reproduction trains and evaluates every DRL method (and Random) under.
+#: The action layers a reproduction can train and evaluate every DRL method (and Random) under.
 LAYERS = ACTION_LAYERS
+#: The default: the paper's design beside the best one (SPEC §11).
+DEFAULT_LAYERS = ("paper", "solved")
 
 
 @dataclass(frozen=True)
@@ -49,7 +51,7 @@ QUICK = Budget("quick", seeds=1, episodes=150, planner_restarts=2)
 FULL = Budget("full", seeds=3, episodes=1000, planner_restarts=None)
 
 
-def reproduction_jobs(out_dir: Path, budget: Budget, config: Config, methods: tuple[str, ...] | None = None, layers: tuple[str, ...] = LAYERS) -> list[Job]:
+def reproduction_jobs(out_dir: Path, budget: Budget, config: Config, methods: tuple[str, ...] | None = None, layers: tuple[str, ...] = DEFAULT_LAYERS) -> list[Job]:
     """One job per method, layer and seed, in ``out_dir/runs/<layer>/<method>/seed<k>`` (the
     Planner once per seed, in ``out_dir/runs/planner/seed<k>``)."""
     names = methods or tuple(m.name for m in METHODS)
@@ -87,7 +89,7 @@ def reproduce(
     planner_restarts: int | None = -1,
     planner_iterations: int | None = None,
     progress: bool = True,
-    layers: tuple[str, ...] = LAYERS,
+    layers: tuple[str, ...] = DEFAULT_LAYERS,
     backend: str = "local",
     address: str | None = None,
 ) -> Path:
