@@ -50,6 +50,10 @@ def main(argv: list[str] | None = None) -> int:
     except click.exceptions.Abort:
         click.echo("uavma: interrupted", err=True)
         return 130
+    except OSError as exc:  # e.g. a write that failed (no space left): the files written before it stay intact
+        where = f"{exc.filename}: " if exc.filename else ""
+        click.echo(f"uavma: error: {where}{exc.strerror or exc}", err=True)
+        return 1
     except click.ClickException as exc:  # usage errors from click itself
         click.echo(f"uavma: error: {exc.format_message()} (see 'uavma --help')", err=True)
         return exc.exit_code

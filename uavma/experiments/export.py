@@ -23,7 +23,7 @@ import os
 import shutil
 from pathlib import Path
 
-from uavma._io import atomic_path
+from uavma._io import atomic_path, folder_lock
 from uavma.experiments.jobs import folder_finished
 
 __all__ = ["SUFFIXES", "SKIPPED_DIRS", "export_results", "unfinished"]
@@ -52,6 +52,11 @@ def export_results(src: str | os.PathLike[str], dest: str | os.PathLike[str]) ->
         raise FileNotFoundError(f"{src}: not a folder")
     if dest.resolve().is_relative_to(src.resolve()):
         raise ValueError(f"dest: {dest} lies inside {src}; export to a folder outside it")
+    with folder_lock(dest):  # one writer per folder: a second export into dest is refused
+        return _copy(src, dest)
+
+
+def _copy(src: Path, dest: Path) -> list[Path]:
     written: list[Path] = []
     for root, dirs, files in os.walk(src):
         here = Path(root)

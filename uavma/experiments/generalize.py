@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from uavma._io import atomic_write_text
+from uavma._io import atomic_write_text, folder_lock
 from uavma.errors import ConfigError
 from uavma.experiments.jobs import sessions_wall_time
 from uavma.model.config import Config
@@ -369,24 +369,24 @@ def generalize(
     config = config or Config()
     _configs(config)  # the layer must be valid for this config (e.g. arrival_radius > 0)
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    record: dict[str, Any] = {"budget": budget.__dict__, "config": config.to_dict(), "layout_set": HELDOUT_NAME}
-    path = out / "generalize.json"
-    if path.exists():
-        old = json.loads(path.read_text())
-        if old.get("budget") != record["budget"] or old.get("config") != record["config"]:
-            raise ConfigError(f"--out: {out} holds a generalization run with another budget or config; use a new --out")
-        record["sessions"] = old.get("sessions", [])
-    cores = available_cores()
-    n_jobs = jobs or cores
-    record["machine"] = f"{platform.processor() or platform.machine()}, {cores} cores"
-    clock = SessionClock(record, path)
-    try:
-        threads = threads_per_job(n_jobs, backend)
-        execute(_jobs(out, budget, config), n_jobs, threads, backend=backend, address=address, progress=progress, desc=f"generalize --{mode}",
-                on_refresh=clock.refresh)
-        rows = _evaluate(out, budget, config, progress)
-    finally:
-        clock.refresh(final=True)
-    write_outputs(out, config, budget, record, rows)
-    return out
+    with folder_lock(out):  # one writer per experiment folder: a second command into it is refused
+        record: dict[str, Any] = {"budget": budget.__dict__, "config": config.to_dict(), "layout_set": HELDOUT_NAME}
+        path = out / "generalize.json"
+        if path.exists():
+            old = json.loads(path.read_text())
+            if old.get("budget") != record["budget"] or old.get("config") != record["config"]:
+                raise ConfigError(f"--out: {out} holds a generalization run with another budget or config; use a new --out")
+            record["sessions"] = old.get("sessions", [])
+        cores = available_cores()
+        n_jobs = jobs or cores
+        record["machine"] = f"{platform.processor() or platform.machine()}, {cores} cores"
+        clock = SessionClock(record, path)
+        try:
+            threads = threads_per_job(n_jobs, backend)
+            execute(_jobs(out, budget, config), n_jobs, threads, backend=backend, address=address, progress=progress, desc=f"generalize --{mode}",
+                    on_refresh=clock.refresh)
+            rows = _evaluate(out, budget, config, progress)
+        finally:
+            clock.refresh(final=True)
+        write_outputs(out, config, budget, record, rows)
+        return out

@@ -3,7 +3,8 @@ many of them: in local processes or on a Ray cluster, reusing finished jobs and 
 interrupted ones.
 
 A job is finished when its folder holds the final policy's evaluation (``eval/metrics.json``; for
-the Planner ``metrics.json``).  A per-folder file lock guarantees one writer per run folder.
+the Planner ``metrics.json``).  A per-folder lock (:func:`uavma._io.folder_lock`) guarantees one
+writer per run folder.
 """
 
 from __future__ import annotations
@@ -79,10 +80,12 @@ def job_status(job: Job) -> str:
 
 
 def run_job(job: Job, threads: int = 1) -> dict[str, Any]:
-    """Train (or plan) one job and evaluate its final policy; calling it again resumes or reuses it."""
-    import fcntl
-
+    """Train (or plan) one job and evaluate its final policy; calling it again resumes or reuses it.
+    The job holds its folder's lock (:func:`uavma._io.folder_lock`): a folder another process writes
+    is refused, not written twice."""
     import torch
+
+    from uavma._io import folder_lock
 
     torch.set_num_threads(threads)
     config = Config.from_dict(job.config)
@@ -90,8 +93,7 @@ def run_job(job: Job, threads: int = 1) -> dict[str, Any]:
     run_dir = Path(job.run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    with open(run_dir / ".lock", "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)  # one writer per run folder, even across experiments
+    with folder_lock(run_dir):  # one writer per run folder, even across experiments
         if job_status(job) == "finished":
             return {"job": asdict(job), "reused": True}
         if method.algo == "planner":

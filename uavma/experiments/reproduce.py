@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from uavma._io import folder_lock
 from uavma.errors import ConfigError
 from uavma.model.config import ACTION_LAYERS, Config
 from uavma.experiments.jobs import Job, SessionClock, available_cores, execute, threads_per_job
@@ -120,28 +121,28 @@ def reproduce(
     threads = threads_per_job(n_jobs, backend)
     config = config or Config()
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    record: dict[str, Any] = {
-        "mode": budget.mode,
-        "seeds": budget.seeds,
-        "episodes": budget.episodes,
-        "planner_restarts": budget.planner_restarts,
-        "layers": list(layers),
-        "jobs": n_jobs,
-        "threads_per_job": threads,
-        "config": config.to_dict(),
-        "machine": f"{platform.processor() or platform.machine()}, {cores} cores, Python {platform.python_version()}",
-        "command": "uavma " + " ".join(sys.argv[1:]) if Path(sys.argv[0]).name == "uavma" else None,
-    }
-    _check_budget(out, record)
-    config.save(out / "config.yaml")
-    previous = json.loads((out / "reproduce.json").read_text()) if (out / "reproduce.json").exists() else {}
-    record["sessions"] = previous.get("sessions", [])
-    clock = SessionClock(record, out / "reproduce.json")
-    try:
-        execute(reproduction_jobs(out, budget, config, methods, layers), n_jobs, threads, backend=backend, address=address, progress=progress,
-                desc=f"reproduce --{mode}", on_refresh=clock.refresh)
-    finally:
-        clock.refresh(final=True)
-    write_outputs(out, config, record)
-    return out
+    with folder_lock(out):  # one writer per experiment folder: a second command into it is refused
+        record: dict[str, Any] = {
+            "mode": budget.mode,
+            "seeds": budget.seeds,
+            "episodes": budget.episodes,
+            "planner_restarts": budget.planner_restarts,
+            "layers": list(layers),
+            "jobs": n_jobs,
+            "threads_per_job": threads,
+            "config": config.to_dict(),
+            "machine": f"{platform.processor() or platform.machine()}, {cores} cores, Python {platform.python_version()}",
+            "command": "uavma " + " ".join(sys.argv[1:]) if Path(sys.argv[0]).name == "uavma" else None,
+        }
+        _check_budget(out, record)
+        config.save(out / "config.yaml")
+        previous = json.loads((out / "reproduce.json").read_text()) if (out / "reproduce.json").exists() else {}
+        record["sessions"] = previous.get("sessions", [])
+        clock = SessionClock(record, out / "reproduce.json")
+        try:
+            execute(reproduction_jobs(out, budget, config, methods, layers), n_jobs, threads, backend=backend, address=address, progress=progress,
+                    desc=f"reproduce --{mode}", on_refresh=clock.refresh)
+        finally:
+            clock.refresh(final=True)
+        write_outputs(out, config, record)
+        return out

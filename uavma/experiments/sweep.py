@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from uavma._io import atomic_write_json, atomic_write_text
+from uavma._io import atomic_write_json, atomic_write_text, folder_lock
 from uavma.errors import ConfigError
 from uavma.model.config import Config, split_assignment
 from uavma.experiments.jobs import Job, available_cores, execute, threads_per_job
@@ -222,29 +222,29 @@ def sweep(
     """Run the grid (reusing finished points) and write ``sweep.csv`` and the plots."""
     out = Path(out_dir)
     base = base or Config()
-    out.mkdir(parents=True, exist_ok=True)
-    spec = {"grid": grid, "methods": list(methods), "seeds": seeds, "episodes": episodes, "base": base.to_dict()}
-    if (out / "sweep.json").exists():
-        old = json.loads((out / "sweep.json").read_text())
-        if {k: old.get(k) for k in ("grid", "base", "episodes")} != {k: spec[k] for k in ("grid", "base", "episodes")}:
-            raise ConfigError(f"--out: {out} holds a sweep with another grid, base config or episode budget; use a new --out")
-    atomic_write_json(out / "sweep.json", spec)
-    n_jobs = jobs or available_cores()
-    threads = threads_per_job(n_jobs, backend)
-    job_list = sweep_jobs(out, base, grid, methods, seeds, episodes, planner_restarts)
-    t0 = time.perf_counter()
-    execute(job_list, n_jobs, threads, backend=backend, address=address, progress=progress, desc="sweep")
-    spec["wall_s"] = time.perf_counter() - t0
-    spec["backend"] = backend
-    atomic_write_json(out / "sweep.json", spec)
-    rows = summarize_sweep(out)
-    buf = io.StringIO()
-    if rows:
-        writer = csv.DictWriter(buf, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
-    atomic_write_text(out / "sweep.csv", buf.getvalue())
-    _plot_sweep(rows, grid, out)
-    _plot_pareto(rows, out)
-    _plot_tradeoff(rows, grid, out)
-    return out
+    with folder_lock(out):  # one writer per experiment folder: a second command into it is refused
+        spec = {"grid": grid, "methods": list(methods), "seeds": seeds, "episodes": episodes, "base": base.to_dict()}
+        if (out / "sweep.json").exists():
+            old = json.loads((out / "sweep.json").read_text())
+            if {k: old.get(k) for k in ("grid", "base", "episodes")} != {k: spec[k] for k in ("grid", "base", "episodes")}:
+                raise ConfigError(f"--out: {out} holds a sweep with another grid, base config or episode budget; use a new --out")
+        atomic_write_json(out / "sweep.json", spec)
+        n_jobs = jobs or available_cores()
+        threads = threads_per_job(n_jobs, backend)
+        job_list = sweep_jobs(out, base, grid, methods, seeds, episodes, planner_restarts)
+        t0 = time.perf_counter()
+        execute(job_list, n_jobs, threads, backend=backend, address=address, progress=progress, desc="sweep")
+        spec["wall_s"] = time.perf_counter() - t0
+        spec["backend"] = backend
+        atomic_write_json(out / "sweep.json", spec)
+        rows = summarize_sweep(out)
+        buf = io.StringIO()
+        if rows:
+            writer = csv.DictWriter(buf, fieldnames=list(rows[0]))
+            writer.writeheader()
+            writer.writerows(rows)
+        atomic_write_text(out / "sweep.csv", buf.getvalue())
+        _plot_sweep(rows, grid, out)
+        _plot_pareto(rows, out)
+        _plot_tradeoff(rows, grid, out)
+        return out

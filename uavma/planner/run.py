@@ -122,11 +122,12 @@ class PlanResult:
 
 
 def replay_episode(config: Config, variant: str, actions: np.ndarray) -> Episode:
-    """Run the normalized ``actions`` (T, D) open-loop in the environment."""
+    """Run the Planner's normalized ``actions`` (T, D) open-loop in the environment, under
+    :func:`planning_config` (``action.layer: solved``) whatever ``config``'s action section says."""
     from uavma.env import CovertWPTEnv
     from uavma.rollout import run_episode
 
-    env = CovertWPTEnv(config=config, variant=variant)
+    env = CovertWPTEnv(config=planning_config(config), variant=variant)
     rows = iter(np.asarray(actions, dtype=np.float64))
     return run_episode(env, lambda obs: next(rows))
 
@@ -282,9 +283,12 @@ def plan(
     if iterations is not None:
         settings = PlannerSettings(**{**asdict(settings), "iterations": int(iterations)})
     problem = PlanProblem(config, variant, settings)
-    ckpt = _checkpoint_dir(Path(out_dir), _fingerprint(config, variant, seed, settings)) if out_dir is not None else None
+    from contextlib import nullcontext
 
-    with torch_threads(threads):
+    from uavma._io import folder_lock
+
+    with folder_lock(out_dir) if out_dir is not None else nullcontext(), torch_threads(threads):  # one writer per plan folder
+        ckpt = _checkpoint_dir(Path(out_dir), _fingerprint(config, variant, seed, settings)) if out_dir is not None else None
         results: list[RestartResult | None] = [(_load_restart(ckpt, k) if ckpt is not None else None) for k in range(restarts)]
         reused = sum(r is not None for r in results)
         missing = [k for k in range(restarts) if results[k] is None]

@@ -37,6 +37,7 @@ import numpy as np
 import torch
 
 import uavma
+from uavma._io import folder_lock
 from uavma._procs import torch_threads
 from uavma.agents import ReplayBuffer, hp_class, make_agent
 from uavma.agents.base import coerce_hp
@@ -141,8 +142,14 @@ def train(
     check_variant(variant)
     hp_cls = hp_class(algo)  # rejects an unknown algo
     run = RunDir(out_dir)
-    status = run_status(run.path)
+    with folder_lock(run.path):  # one writer per run folder: a second train or resume is refused
+        return _train_locked(run, algo, hp_cls, variant=variant, episodes=episodes, seed=seed, config=config, env_id=env_id, resume=resume,
+                             threads=threads, progress=progress, hp=hp, checkpoint_every=checkpoint_every)
 
+
+def _train_locked(run: RunDir, algo: str, hp_cls: Any, *, variant: str, episodes: int, seed: int, config: Config | None, env_id: str, resume: bool,
+                  threads: int | None, progress: bool, hp: Any, checkpoint_every: int) -> Path:
+    status = run_status(run.path)
     if status != "missing":
         if not resume:
             raise RunError(f"{str(run.path)!r} already holds a {status} run; resume it (uavma train --resume DIR) or choose another --out")

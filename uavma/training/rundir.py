@@ -65,8 +65,9 @@ class RunDir:
             obj = torch.load(path, map_location="cpu", weights_only=True)
         except FileNotFoundError:
             raise RunError(f"{path}: not found") from None
-        except Exception as exc:  # a truncated or foreign file: say which one
-            raise RunError(f"{path}: not a readable uavma checkpoint ({type(exc).__name__}: {exc})") from None
+        except Exception as exc:  # a truncated or foreign file: say which one, in one line (torch's hints run to many)
+            first = (str(exc).strip().splitlines() or [""])[0]
+            raise RunError(f"{path}: not a readable uavma checkpoint ({type(exc).__name__}: {first})") from None
         if not isinstance(obj, dict) or obj.get("format") != expected_format:
             raise RunError(f"{path}: not a {expected_format} file")
         return obj
