@@ -59,11 +59,14 @@ _ZOOM = 4
 #: Points of the masking family's search grid and of each of its zooms (which shrink the step
 #: by (_POINTS - 1) / 2): the same for every batch, so that a slot's beams never depend on its batch.
 _POINTS = 17
+_TICKS = np.linspace(0.0, 1.0, _POINTS)
 #: Relative duality gap below which a slot counts as solved; above it the next method runs.
 _GAP = 1e-7
 #: The dual search: a grid of _DUAL_GRID^2 multiplier pairs, then zooms of 5 x 5 that halve the step.
 _DUAL_GRID = 12
 _DUAL_ROUNDS = 24
+#: Zooms of the two-direction search (a 9 x 9 grid, then 5 x 5 that halve the step).
+_PAIR_ROUNDS = 14
 #: Exchanges of the Warden direction (warden_radius > 0) before the last scaling.
 _EXCHANGES = 4
 
@@ -79,7 +82,7 @@ class BeamSolution(NamedTuple):
     interference_price: np.ndarray  # (...,) complex multiplier of h_c^H w_e = 0 (objective per sqrt(W))
 
 
-def power_split(e_c: Array, e_e: Array, snr: Array, leak: Array, masking: Array, rho: float) -> tuple[Array, Array]:
+def power_split(e_c: Array, e_e: Array, snr: Array, leak: Array, masking: Array, rho: float, p_max: Array | None = None) -> tuple[Array, Array]:
     """The best covert share ``p`` of the power for fixed beam directions, and the value it gives.
 
     In units where the rate's weight is 1 (nats) and the power is 1: the covert beam's direction
@@ -88,9 +91,11 @@ def power_split(e_c: Array, e_e: Array, snr: Array, leak: Array, masking: Array,
     (more of the energy beam only adds energy and masking), the value
     ``p e_c + (1 - p) e_e + ln(1 + p snr)`` is concave in ``p``, and the covert constraint
     ``p leak <= rho ((1 - p) masking + 1)`` is ``p <= p_max``: the maximizer is the stationary point
-    ``1 / (e_e - e_c) - 1 / snr`` clipped to ``[0, p_max]``.
+    ``1 / (e_e - e_c) - 1 / snr`` clipped to ``[0, p_max]``.  A given ``p_max`` replaces the cap
+    of the one constraint (the Warden's disc has many).
     """
-    p_max = np.minimum(1.0, rho * (masking + 1.0) / np.maximum(leak + rho * masking, 1e-300))
+    if p_max is None:
+        p_max = np.minimum(1.0, rho * (masking + 1.0) / np.maximum(leak + rho * masking, 1e-300))
     gap = e_e - e_c
     with np.errstate(divide="ignore", invalid="ignore"):
         stationary = np.where(gap > 0, 1.0 / np.where(gap > 0, gap, 1.0) - 1.0 / snr, np.inf)
@@ -241,24 +246,166 @@ class BeamSolver:
         return sol._replace(w_c=w_c, w_e=w_e, value=value, bound=np.maximum(sol.bound, value))
 
     def _robust(self, system: SystemModel, uav_xy: np.ndarray, antenna_x: np.ndarray, h: np.ndarray) -> BeamSolution:
-        """Covert over the Warden's disc: the problem for one Warden direction at a time (gain
-        ``g_max``, a relaxation, so its bound holds), moving to the worst direction of the current
-        beams while they are not covert over the disc, then the last scaling."""
+        """Covert over the Warden's disc.  The problem for one Warden direction (gain ``g_max``; a
+        relaxation: its bound holds, and a solution covert over the disc is optimal), moving to the
+        worst direction of the current beams while they are not covert over the disc; where that
+        does not settle, two directions at once (:meth:`_pair_solve`), replacing the one with more
+        room by the new worst.  Every candidate is made covert over the disc (:meth:`_on_disc`) and
+        the best is kept."""
         from uavma.model.physics import geometry
 
         gain, lo, hi = warden_disc(system, uav_xy, xp=np)
         cosine = np.clip(geometry(system, uav_xy, xp=np)[1][:, system.warden_index], lo, hi)  # the nominal direction first
-        sol, todo = None, np.ones(len(h), dtype=bool)
+        previous = cosine
+        best, bound, todo = None, None, np.ones(len(h), dtype=bool)
         for _ in range(_EXCHANGES):
-            h_w = np.sqrt(gain)[:, None] * np.asarray(steering_vector(antenna_x, cosine[:, None], system.wavelength, xp=np))[:, 0]
-            new = self._solve(system, h, h_w)
-            sol = new if sol is None else BeamSolution(*(np.where(todo.reshape(-1, *[1] * (a.ndim - 1)), a, b) for a, b in zip(new, sol, strict=True)))
-            rho, worst = worst_warden(system, uav_xy, antenna_x, sol.w_c, sol.w_e, xp=np)
-            todo = rho > self.rho * (1.0 + 1e-9)
+            raw = self._solve(system, h, _warden_channel(system, antenna_x, gain, cosine))
+            fixed = self._on_disc(system, uav_xy, antenna_x, h, raw, gain, lo, hi)
+            best = fixed if best is None else _where(todo & (fixed.value > best.value), fixed, best)
+            bound = raw.bound if bound is None else np.minimum(bound, raw.bound)  # every relaxation bounds the optimum
+            rho, worst = worst_warden(system, uav_xy, antenna_x, raw.w_c, raw.w_e, xp=np)
+            todo = todo & (rho > self.rho * (1.0 + 1e-9))
             if not todo.any():
                 break
-            cosine = np.where(todo, worst, cosine)
-        return self._covert(system, uav_xy, antenna_x, h, sol, exact_value=True)
+            previous, cosine = np.where(todo, cosine, previous), np.where(todo, worst, cosine)
+        if todo.any() and system.num_antennas > 2:
+            rows = np.flatnonzero(todo)
+            sub = uav_xy[rows], antenna_x[rows]
+            pair = np.stack([previous[rows], cosine[rows]], -1)  # (K', 2)
+            for _ in range(_EXCHANGES):
+                raw = self._pair_solve(system, h[rows], _warden_channel(system, sub[1][:, None, :], gain[rows, None], pair))
+                fixed = self._on_disc(system, *sub, h[rows], raw, gain[rows], lo[rows], hi[rows])
+                better = _put(np.zeros(len(h), dtype=bool), rows, fixed.value > best.value[rows])
+                best = _where(better, _scatter(best, rows, fixed), best)
+                bound = _put(bound, rows, np.minimum(bound[rows], raw.bound))
+                rho, worst = worst_warden(system, *sub, raw.w_c, raw.w_e, xp=np)
+                still = rho > self.rho * (1.0 + 1e-9)
+                if not still.any():
+                    break
+                # the new worst direction replaces the one whose constraint holds with more room
+                rho_pair, _ = _ratios(system, sub[1], gain[rows], pair, raw.w_c, raw.w_e)
+                slack = np.argmin(rho_pair, axis=-1)
+                pair = np.where(still[:, None] & (np.arange(2) == slack[:, None]), worst[:, None], pair)
+        return best._replace(bound=np.maximum(bound, best.value))
+
+    def _on_disc(self, system: SystemModel, uav_xy: np.ndarray, antenna_x: np.ndarray, h: np.ndarray, sol: BeamSolution,
+                 gain: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> BeamSolution:
+        """``sol``'s beam directions with the best covert share that is covert for every Warden
+        direction of the disc: the share's cap over :data:`~uavma.model.physics.WARDEN_GRID`
+        directions, then :meth:`_covert` for the exact worst case; the value by the physics."""
+        from uavma.model.physics import WARDEN_GRID
+
+        p_max, noise = system.max_power_w, system.noise_w
+        power_c = _abs2(sol.w_c).sum(-1)
+        u_c = sol.w_c / np.sqrt(np.maximum(power_c, 1e-300))[:, None]
+        power_e = _abs2(sol.w_e).sum(-1)
+        u_e = sol.w_e / np.sqrt(np.maximum(power_e, 1e-300))[:, None]
+        cosines = lo[:, None] + (hi - lo)[:, None] * np.linspace(0.0, 1.0, WARDEN_GRID)
+        wardens = _warden_channel(system, antenna_x[:, None, :], gain[:, None], cosines)  # (K, G, N)
+        leak = _abs2((wardens.conj() * u_c[:, None, :]).sum(-1))
+        masking = _abs2((wardens.conj() * u_e[:, None, :]).sum(-1))
+        # p P leak <= rho ((1 - p) P masking + sigma^2) at every direction: p <= cap
+        cap = np.minimum(1.0, (self.rho * (p_max * masking + noise) / np.maximum(p_max * (leak + self.rho * masking), 1e-300)).min(-1))
+        nodes = h[:, : system.num_iot]
+        energy_c = _abs2((nodes.conj() * u_c[:, None, :]).sum(-1)).sum(-1)
+        energy_e = _abs2((nodes.conj() * u_e[:, None, :]).sum(-1)).sum(-1)
+        to_nats = math.log(2.0) / self.rate_weight
+        snr = p_max * _abs2((h[:, system.covert_index].conj() * u_c).sum(-1)) / noise
+        e_c, e_e = to_nats * self.energy_weight * p_max * energy_c, to_nats * self.energy_weight * p_max * energy_e
+        share, _ = power_split(e_c, e_e, snr, 0.0, 0.0, self.rho, p_max=np.where(power_e > 0, cap, np.minimum(cap, 1.0)))
+        w = BeamSolution(np.sqrt(p_max * share)[:, None] * u_c, np.sqrt(p_max * (1.0 - share))[:, None] * u_e, sol.value, sol.bound, sol.warden_price, sol.interference_price)
+        return self._covert(system, uav_xy, antenna_x, h, w, exact_value=True)
+
+    def _pair_solve(self, system: SystemModel, h: np.ndarray, h_w: np.ndarray) -> BeamSolution:
+        """Beams covert for two Warden channels ``h_w`` (K, 2, N) at once: the masking family of two
+        multipliers, whose dual bound (minimized over the SNR multiplier) is convex in them, searched
+        on a grid in their logarithms with zooms; then its member.  The covert share is capped by
+        both constraints; the caller's last scaling covers the rest of the disc."""
+        p_max, noise = system.max_power_w, system.noise_w
+        n = h.shape[-1]
+        nodes = h[:, : system.num_iot]
+        gram = np.swapaxes(nodes, -1, -2) @ nodes.conj()
+        to_nats = math.log(2.0) / self.rate_weight
+        gain = math.sqrt(p_max / noise)
+        rn, g_c, g_w = to_nats * self.energy_weight * p_max * gram, gain * h[:, system.covert_index], gain * h_w
+        lam, basis = np.linalg.eigh(rn)
+        adjoint = np.swapaxes(basis.conj(), -1, -2)
+        c, w = (adjoint @ g_c[..., None])[..., 0], (adjoint @ np.swapaxes(g_w, -1, -2)).swapaxes(-1, -2)  # (K, N), (K, 2, N)
+        complement = _complement(g_c)
+        lam_e, vec_e = np.linalg.eigh(np.swapaxes(complement.conj(), -1, -2) @ gram @ complement)
+        lam_e = to_nats * self.energy_weight * p_max * lam_e
+        basis_e = complement @ vec_e
+        z = (np.swapaxes(basis_e.conj(), -1, -2) @ np.swapaxes(g_w, -1, -2)).swapaxes(-1, -2)  # (K, 2, N-1)
+        scale = np.maximum(lam[:, -1], 1e-9)
+        ww = _abs2(w).sum(-1)  # (K, 2)
+        lo, hi = np.log(1e-8 * scale[:, None] / ww), np.log(1e6 * scale[:, None] / ww)
+        ticks = np.linspace(0.0, 1.0, 9)
+        u = lo[:, None] + (hi - lo)[:, None] * np.stack(np.meshgrid(ticks, ticks, indexing="ij"), -1).reshape(-1, 2)
+        step = (hi - lo) / 8.0
+        offsets = np.stack(np.meshgrid(*[np.linspace(-1.0, 1.0, 5)] * 2, indexing="ij"), -1).reshape(-1, 2)
+        # the primal value of the family's member is what is searched: with two covert constraints and
+        # one share to set, the member is only as good as its multipliers are exact
+        member = lambda v: _pair_member(lam, c, w, lam_e, z, np.exp(v), self.rho)  # noqa: E731
+        rows = np.arange(len(h))
+        best = u[rows, np.argmax(member(u)[0], axis=-1)]
+        for _ in range(_PAIR_ROUNDS):
+            u = np.clip(best[:, None] + step[:, None] * offsets, lo[:, None], hi[:, None])
+            best = u[rows, np.argmax(member(u)[0], axis=-1)]
+            step = step / 2.0
+        value, share, x, y, bound = (a[:, 0] for a in member(best[:, None]))
+        u_c = (basis @ x[..., None])[..., 0]
+        u_c /= np.sqrt(_abs2(u_c).sum(-1))[:, None]
+        u_e = (basis_e @ y[..., None])[..., 0]
+        u_e /= np.sqrt(_abs2(u_e).sum(-1))[:, None]
+        back = 1.0 / to_nats
+        w_c, w_e = np.sqrt(p_max * share)[:, None] * u_c, np.sqrt(p_max * (1.0 - share))[:, None] * u_e
+        value = np.nan_to_num(value, nan=-np.inf)
+        return BeamSolution(w_c, w_e, value * back, np.maximum(bound, value) * back, np.zeros(len(h)), np.zeros(len(h), complex))
+
+
+def _warden_channel(system: SystemModel, antenna_x: np.ndarray, gain: np.ndarray, cosine: np.ndarray) -> np.ndarray:
+    """The Warden's channel (..., N) at direction cosines ``cosine`` (...) with path gain ``gain``."""
+    return np.sqrt(gain)[..., None] * np.asarray(steering_vector(antenna_x, cosine[..., None], system.wavelength, xp=np))[..., 0, :]
+
+
+def _ratios(system: SystemModel, antenna_x: np.ndarray, gain: np.ndarray, cosine: np.ndarray, w_c: np.ndarray, w_e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The Warden's ``rho`` at each of the directions ``cosine`` (K, J), and its masking power."""
+    h_w = _warden_channel(system, antenna_x[:, None, :], gain[:, None], cosine)  # (K, J, N)
+    leak = _abs2((h_w.conj() * w_c[:, None, :]).sum(-1))
+    masking = _abs2((h_w.conj() * w_e[:, None, :]).sum(-1)) + system.noise_w
+    return leak / masking, masking
+
+
+def _pair_member(lam: np.ndarray, c: np.ndarray, w: np.ndarray, lam_e: np.ndarray, z: np.ndarray, price: np.ndarray, rho: float) -> tuple[np.ndarray, ...]:
+    """The two-direction masking family's member at multipliers ``price`` (K, G, 2): its value
+    (covert share capped by both constraints), the share, the covert direction ``M^-1 c`` (K, G, N)
+    and energy direction (K, G, N-1), and its dual bound (+inf where it is not a dual point)."""
+    zz = np.einsum("kja,kjb->kjab", z, z.conj())  # (K, 2, N-1, N-1)
+    eig_b, vec_b = np.linalg.eigh(_diag(lam_e)[:, None] + rho * np.einsum("kgj,kjab->kgab", price, zz))
+    nu, y = eig_b[..., -1], vec_b[..., -1]
+    m = _diag(nu[..., None] - lam[:, None, :]) + np.einsum("kgj,kjab->kgab", price, np.einsum("kja,kjb->kjab", w, w.conj()))
+    definite = np.linalg.eigvalsh(m)[..., 0] > 0
+    x = np.linalg.solve(m, np.broadcast_to(c[:, None, :, None], (*m.shape[:-1], 1)))[..., 0]
+    quad = (c.conj()[:, None, :] * x).sum(-1).real
+    bound = nu + rho * price.sum(-1) + _rate_dual(1.0 / quad)
+    xx = _abs2(x).sum(-1)
+    e_c, snr = (lam[:, None, :] * _abs2(x)).sum(-1) / xx, _abs2((c.conj()[:, None, :] * x).sum(-1)) / xx
+    leak = _abs2(np.einsum("kja,kga->kgj", w.conj(), x)) / xx[..., None]  # (K, G, 2)
+    e_e, masking = (lam_e[:, None, :] * _abs2(y)).sum(-1), _abs2(np.einsum("kja,kga->kgj", z.conj(), y))
+    cap = rho * (masking + 1.0) / np.maximum(leak + rho * masking, 1e-300)
+    j = np.argmin(cap, axis=-1)[..., None]  # the binding one of the two covert constraints caps the share
+    share, value = power_split(e_c, e_e, snr, np.take_along_axis(leak, j, -1)[..., 0], np.take_along_axis(masking, j, -1)[..., 0], rho)
+    return np.nan_to_num(value, nan=-np.inf), share, x, y, np.where(definite & (quad > 0) & (bound == bound), bound, np.inf)
+
+
+def _where(mask: np.ndarray, a: BeamSolution, b: BeamSolution) -> BeamSolution:
+    """Per slot, ``a`` where ``mask`` else ``b``."""
+    return BeamSolution(*(np.where(mask.reshape(-1, *[1] * (u.ndim - 1)), u, v) for u, v in zip(a, b, strict=True)))
+
+
+def _scatter(full: BeamSolution, rows: np.ndarray, part: BeamSolution) -> BeamSolution:
+    """``full`` with its ``rows`` replaced by ``part``."""
+    return BeamSolution(*(_put(u, rows, v) for u, v in zip(full, part, strict=True)))
 
 
 def _best(slots: _Slots, rho: float, n: int, step: float) -> tuple[_Member, np.ndarray]:
@@ -556,7 +703,7 @@ def _search(score: Any, lo: np.ndarray, hi: np.ndarray, min_step: float) -> np.n
     vertex of the parabola through the best point and its two neighbours where that scores higher.
     A slot's result does not depend on the other rows of the batch."""
     rows = np.arange(len(lo))
-    ticks = np.linspace(0.0, 1.0, _POINTS)
+    ticks = _TICKS
     u, step = lo[:, None] + (hi - lo)[:, None] * ticks, (hi - lo) / (_POINTS - 1)
     values = score(u)
     grid, best_i = u, np.argmax(values, axis=-1)

@@ -362,9 +362,9 @@ class FeasibleLayer:
         """
         xp = namespace(xp, uav_xy)
         c, w = self.covert_index, self.warden_index
-        # unit-modulus steering vectors of the covert user and the Warden: (..., 2, N)
-        a = steering_vector(act.antenna_x, cosine[..., c : w + 1], self.wavelength, xp)
-        a_c, a_w = a[..., 0, :], a[..., 1, :]
+        if self.interference or self.covert:  # unit-modulus steering vectors of the covert user and the Warden: (..., 2, N)
+            a = steering_vector(act.antenna_x, cosine[..., c : w + 1], self.wavelength, xp)
+            a_c, a_w = a[..., 0, :], a[..., 1, :]
         w_c, w_e, v = act.w_c, act.w_e, act.velocity
         zero = xp.zeros_like(gain[..., 0])
         moved_e = moved_c = moved_v = zero
