@@ -10,6 +10,7 @@ import pytest
 import torch
 from _proctree import alive, descendants
 
+import uavma
 from uavma import Config, evaluate_plan
 from uavma.agents.random_agent import RandomPolicy
 from uavma.env import CovertWPTEnv
@@ -95,22 +96,24 @@ def test_replay_in_environment_matches_plan(preset_result):
 
 @pytest.mark.parametrize("variant", VARIANTS)
 def test_planner_objective_is_the_environment_objective(variant):
-    """The torch objective of any z equals plan_objective of the projected plan (NumPy path)."""
+    """The torch objective of any z equals plan_objective of its plan with the solved beams (NumPy
+    path), every slot of which is covert; the actions are the solved layer's, in its box."""
     config = small_config()
     problem = PlanProblem(config, variant)
     z = torch.tensor(np.random.default_rng(1).normal(0.0, 0.7, (problem.slots, problem.dim)))
     terms = problem.terms(z)
-    act = problem.projection(terms.actions.numpy(), xp=np)
+    act = problem.plan(terms.actions.numpy())
     metrics = evaluate_plan(config, act.velocity, act.w_c, act.w_e, act.antenna_x)
-    assert float(terms.objective) == pytest.approx(plan_objective(config, metrics), rel=1e-10, abs=1e-12)
-    assert np.all(np.abs(terms.actions.numpy()) <= 1.0)  # actions stay inside the environment's box
-    # a slot whose covertness term holds (with the planner's margin) is covert for evaluate_plan
-    g = terms.constraints.numpy()[: problem.slots]
-    assert np.all(metrics.covert_ok[g <= 0])
+    # the environment's solver (the plan's beams) searches to a duality gap of ~1e-8, the optimization's to ~1e-12
+    assert float(terms.objective) == pytest.approx(plan_objective(config, metrics), rel=1e-7, abs=1e-12)
+    assert np.all(np.abs(terms.actions.numpy()) <= 1.0) and terms.actions.shape[-1] == CovertWPTEnv(config.with_overrides({"action.layer": "solved"}), variant).action_space.shape[0]
+    assert metrics.covert_ok.all() and metrics.power_ok.all()
 
 
 @pytest.mark.parametrize("variant", VARIANTS)
 def test_augmented_lagrangian_gradient_matches_finite_differences(variant):
+    """The envelope-theorem gradient (beams solved inside, their multipliers) is the gradient of the
+    Lagrangian of the slot-optimal values, to the precision of the solved multipliers."""
     config = small_config()
     problem = PlanProblem(config, variant)
     rng = np.random.default_rng(7)
@@ -135,20 +138,22 @@ def test_augmented_lagrangian_gradient_matches_finite_differences(variant):
         step = np.zeros_like(z0)
         step[idx] = h
         numeric[idx] = (value(z0 + step) - value(z0 - step)) / (2 * h)
-    np.testing.assert_allclose(analytic, numeric, rtol=1e-5, atol=1e-6 * np.abs(numeric).max())
+    np.testing.assert_allclose(analytic, numeric, rtol=1e-5, atol=1e-5 * np.abs(numeric).max())
 
 
-def test_violated_covertness_is_reported_then_enforced():
-    """Warden standing on the covert user: no beam can hide w_c, so the start (whose w_c leaks 0.1 %
-    towards the Warden) is not covert; the augmented Lagrangian must enforce covertness itself."""
+def test_plans_are_covert_and_slot_optimal():
+    """Warden standing on the covert user: no beam can hide w_c from the Warden, yet every plan is
+    covert from the first iteration (the beams are solved), the covert user's SINR is at most the
+    Warden's rho (the same channel), and re-solving the plan's beams gains nothing (SPEC §11)."""
     config = small_config(warden=[100.0, 230.0])
-    short = plan(config, restarts=1, iterations=1, progress=False)
-    assert not short.feasible
-    assert [v for v in short.violated_constraints if v.startswith("covertness")] == ["covertness violated in 3 slot(s), first at t=0"]
-    full = plan(config, restarts=1, iterations=200, progress=False)
-    assert full.feasible, full.violated_constraints
-    # the same channel at both: the covert user's SINR is the Warden's rho, so R_c <= log2(1 + rho_max)
-    assert np.all(full.metrics.covert_rate <= np.log2(1 + max_covert_ratio(config.radio.covertness)))
+    first = plan(config, restarts=1, iterations=1, progress=False)
+    assert first.feasible and first.metrics.covert_ok.all()
+    result = plan(config, restarts=1, iterations=100, progress=False)
+    assert np.all(result.metrics.covert_rate <= np.log2(1 + max_covert_ratio(config.radio.covertness)) + 1e-9)
+    xy = SystemModel.from_config(config).waypoints(result.velocity, xp=np)[:-1]
+    w_c, w_e = uavma.solve_beams(config, xy, result.antenna_x)
+    again = plan_objective(config, evaluate_plan(config, result.velocity, w_c, w_e, result.antenna_x))
+    assert again <= result.objective + 5e-3 * abs(result.objective)
 
 
 def test_infeasible_plan_names_the_failing_constraints(monkeypatch):
@@ -250,15 +255,23 @@ def test_save_plan_outputs(tmp_path):
     assert Config.from_file(tmp_path / "config.yaml") == config
 
 
-def test_cli_plan_exit_codes(tmp_path, capsys):
+def test_cli_plan_exit_codes(tmp_path, capsys, monkeypatch):
     from uavma.cli import main
 
     base = ["plan", "--set", "scenario.slots=3", "--set", "scenario.destination=[60,60]", "--restarts", "1"]
     assert main([*base, "--iterations", "200", "--out", str(tmp_path / "ok")]) == 0
     assert json.loads((tmp_path / "ok" / "metrics.json").read_text())["feasible"] is True
-    bad = [*base, "--set", "scenario.warden=[100,230]", "--iterations", "1", "--out", str(tmp_path / "bad")]
-    assert main(bad) == 1
-    assert "covertness" in capsys.readouterr().err
+    original = PlanProblem.initial_point
+
+    def away(self, restart, seed):  # out of the area from the corner start, with no budget to repair it
+        z = original(self, restart, seed)
+        z[:, 0:2] = -1.0
+        return z
+
+    with monkeypatch.context() as patch:
+        patch.setattr(PlanProblem, "initial_point", away)
+        assert main([*base, "--iterations", "1", "--out", str(tmp_path / "bad")]) == 1
+    assert "area" in capsys.readouterr().err
     metrics = json.loads((tmp_path / "bad" / "metrics.json").read_text())
     assert metrics["feasible"] is False and metrics["violated_constraints"]
     # another problem in the same folder: one-line user error, exit 2

@@ -1,11 +1,12 @@
 """``uavma bench env``: environment steps/s and batched slot evaluations/s, on one core.
 
 Usage: ``uavma bench env [--steps N] [--batch B] [--num-envs K]``.  Prints steps/s of the raw
-environment and of ``gymnasium.make`` (with its default wrappers), the time split of one step,
-env-steps/s of the vector environment (``make_vec(..., vectorization_mode="vector_entry_point")``,
-K missions per call) under both action layers beside Stable-Baselines3's ``DummyVecEnv`` over
-the single environment (the ``[bench]`` extra), and slot evaluations/s of the vectorized physics
-(:func:`uavma.model.physics.slot_metrics`) on B slots at once.
+environment (under ``action.layer: paper`` and ``solved``) and of ``gymnasium.make`` (with its
+default wrappers), the time split of one step, env-steps/s of the vector environment
+(``make_vec(..., vectorization_mode="vector_entry_point")``, K missions per call) under every
+action layer beside Stable-Baselines3's ``DummyVecEnv`` over the single environment (the
+``[bench]`` extra), :func:`uavma.solve_beams`'s time per slot alone and in batches of K, and slot
+evaluations/s of the vectorized physics (:func:`uavma.model.physics.slot_metrics`) on B slots at once.
 """
 
 from __future__ import annotations
@@ -35,13 +36,16 @@ def _vector_rates(num_envs: int, calls: int, seed: int) -> dict[str, float]:
 
     import uavma
 
+    from uavma.model.config import ACTION_LAYERS
+
     out: dict[str, float] = {}
     envs = {layer: gym.make_vec(uavma.ENV_ID, num_envs=num_envs, vectorization_mode="vector_entry_point", config={"action": {"layer": layer}})
-            for layer in ("paper", "feasible")}
-    actions = np.random.default_rng(seed).uniform(-1, 1, size=(calls, *envs["paper"].action_space.shape)).astype(np.float32)
+            for layer in ACTION_LAYERS}
     for layer, env in envs.items():
+        actions = np.random.default_rng(seed).uniform(-1, 1, size=(calls, *env.action_space.shape)).astype(np.float32)
         env.reset(seed=seed)
-        out[f"vector_{layer}"] = _rate(lambda env=env: [env.step(a) for a in actions], calls * num_envs)
+        out[f"vector_{layer}"] = _rate(lambda env=env, actions=actions: [env.step(a) for a in actions], calls * num_envs)
+    actions = np.random.default_rng(seed).uniform(-1, 1, size=(calls, *envs["paper"].action_space.shape)).astype(np.float32)
     try:
         from stable_baselines3.common.vec_env import DummyVecEnv
     except ImportError:
@@ -51,6 +55,27 @@ def _vector_rates(num_envs: int, calls: int, seed: int) -> dict[str, float]:
     few = actions[: max(1, calls // 4)]
     out["sb3_dummy_vec_env_paper"] = _rate(lambda: [dummy.step(a) for a in few], len(few) * num_envs)
     return out
+
+
+def _beam_times(num_envs: int, seed: int) -> dict[str, float]:
+    """Microseconds per slot of :class:`uavma.model.beams.BeamSolver` on the preset: one slot per
+    call, and ``num_envs`` slots per call (random UAV positions and antenna positions)."""
+    from uavma.model.beams import BeamSolver
+    from uavma.model.config import Config
+    from uavma.model.system import SystemModel
+
+    config = Config()
+    system = SystemModel.from_config(config)
+    solver = BeamSolver.from_system(system, config.reward)
+    rng = np.random.default_rng(seed)
+    r = config.radio
+    free = r.array_length - (r.antennas - 1) * r.wavelength / 2
+    uav_xy = rng.uniform(0.0, 300.0, (num_envs, 2))
+    spacing = r.wavelength / 2 + rng.dirichlet(np.ones(r.antennas), num_envs)[:, :-1] * free * rng.uniform(0, 1, (num_envs, 1))
+    antenna_x = np.concatenate([np.zeros((num_envs, 1)), np.cumsum(spacing, axis=1)], axis=1)
+    alone = _rate(lambda: [solver(system, uav_xy[i], antenna_x[i]) for i in range(num_envs)], num_envs)
+    batched = _rate(lambda: [solver(system, uav_xy, antenna_x) for _ in range(5)], 5 * num_envs)
+    return {"solve_beams_us_per_slot_alone": 1e6 / alone, "solve_beams_us_per_slot_batched": 1e6 / batched}
 
 
 def _batched_rates(env: Any, batch: int, rng: np.random.Generator) -> dict[str, Any]:
@@ -120,6 +145,16 @@ def _bench_env(steps: int, batch: int, seed: int, num_envs: int) -> dict[str, An
     raw = _rate(lambda: run(env), steps)
     wrapped_env = gym.make(uavma.ENV_ID)
     wrapped = _rate(lambda: run(wrapped_env), steps)
+    solved_env = uavma.make_env({"action": {"layer": "solved"}})
+    solved_actions = rng.uniform(-1, 1, size=(max(200, steps // 10), solved_env.action_space.shape[0])).astype(np.float32)
+
+    def run_solved() -> None:
+        solved_env.reset(seed=seed)
+        for a in solved_actions:
+            if solved_env.step(a)[2]:
+                solved_env.reset()
+
+    raw_solved = _rate(run_solved, len(solved_actions))
 
     # where does a step's time go?  (the same calls step() makes, timed one by one)
     from uavma.model.physics import channels
@@ -140,6 +175,7 @@ def _bench_env(steps: int, batch: int, seed: int, num_envs: int) -> dict[str, An
 
     batched = _batched_rates(env, batch, rng)
     vector = _vector_rates(num_envs, max(10, 20_000 // num_envs), seed)
+    beams = _beam_times(num_envs, seed)
     return {
         "num_envs": num_envs,
         "vector_env_steps_per_s": vector,
@@ -147,7 +183,9 @@ def _bench_env(steps: int, batch: int, seed: int, num_envs: int) -> dict[str, An
         "cores": cores,
         "threads": 1,
         "env_steps_per_s": raw,
+        "env_steps_per_s_solved": raw_solved,
         "env_steps_per_s_gym_make": wrapped,
+        **beams,
         "step_us": step_us,
         "split_us": split,
         "batch": batch,
@@ -158,7 +196,10 @@ def _bench_env(steps: int, batch: int, seed: int, num_envs: int) -> dict[str, An
 def report(result: dict[str, Any]) -> str:
     lines = [
         f"machine: {result['machine']}; pinned to core(s) {result['cores']}; {result['threads']} thread",
-        f"single environment (raw CovertWPTEnv): {result['env_steps_per_s']:,.0f} steps/s ({result['step_us']:.1f} us/step)",
+        f"single environment (raw CovertWPTEnv): {result['env_steps_per_s']:,.0f} steps/s ({result['step_us']:.1f} us/step); "
+        f"under action.layer: solved {result['env_steps_per_s_solved']:,.0f} steps/s",
+        f"solve_beams: {result['solve_beams_us_per_slot_alone']:,.0f} us per slot one slot per call, "
+        f"{result['solve_beams_us_per_slot_batched']:,.1f} us per slot in batches of {result['num_envs']}",
         f"through gymnasium.make (default wrappers): {result['env_steps_per_s_gym_make']:,.0f} steps/s",
         "time of the parts of one step (us):",
     ]

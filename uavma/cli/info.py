@@ -16,14 +16,15 @@ __all__ = ["COMMANDS"]
 @set_option
 def show_config(config_path: Path | None, overrides: tuple[str, ...]) -> None:
     """Print the resolved configuration (YAML) after validation, with the MDP's dimensions."""
-    from uavma.env import observation_dim
     from uavma.model.physics import max_covert_ratio
-    from uavma.model.projection import VARIANTS, ActionProjection
+    from uavma.model.projection import VARIANTS
+    from uavma.transition import MissionModel
 
     config = load_config(config_path, overrides)
     click.echo(config.to_yaml().rstrip())
-    dims = ", ".join(f"{v} {ActionProjection.from_config(config, v).dim}" for v in VARIANTS)
-    click.echo(f"# observation dim {observation_dim(config)}; action dim: {dims}")
+    models = [MissionModel.from_config(config, v) for v in VARIANTS]  # the environments' own spaces
+    dims = ", ".join(f"{m.variant} {m.action_dim}" for m in models)
+    click.echo(f"# observation dim {models[0].observation_dim}; action dim under action.layer: {config.action.layer}: {dims}")
     click.echo(f"# covert when rho <= {max_covert_ratio(config.radio.covertness):.4f} (xi* >= {1 - config.radio.covertness:g})")
 
 

@@ -95,8 +95,10 @@ class PlanProblem:
         self.system = SystemModel.from_config(config)
         self.projection = ActionProjection.from_system(self.system, variant, precoders=False)
         self.reward_model = RewardModel.from_system(self.system, config.reward)
-        # a finer search than the environments': the envelope gradient is as exact as the multipliers
+        # the optimization's beams: a finer search than the environments', since the envelope gradient
+        # is as exact as the multipliers; the final plan's are the environment's own (solve_beams)
         self.beams = BeamSolver.from_system(self.system, config.reward, step=1e-4)
+        self.env_beams = BeamSolver.from_system(self.system, config.reward)
         s = config.scenario
         self.slots = s.slots
         self.action_dim = self.dim = self.projection.dim
@@ -119,10 +121,11 @@ class PlanProblem:
 
     def plan(self, y: np.ndarray) -> Any:
         """The physical plan (a :class:`~uavma.model.projection.PhysicalAction` of (..., T, ...)
-        arrays) of the actions ``y``, with the solved beams (NumPy)."""
+        arrays) of the actions ``y``, with the beams :func:`uavma.solve_beams` gives (as the
+        environment under ``action.layer: solved`` executes them)."""
         act = self.projection(np.asarray(y, dtype=np.float64), xp=np)
         xy = self.system.waypoints(act.velocity, xp=np)[..., :-1, :]
-        beams = self.beams(self.system, xy, act.antenna_x)
+        beams = self.env_beams(self.system, xy, act.antenna_x)
         return act._replace(w_c=beams.w_c, w_e=beams.w_e)
 
     def terms(self, z: torch.Tensor) -> PlanTerms:
