@@ -17,6 +17,7 @@ from uavma.env import CovertWPTEnv
 from uavma.model.physics import SystemModel, channels, max_covert_ratio
 from uavma.model.metrics import plan_objective
 from uavma.planner import CheckpointMismatch, PlannerSettings, PlanProblem, plan, save_plan
+from uavma.planner.problem import planning_config
 from uavma.model.projection import VARIANTS, straight_line_velocity, ula_positions
 from uavma.rollout import METRIC_COLUMNS, run_episode
 
@@ -252,7 +253,7 @@ def test_save_plan_outputs(tmp_path):
     assert metrics["wall_s"] > 0
     rows = (tmp_path / "trajectory.csv").read_text().strip().splitlines()
     assert rows[0] == "t,x_m,y_m,z_m" and len(rows) == config.scenario.slots + 2
-    assert Config.from_file(tmp_path / "config.yaml") == config
+    assert Config.from_file(tmp_path / "config.yaml") == planning_config(config)  # the config the plan replays under
 
 
 def test_cli_plan_exit_codes(tmp_path, capsys, monkeypatch):

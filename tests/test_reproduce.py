@@ -15,7 +15,7 @@ import pytest
 from _proctree import alive, descendants
 
 from uavma.experiments.methods import METHODS
-from uavma.experiments.reproduce import reproduce
+from uavma.experiments.reproduce import DEFAULT_LAYERS, reproduce
 
 
 
@@ -23,7 +23,7 @@ from uavma.experiments.reproduce import reproduce
 def test_tiny_reproduction_writes_every_figure_and_table(tmp_path: Path) -> None:
     out = reproduce(tmp_path / "rep", mode="quick", episodes=3, seeds=1, jobs=2, planner_restarts=1, planner_iterations=150, progress=False)
     for name in ("approaches", "training", "trajectory"):
-        for layer in ("paper", "feasible"):
+        for layer in DEFAULT_LAYERS:
             for ext in ("png", "pdf"):
                 path = out / "figures" / f"{name}_{layer}.{ext}"
                 assert path.exists() and path.stat().st_size > 1000, path
@@ -31,16 +31,17 @@ def test_tiny_reproduction_writes_every_figure_and_table(tmp_path: Path) -> None
         rows = list(csv.DictReader(fh))
     # one row per method and layer, the Planner once
     learned = [m.name for m in METHODS if m.name != "Planner"]
-    assert [(r["method"], r["layer"]) for r in rows] == [(n, "paper") for n in learned] + [(n, "feasible") for n in learned] + [("Planner", "none")]
+    assert [(r["method"], r["layer"]) for r in rows] == [(n, layer) for layer in DEFAULT_LAYERS for n in learned] + [("Planner", "none")]
     for r in rows:
         for key in ("reward_mean", "harvested_energy_uJ_mean", "sum_rate_mean", "covert_sum_rate_mean", "propulsion_energy_kJ_mean", "covert_violations_mean", "arrival_mean", "wall_s_mean"):
             assert math.isfinite(float(r[key])), (r["method"], key)
-    # the feasible layer guarantees covertness and arrival, whatever the (barely trained) policy does
+    assert DEFAULT_LAYERS == ("paper", "solved")
+    # the solved layer guarantees covertness and arrival, whatever the (barely trained) policy does
     for r in rows:
-        if r["layer"] == "feasible":
+        if r["layer"] == "solved":
             assert float(r["covert_violations_mean"]) == 0 and float(r["arrival_mean"]) == 1, r["method"]
     report = (out / "report.md").read_text()
-    for layer in ("paper", "feasible"):
+    for layer in DEFAULT_LAYERS:
         assert f"![training](figures/training_{layer}.png)" in report and f"### Under the `{layer}` layer" in report
     assert report.count("| claim | verdict | measured |") == 2
     with (out / "optimality_gap.csv").open() as fh:
@@ -48,8 +49,8 @@ def test_tiny_reproduction_writes_every_figure_and_table(tmp_path: Path) -> None
     assert [(r["method"], r["layer"]) for r in gap] == [(r["method"], r["layer"]) for r in rows]
     assert float(gap[-1]["fraction_of_planner"]) == 1.0 and "reward_mean" in gap[0]
     # every training run wrote the SPEC §8 columns for each episode, under its own layer
-    with (out / "runs" / "feasible" / "moe_sac" / "seed0" / "config.yaml").open() as fh:
-        assert "layer: feasible" in fh.read()
+    with (out / "runs" / "solved" / "moe_sac" / "seed0" / "config.yaml").open() as fh:
+        assert "layer: solved" in fh.read()
     with (out / "runs" / "paper" / "moe_sac" / "seed0" / "progress.csv").open() as fh:
         header = next(csv.reader(fh))
     assert header[:9] == ["episode", "reward", "harvested_energy_J", "sum_rate", "covert_sum_rate", "propulsion_energy_J", "covert_violations", "reached", "wall_s"]

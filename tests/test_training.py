@@ -18,6 +18,7 @@ import torch
 import uavma
 from uavma.cli import main
 from uavma.rollout import METRIC_COLUMNS, run_episode
+from uavma._io import LOCK_NAME
 from uavma.training import RunError, load_policy, run_status, train
 
 REQUIRED = ["episode", "reward", "harvested_energy_J", "sum_rate", "covert_sum_rate", "propulsion_energy_J", "covert_violations", "reached", "wall_s"]
@@ -131,9 +132,10 @@ def test_resume_after_kill_9_continues_from_the_checkpoint(tmp_path: Path) -> No
 
 def test_finished_run_is_left_alone_and_existing_runs_are_protected(tmp_path: Path) -> None:
     out = train("ddpg", tmp_path / "r", episodes=2, hp=SMALL["ddpg"], progress=False)
-    stamps = {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file()}
+    # the lock file records its last holder; the run's own files must not be touched
+    stamps = {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file() and p.name != LOCK_NAME}
     assert train("ddpg", out, episodes=2, hp=SMALL["ddpg"], progress=False, resume=True) == out
-    assert {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file()} == stamps
+    assert {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file() and p.name != LOCK_NAME} == stamps
     with pytest.raises(RunError, match="already holds a finished run"):
         train("ddpg", out, episodes=2, progress=False)
     with pytest.raises(RunError, match="algo: the run"):

@@ -141,6 +141,10 @@ def train(
         raise RunError(f"threads: must be an integer >= 1, got {threads!r}")
     check_variant(variant)
     hp_cls = hp_class(algo)  # rejects an unknown algo
+    if hp is not None:
+        coerce_hp(hp_cls, hp)  # bad input is refused before the lock creates the folder
+    if config is not None:
+        Config.coerce(config)
     run = RunDir(out_dir)
     with folder_lock(run.path):  # one writer per run folder: a second train or resume is refused
         return _train_locked(run, algo, hp_cls, variant=variant, episodes=episodes, seed=seed, config=config, env_id=env_id, resume=resume,
