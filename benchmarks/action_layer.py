@@ -42,7 +42,8 @@ VARIANTS: dict[str, tuple[dict[str, Any], tuple[str, ...] | None]] = {
     "covert + arrival": ({"action.layer": "feasible", "action.null_energy_at_user": False}, None),
     "all three": ({"action.layer": "feasible"}, None),
 }
-METRICS = ("objective", "reward", "harvested_energy_J", "covert_sum_rate", "propulsion_energy_J", "covert_violations", "reached")
+METRICS = ("objective", "reward", "harvested_energy_J", "covert_sum_rate", "propulsion_energy_J", "covert_violations",
+           "reached")
 
 
 def _slug(name: str) -> str:
@@ -58,7 +59,8 @@ def _register(name: str, config: dict[str, Any]) -> None:
 
     _, steps = VARIANTS[name]
     if _env_id(name) not in gym.registry:
-        gym.register(id=_env_id(name), entry_point="uavma.env:CovertWPTEnv", kwargs={"config": config, "layer_steps": steps})
+        gym.register(id=_env_id(name), entry_point="uavma.env:CovertWPTEnv",
+                     kwargs={"config": config, "layer_steps": steps})
 
 
 def _make_env(name: str, config: dict[str, Any]) -> Any:
@@ -68,7 +70,8 @@ def _make_env(name: str, config: dict[str, Any]) -> Any:
 
 
 def _episode_row(episode: Any) -> dict[str, float]:
-    return {**{k: float(episode.metrics[k]) for k in METRICS if k != "objective"}, "objective": float(episode.objective)}
+    return {**{k: float(episode.metrics[k]) for k in METRICS if k != "objective"},
+            "objective": float(episode.objective)}
 
 
 def run_random(name: str, config: dict[str, Any], episodes: int, seed: int) -> dict[str, Any]:
@@ -78,10 +81,12 @@ def run_random(name: str, config: dict[str, Any], episodes: int, seed: int) -> d
     env = _make_env(name, config)
     policy = RandomPolicy(env.action_space, seed=10_000 + seed)
     rows = [_episode_row(run_episode(env, policy, seed=seed * 100_000 + i)) for i in range(episodes)]
-    return {"variant": name, "method": "random", "seed": seed, **{k: statistics.fmean(r[k] for r in rows) for k in METRICS}}
+    return {"variant": name, "method": "random", "seed": seed, **{k: statistics.fmean(r[k] for r in rows)
+                                                                  for k in METRICS}}
 
 
-def run_trained(name: str, config: dict[str, Any], algo: str, seed: int, episodes: int, run_dir: Path, threads: int) -> dict[str, Any]:
+def run_trained(name: str, config: dict[str, Any], algo: str, seed: int, episodes: int, run_dir: Path,
+                threads: int) -> dict[str, Any]:
     import torch
 
     from uavma.rollout import run_episode
@@ -92,9 +97,15 @@ def run_trained(name: str, config: dict[str, Any], algo: str, seed: int, episode
     if result.exists():
         return json.loads(result.read_text())
     _register(name, config)
-    train(algo, run_dir, episodes=episodes, seed=seed, env_id=_env_id(name), resume=True, threads=threads, progress=False)
+    train(algo, run_dir, episodes=episodes, seed=seed, env_id=_env_id(name), resume=True, threads=threads,
+          progress=False)
     agent, _ = load_agent(run_dir)
-    row = {"variant": name, "method": algo, "seed": seed, **_episode_row(run_episode(_make_env(name, config), agent.policy()))}
+    row = {
+        "variant": name,
+        "method": algo,
+        "seed": seed,
+        **_episode_row(run_episode(_make_env(name, config), agent.policy())),
+    }
     from uavma._io import atomic_write_json
 
     atomic_write_json(result, row)
@@ -106,8 +117,19 @@ def _run_trained_args(args: tuple[Any, ...]) -> dict[str, Any]:
 
 
 def _markdown(rows: list[dict[str, Any]], planner_objective: float | None) -> str:
-    head = ["projections", "method", "seeds", "objective", *(["fraction of Planner's"] if planner_objective else []), "reward",
-            "harvested energy (µJ)", "covert sum rate", "propulsion (kJ)", "covert violations", "arrival"]
+    head = [
+        "projections",
+        "method",
+        "seeds",
+        "objective",
+        *(["fraction of Planner's"] if planner_objective else []),
+        "reward",
+        "harvested energy (µJ)",
+        "covert sum rate",
+        "propulsion (kJ)",
+        "covert violations",
+        "arrival",
+    ]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     keyed: dict[tuple[str, str], list[dict[str, Any]]] = {}
     for r in rows:
@@ -117,8 +139,14 @@ def _markdown(rows: list[dict[str, Any]], planner_objective: float | None) -> st
         cells = [variant, method, str(len(group)), f"{mean['objective']:.2f}"]
         if planner_objective:
             cells.append(f"{mean['objective'] / planner_objective:.3f}")
-        cells += [f"{mean['reward']:.2f}", f"{mean['harvested_energy_J'] * 1e6:.3f}", f"{mean['covert_sum_rate']:.1f}",
-                  f"{mean['propulsion_energy_J'] / 1e3:.3f}", f"{mean['covert_violations']:.2f}", f"{mean['reached']:.2f}"]
+        cells += [
+            f"{mean['reward']:.2f}",
+            f"{mean['harvested_energy_J'] * 1e6:.3f}",
+            f"{mean['covert_sum_rate']:.1f}",
+            f"{mean['propulsion_energy_J'] / 1e3:.3f}",
+            f"{mean['covert_violations']:.2f}",
+            f"{mean['reached']:.2f}",
+        ]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
@@ -129,11 +157,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seeds", default="0")
     parser.add_argument("--episodes", type=int, default=1000)
     parser.add_argument("--random-episodes", type=int, default=100)
-    parser.add_argument("--variants", default=",".join(VARIANTS), help="comma-separated subset of: " + ", ".join(VARIANTS))
+    parser.add_argument(
+        "--variants", default=",".join(VARIANTS), help="comma-separated subset of: " + ", ".join(VARIANTS)
+    )
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--threads", type=int, default=1)
-    parser.add_argument("--planner", type=Path, default=None, help="a plan folder (uavma plan --out DIR) whose objective is the reference")
+    parser.add_argument(
+        "--planner",
+        type=Path,
+        default=None,
+        help="a plan folder (uavma plan --out DIR) whose objective is the reference",
+    )
     parser.add_argument("--runs", type=Path, default=Path(tempfile.gettempdir()) / "uavma-action-layer-runs")
     parser.add_argument("--out", type=Path, default=Path("docs/results/action-layer"))
     args = parser.parse_args(argv)
@@ -154,11 +189,19 @@ def main(argv: list[str] | None = None) -> int:
     rows = [run_random(v, configs[v], args.random_episodes, seed) for v in variants for seed in seeds]
     from uavma._procs import init_worker, process_context
 
-    todo = [(v, configs[v], algo, seed, args.episodes, args.runs / f"{_slug(v)}-{algo}-seed{seed}", args.threads) for algo in algos for v in variants for seed in seeds]
+    todo = [
+        (v, configs[v], algo, seed, args.episodes, args.runs / f"{_slug(v)}-{algo}-seed{seed}", args.threads)
+        for algo in algos
+        for v in variants
+        for seed in seeds
+    ]
     # the toolkit's workers: Ctrl-C ends the script at once (the pool is terminated), checkpoints stay
     with process_context().Pool(args.jobs, initializer=init_worker, initargs=(args.threads,)) as pool:
         for row in pool.imap_unordered(_run_trained_args, todo):
-            print(f"{row['variant']:<24} {row['method']:<8} seed {row['seed']}: objective {row['objective']:.2f}", flush=True)
+            print(
+                f"{row['variant']:<24} {row['method']:<8} seed {row['seed']}: objective {row['objective']:.2f}",
+                flush=True,
+            )
             rows.append(row)
     order = {v: i for i, v in enumerate(variants)}
     rows.sort(key=lambda r: (order[r["variant"]], r["method"] != "random", r["method"], r["seed"]))

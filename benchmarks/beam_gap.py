@@ -30,8 +30,8 @@ def main(argv: list[str] | None = None) -> int:
     from uavma.model.system import SystemModel
 
     ref = args.planner_objective
-    print("| run | objective | harvested energy (µJ) | covert sum rate | objective with solved beams | its energy (µJ) | its violations | arrived |"
-          + (" fraction of the Planner's: as executed / solved beams |" if ref else ""))
+    print("| run | objective | harvested energy (µJ) | covert sum rate | objective with solved beams | its energy (µJ) "
+          "| its violations | arrived |" + (" fraction of the Planner's: as executed / solved beams |" if ref else ""))
     print("|---|---|---|---|---|---|---|---|" + ("---|" if ref else ""))
     for run in args.runs:
         config = Config.from_file(run / "config.yaml")
@@ -43,7 +43,8 @@ def main(argv: list[str] | None = None) -> int:
         solved = evaluate_plan(config, v, *uavma.solve_beams(config, xy, x), x)
         objective, better = plan_objective(config, own), plan_objective(config, solved)
         row = (f"| {run} | {objective:.2f} | {own.total_harvested_energy * 1e6:.3f} | {own.covert_sum_rate:.0f} | "
-               f"{better:.2f} | {solved.total_harvested_energy * 1e6:.3f} | {solved.covert_violations} | {int(solved.reached)} |")
+               f"{better:.2f} | {solved.total_harvested_energy * 1e6:.3f} | {solved.covert_violations} | "
+               f"{int(solved.reached)} |")
         if ref:
             row += f" {objective / ref:.3f} / {better / ref:.3f} |"
         print(row)

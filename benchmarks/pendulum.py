@@ -24,8 +24,8 @@ import argparse
 import csv
 import io
 import statistics
-import tempfile
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -78,17 +78,19 @@ def main(argv: list[str] | None = None) -> int:
     for algo in algos:
         for seed in seeds:
             run_dir = args.runs / f"{algo}-seed{seed}"
-            train(algo, run_dir, env_id="Pendulum-v1", episodes=episodes, seed=seed, resume=True, threads=args.threads, progress=True)
+            train(algo, run_dir, env_id="Pendulum-v1", episodes=episodes, seed=seed, resume=True, threads=args.threads,
+                  progress=True)
             meta = RunDir(run_dir).read_meta()
             with open(RunDir(run_dir).progress, encoding="utf-8") as fh:
                 progress = list(csv.DictReader(fh))
             torch.set_num_threads(args.threads)
             final, final_std = evaluate(run_dir)
             last10 = float(np.mean([float(r["reward"]) for r in progress[-10:]]))
-            rows.append({"algo": algo, "seed": seed, "steps": meta["steps"], "final_return": final, "final_return_std_over_episodes": final_std,
-                         "train_return_last10": last10,
+            rows.append({"algo": algo, "seed": seed, "steps": meta["steps"], "final_return": final,
+                         "final_return_std_over_episodes": final_std, "train_return_last10": last10,
                          "wall_s": meta["wall_s"], "threads": meta["threads"]})
-            print(f"{algo} seed {seed}: final return {final:.1f} (last 10 training episodes {last10:.1f}), {meta['wall_s']:.0f} s", flush=True)
+            print(f"{algo} seed {seed}: final return {final:.1f} (last 10 training episodes {last10:.1f}), "
+                  f"{meta['wall_s']:.0f} s", flush=True)
 
     args.out.mkdir(parents=True, exist_ok=True)
     buf = io.StringIO()
@@ -97,28 +99,34 @@ def main(argv: list[str] | None = None) -> int:
     writer.writerows(rows)
     (args.out / "pendulum.csv").write_text(buf.getvalue(), encoding="utf-8")
 
-    lines = [
-        "# Pendulum-v1 correctness benchmark",
-        "",
-        f"{args.steps} steps per run, SPEC §7 defaults (lr 3e-4, batch 256, 1000 warm-up steps, critics 2x256), "
-        f"{args.threads} torch thread(s), uavma {uavma.__version__}, torch {torch.__version__}. Final return = mean return of the "
-        f"deterministic policy over {EVAL_EPISODES} evaluation episodes (seeds {EVAL_SEEDS[0]}..{EVAL_SEEDS[-1]}); "
-        "mean ± std over seeds (sample std).",
-        "",
-        "| agent | seeds | final return (mean ± std over seeds) | std over evaluation episodes (mean over seeds) | last 10 training episodes | wall time per run (s) |",
-        "|---|---|---|---|---|---|",
-    ]
+    lines = ["# Pendulum-v1 correctness benchmark", "",
+             f"{args.steps} steps per run, SPEC §7 defaults (lr 3e-4, batch 256, 1000 warm-up steps, critics 2x256), "
+             f"{args.threads} torch thread(s), uavma {uavma.__version__}, torch {torch.__version__}. Final return = "
+             "mean return of the "
+             f"deterministic policy over {EVAL_EPISODES} evaluation episodes (seeds "
+             f"{EVAL_SEEDS[0]}..{EVAL_SEEDS[-1]}); " "mean ± std over seeds (sample std).", "",
+             "| agent | seeds | final return (mean ± std over seeds) | std over evaluation episodes (mean over seeds) "
+             "| last 10 training episodes | wall time per run (s) |", "|---|---|---|---|---|---|",]
     for algo in algos:
         mine = [r for r in rows if r["algo"] == algo]
         f = [r["final_return"] for r in mine]
         t = [r["train_return_last10"] for r in mine]
         w = [r["wall_s"] for r in mine]
         e = [r["final_return_std_over_episodes"] for r in mine]
-        sd = (lambda x: statistics.stdev(x) if len(x) > 1 else 0.0)
-        lines.append(f"| {algo} | {len(mine)} | {statistics.mean(f):.1f} ± {sd(f):.1f} | {statistics.mean(e):.1f} | {statistics.mean(t):.1f} ± {sd(t):.1f} | {statistics.mean(w):.0f} |")
-    lines += ["", f"Reference: {REFERENCE[0]}: {REFERENCE[1]} ± {REFERENCE[2]} (mean ± std over evaluation episodes of one model, "
-              "i.e. comparable with the first and second columns).",
-              "Wall time: one thread on a 2-core machine shared with other jobs, so it varies by about 2x between runs.", ""]
+
+        def sd(x: list[float]) -> float:
+            return statistics.stdev(x) if len(x) > 1 else 0.0
+
+        lines.append(f"| {algo} | {len(mine)} | {statistics.mean(f):.1f} ± {sd(f):.1f} | {statistics.mean(e):.1f} | "
+                     f"{statistics.mean(t):.1f} ± {sd(t):.1f} | {statistics.mean(w):.0f} |")
+    lines += [
+        "",
+        f"Reference: {REFERENCE[0]}: {REFERENCE[1]} ± {REFERENCE[2]} (mean ± std over evaluation episodes of one "
+        "model, "
+        "i.e. comparable with the first and second columns).",
+        "Wall time: one thread on a 2-core machine shared with other jobs, so it varies by about 2x between runs.",
+        "",
+    ]
     (args.out / "pendulum.md").write_text("\n".join(lines), encoding="utf-8")
     print("\n".join(lines))
     return 0

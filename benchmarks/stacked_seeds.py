@@ -98,7 +98,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.check_bits:
         threads = int(args.threads.split(",")[0])
         for runs in counts:
-            checks = ", ".join(f"{name} {'equal' if ok else 'DIFFERENT'}" for name, ok in same_bits(runs, threads).items())
+            checks = ", ".join(f"{name} {'equal' if ok else 'DIFFERENT'}" for name,
+                               ok in same_bits(runs, threads).items())
             print(f"{runs} runs stacked vs alone, {threads} thread(s): {checks}", flush=True)
     print("| threads | runs stacked | ms per update per run | vs one run alone |")
     print("|---|---|---|---|")

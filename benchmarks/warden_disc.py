@@ -28,7 +28,8 @@ from pathlib import Path
 import numpy as np
 
 
-def worst_ratio(config, xy: np.ndarray, antenna_x: np.ndarray, w_c: np.ndarray, w_e: np.ndarray, points: int, rng: np.random.Generator) -> float:
+def worst_ratio(config, xy: np.ndarray, antenna_x: np.ndarray, w_c: np.ndarray, w_e: np.ndarray, points: int,
+                rng: np.random.Generator) -> float:
     """The largest ``rho / rho_max`` over ``points`` random Warden positions of the disc, per slot
     of the mission flown from way-points ``xy`` (T+1, 2), maximized over the slots."""
     from uavma.model.physics import (
@@ -47,7 +48,9 @@ def worst_ratio(config, xy: np.ndarray, antenna_x: np.ndarray, w_c: np.ndarray, 
         r = radius * np.sqrt(rng.uniform(0, 1, points))
         theta = rng.uniform(0, 2 * np.pi, points)
         pts = np.asarray(config.scenario.warden) + np.stack([r * np.cos(theta), r * np.sin(theta)], axis=1)
-        probe = dataclasses.replace(system, entity_xy=pts, exponent=np.full(len(pts), system.exponent[system.warden_index]))
+        probe = dataclasses.replace(
+            system, entity_xy=pts, exponent=np.full(len(pts), system.exponent[system.warden_index])
+        )
         gain, cosine = geometry(probe, xy[t], xp=np)
         g_c, g_e = beam_gains(gain, steering_phase(antenna_x[t], cosine, system.wavelength), w_c[t], w_e[t], xp=np)
         worst = max(worst, float((g_c / (g_e + system.noise_w)).max() / rho_max))
@@ -58,19 +61,31 @@ def check_random(args: argparse.Namespace) -> None:
     import uavma
     from uavma.rollout import run_episode
 
-    print("| radius (m) | episodes | covert violations (model) | worst rho / rho_max (dense check) | covert sum rate | ms per step |")
+    print(
+        "| radius (m) | episodes | covert violations (model) | worst rho / rho_max (dense check) | covert sum rate | "
+        "ms per step |"
+    )
     print("|---|---|---|---|---|---|")
     for radius in [float(r) for r in args.radii.split(",")]:
-        config = uavma.Config().with_overrides({"scenario.warden_radius": radius, "action.layer": "feasible", "radio.steering": args.steering})
+        config = uavma.Config().with_overrides(
+            {"scenario.warden_radius": radius, "action.layer": "feasible", "radio.steering": args.steering}
+        )
         env = uavma.make_env(config)
         rng = np.random.default_rng(0)
         t0 = time.perf_counter()
-        episodes = [run_episode(env, lambda obs, rng=rng, dim=env.action_space.shape[0]: rng.uniform(-1, 1, dim), seed=i) for i in range(args.episodes)]
+        episodes = [
+            run_episode(env, lambda obs, rng=rng, dim=env.action_space.shape[0]: rng.uniform(-1, 1, dim), seed=i)
+            for i in range(args.episodes)
+        ]
         per_step = 1e3 * (time.perf_counter() - t0) / (args.episodes * config.scenario.slots)
-        worst = max(worst_ratio(config, e.plan.position[:, :2], e.antenna_x, e.w_c, e.w_e, args.points, rng) for e in episodes)
+        worst = max(
+            worst_ratio(config, e.plan.position[:, :2], e.antenna_x, e.w_c, e.w_e, args.points, rng) for e in episodes
+        )
         violations = sum(e.metrics["covert_violations"] for e in episodes)
         rate = float(np.mean([e.metrics["covert_sum_rate"] for e in episodes]))
-        print(f"| {radius:g} | {args.episodes} | {violations} | {worst:.7f} | {rate:.1f} | {per_step:.1f} |", flush=True)
+        print(
+            f"| {radius:g} | {args.episodes} | {violations} | {worst:.7f} | {rate:.1f} | {per_step:.1f} |", flush=True
+        )
 
 
 def check_plans(folders: list[Path], points: int) -> None:
@@ -84,7 +99,10 @@ def check_plans(folders: list[Path], points: int) -> None:
         s = m.config.scenario
         xy = np.asarray(s.start) + np.vstack([np.zeros((1, 2)), np.cumsum(m.velocity * s.slot_duration, axis=0)])
         worst = worst_ratio(m.config, xy, m.antenna_x, m.w_c, m.w_e, points, rng)
-        print(f"| {folder} | {s.warden_radius:g} | {m.config.radio.covertness:g} | {len(m.w_c)} | {worst:.7f} |", flush=True)
+        print(
+            f"| {folder} | {s.warden_radius:g} | {m.config.radio.covertness:g} | {len(m.w_c)} | {worst:.7f} |",
+            flush=True,
+        )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -93,8 +111,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--episodes", type=int, default=3)
     parser.add_argument("--points", type=int, default=20_000)
     parser.add_argument("--steering", default="paper", choices=["paper", "ula"])
-    parser.add_argument("--plans", nargs="*", type=Path, default=[], help="Mission folders to check instead of random actions.")
-    parser.add_argument("--plans-under", type=Path, default=None, help="Check every folder below this one holding a plan.npz.")
+    parser.add_argument(
+        "--plans", nargs="*", type=Path, default=[], help="Mission folders to check instead of random actions."
+    )
+    parser.add_argument(
+        "--plans-under", type=Path, default=None, help="Check every folder below this one holding a plan.npz."
+    )
     args = parser.parse_args(argv)
     folders = list(args.plans)
     if args.plans_under is not None:

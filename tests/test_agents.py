@@ -26,7 +26,6 @@ from uavma.agents import (
 from uavma.agents.networks import Critic, GaussianActor, StackedLinear
 from uavma.model.config import ConfigError
 
-
 pytestmark = pytest.mark.usefixtures("one_thread")
 
 
@@ -40,7 +39,8 @@ def test_defaults_are_the_spec_values() -> None:
     moe = MoESACHP()
     assert (moe.num_experts, moe.top_k, moe.expert_hidden, moe.aux_coef) == (8, 3, 256, 1.0)
     td3 = TD3HP()
-    assert (td3.n_critics, td3.policy_delay, td3.target_noise, td3.noise_clip, td3.exploration_noise, td3.actor_hidden) == (2, 2, 0.2, 0.5, 0.1, (256, 256))
+    assert (td3.n_critics, td3.policy_delay, td3.target_noise, td3.noise_clip, td3.exploration_noise,
+            td3.actor_hidden) == (2, 2, 0.2, 0.5, 0.1, (256, 256))
     ddpg = DDPGHP()
     assert (ddpg.n_critics, ddpg.policy_delay, ddpg.target_noise, ddpg.exploration_noise) == (1, 1, 0.0, 0.1)
     assert make_agent("sac", 5, 3).target_entropy == -3.0
@@ -106,7 +106,9 @@ def test_sac_log_prob_equals_torch_distributions() -> None:
 # -- behaviour ----------------------------------------------------------------------------------
 _SMALL = {"critic_hidden": (64, 64), "lr": 1e-3, "batch_size": 128}
 # a small initial temperature: the bandit's optimum is then sharp (the entropy bonus would blur it)
-_SMALL_ACTOR = {"sac": {"actor_hidden": (64, 64), "init_alpha": 0.05}, "moe-sac": {"expert_hidden": 32, "init_alpha": 0.05}, "td3": {"actor_hidden": (64, 64)}, "ddpg": {"actor_hidden": (64, 64)}}
+_SMALL_ACTOR = {"sac": {"actor_hidden": (64, 64), "init_alpha": 0.05},
+                "moe-sac": {"expert_hidden": 32, "init_alpha": 0.05}, "td3": {"actor_hidden": (64, 64)},
+                "ddpg": {"actor_hidden": (64, 64)}}
 
 
 @pytest.mark.parametrize("algo", ["sac", "moe-sac", "td3", "ddpg"])
@@ -152,7 +154,7 @@ def test_state_dict_restores_training_bit_for_bit(algo: str) -> None:
         b.update(batch)
     assert np.array_equal(a.act(np.ones(4, np.float32)), b.act(np.ones(4, np.float32)))
     for name, module in a.modules().items():
-        for (k, p), q in zip(module.state_dict().items(), b.modules()[name].state_dict().values()):
+        for (k, p), q in zip(module.state_dict().items(), b.modules()[name].state_dict().values(), strict=True):
             assert torch.equal(p, q), (name, k)
 
 

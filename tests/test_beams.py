@@ -25,8 +25,9 @@ def _config(seed: int, antennas: int, steering: str, radius: float = 0.0, **over
     rng = np.random.default_rng(seed)
     points = rng.uniform(10.0, 290.0, (6, 2)).round(1).tolist()
     length = max(1.0, (antennas - 1) * 0.0625 * 1.5)
-    return Config().with_overrides({"radio.antennas": antennas, "radio.array_length": length, "radio.steering": steering,
-                                    "scenario.iot_nodes": points[:4], "scenario.covert_user": points[4], "scenario.warden": points[5],
+    return Config().with_overrides({"radio.antennas": antennas, "radio.array_length": length,
+                                    "radio.steering": steering, "scenario.iot_nodes": points[:4],
+                                    "scenario.covert_user": points[4], "scenario.warden": points[5],
                                     "scenario.warden_radius": radius, **overrides})
 
 
@@ -42,7 +43,10 @@ def _slots(config: Config, k: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
 def _weights(config: Config) -> tuple[float, float]:
     rm = RewardModel.from_config(config)
     r = config.radio
-    return config.reward.w_energy * r.eh_efficiency * config.scenario.slot_duration / rm.energy_ref, config.reward.w_rate / rm.rate_ref
+    return (
+        config.reward.w_energy * r.eh_efficiency * config.scenario.slot_duration / rm.energy_ref,
+        config.reward.w_rate / rm.rate_ref,
+    )
 
 
 def _value(config: Config, uav_xy: np.ndarray, antenna_x: np.ndarray, w_c: np.ndarray, w_e: np.ndarray) -> np.ndarray:
@@ -52,7 +56,9 @@ def _value(config: Config, uav_xy: np.ndarray, antenna_x: np.ndarray, w_c: np.nd
     return RewardModel.from_config(config).objective(slot.harvested_energy.sum(-1), slot.covert_rate, 0.0)
 
 
-def _reference(config: Config, uav_xy: np.ndarray, antenna_x: np.ndarray, starts: int = 8) -> tuple[np.ndarray, np.ndarray]:
+def _reference(
+    config: Config, uav_xy: np.ndarray, antenna_x: np.ndarray, starts: int = 8
+) -> tuple[np.ndarray, np.ndarray]:
     """A generic solve of the *unrestricted* problem (the energy beam may interfere): SLSQP from
     random starts over w_c, w_e in a basis where the Warden's and the user's received amplitudes are
     O(1) coordinates, the covert constraint on 64 directions of the Warden's disc (one if radius 0);
@@ -66,7 +72,8 @@ def _reference(config: Config, uav_xy: np.ndarray, antenna_x: np.ndarray, starts
     nodes, h_c = h[: system.num_iot], h[system.covert_index]
     gain, lo, hi = warden_disc(system, uav_xy, xp=np)
     cosines = np.linspace(lo, hi, 64) if system.warden_radius > 0 else np.array([lo])
-    wardens = math.sqrt(gain * p / noise) * np.exp(2j * math.pi / system.wavelength * np.outer(cosines, antenna_x))  # (J, N)
+    # (J, N)
+    wardens = math.sqrt(gain * p / noise) * np.exp(2j * math.pi / system.wavelength * np.outer(cosines, antenna_x))
 
     def unit(v):
         return v / np.linalg.norm(v)
@@ -80,7 +87,9 @@ def _reference(config: Config, uav_xy: np.ndarray, antenna_x: np.ndarray, starts
 
     def unpack(z):
         zc, ze = z[:n] + 1j * z[n : 2 * n], z[2 * n : 3 * n] + 1j * z[3 * n :]
-        return b_w @ zc[:-1] + zc[-1] * unit(h_w) / np.linalg.norm(h_w), b_c @ ze[:-1] + ze[-1] * unit(h_c) / np.linalg.norm(h_c)
+        return b_w @ zc[:-1] + zc[-1] * unit(h_w) / np.linalg.norm(h_w), b_c @ ze[:-1] + ze[-1] * unit(
+            h_c
+        ) / np.linalg.norm(h_c)
 
     def value(w_c, w_e):
         energy = (np.abs(nodes.conj() @ w_c) ** 2).sum() + (np.abs(nodes.conj() @ w_e) ** 2).sum()
@@ -98,10 +107,18 @@ def _reference(config: Config, uav_xy: np.ndarray, antenna_x: np.ndarray, starts
     rng = np.random.default_rng(0)
     best = None
     for _ in range(starts):
-        z0 = rng.standard_normal(4 * n) * np.r_[np.ones(n - 1), 0.3, np.ones(n - 1), 0.3, np.ones(n - 1), 0.01, np.ones(n - 1), 0.01]
+        z0 = (
+            rng.standard_normal(4 * n)
+            * np.r_[np.ones(n - 1), 0.3, np.ones(n - 1), 0.3, np.ones(n - 1), 0.01, np.ones(n - 1), 0.01]
+        )
         z0 /= math.sqrt(max(1.0 - power(z0), 1e-12))
-        r = minimize(lambda z: -value(*unpack(z)), z0, method="SLSQP", constraints=[{"type": "ineq", "fun": power}, {"type": "ineq", "fun": covert}],
-                     options={"maxiter": 400, "ftol": 1e-13})
+        r = minimize(
+            lambda z: -value(*unpack(z)),
+            z0,
+            method="SLSQP",
+            constraints=[{"type": "ineq", "fun": power}, {"type": "ineq", "fun": covert}],
+            options={"maxiter": 400, "ftol": 1e-13},
+        )
         if power(r.x) > -1e-9 and covert(r.x).min() > -1e-6 and (best is None or -r.fun > best[0]):
             best = (-r.fun, r.x)
     w_c, w_e = (math.sqrt(p) * w for w in unpack(best[1]))
@@ -112,7 +129,12 @@ def _reference(config: Config, uav_xy: np.ndarray, antenna_x: np.ndarray, starts
 
 
 @settings(max_examples=6, deadline=None)
-@given(seed=st.integers(0, 10**6), antennas=st.integers(4, 8), steering=st.sampled_from(["paper", "ula"]), radius=st.sampled_from([0.0, 0.0, 15.0]))
+@given(
+    seed=st.integers(0, 10**6),
+    antennas=st.integers(4, 8),
+    steering=st.sampled_from(["paper", "ula"]),
+    radius=st.sampled_from([0.0, 0.0, 15.0]),
+)
 def test_solver_reaches_the_independent_multistart_optimum(seed, antennas, steering, radius) -> None:
     config = _config(seed, antennas, steering, radius)
     uav_xy, antenna_x = _slots(config, 1, seed)
@@ -131,8 +153,14 @@ def test_solver_reaches_the_independent_multistart_optimum(seed, antennas, steer
 
 
 @settings(max_examples=30, deadline=None)
-@given(seed=st.integers(0, 10**6), antennas=st.integers(1, 8), steering=st.sampled_from(["paper", "ula"]), radius=st.sampled_from([0.0, 0.0, 25.0]),
-       covertness=st.sampled_from([0.01, 0.1, 0.5]), noise=st.sampled_from([-140.0, -100.0, -60.0]))
+@given(
+    seed=st.integers(0, 10**6),
+    antennas=st.integers(1, 8),
+    steering=st.sampled_from(["paper", "ula"]),
+    radius=st.sampled_from([0.0, 0.0, 25.0]),
+    covertness=st.sampled_from([0.01, 0.1, 0.5]),
+    noise=st.sampled_from([-140.0, -100.0, -60.0]),
+)
 def test_every_slot_is_feasible_and_interference_free(seed, antennas, steering, radius, covertness, noise) -> None:
     config = _config(seed, antennas, steering, radius, **{"radio.covertness": covertness, "radio.noise_dbm": noise})
     uav_xy, antenna_x = _slots(config, 4 if radius else 16, seed)
@@ -160,9 +188,18 @@ def test_batched_equals_one_slot_at_a_time() -> None:
 
 
 @settings(max_examples=200, deadline=None)
-@given(e_c=st.floats(0, 50), e_e=st.floats(0, 50), snr=st.floats(1e-3, 1e10), leak=st.floats(0, 1e9), masking=st.floats(0, 1e9), rho=st.floats(0.01, 3))
+@given(
+    e_c=st.floats(0, 50),
+    e_e=st.floats(0, 50),
+    snr=st.floats(1e-3, 1e10),
+    leak=st.floats(0, 1e9),
+    masking=st.floats(0, 1e9),
+    rho=st.floats(0.01, 3),
+)
 def test_power_split_is_the_best_covert_share(e_c, e_e, snr, leak, masking, rho) -> None:
-    share, value = power_split(np.float64(e_c), np.float64(e_e), np.float64(snr), np.float64(leak), np.float64(masking), rho)
+    share, value = power_split(
+        np.float64(e_c), np.float64(e_e), np.float64(snr), np.float64(leak), np.float64(masking), rho
+    )
     # the constraint p leak <= rho ((1 - p) masking + 1), written as p (leak + rho masking) <= rho (masking + 1):
     # the same inequality without the cancellation in (1 - p) masking when p is near 1 and masking is large
     assert 0 <= share <= 1 and share * (leak + rho * masking) <= rho * (masking + 1) * (1 + 1e-12)
@@ -214,7 +251,11 @@ def test_the_structure_the_method_relies_on() -> None:
     for i in range(32):
         w = sol.w_c[i]
         signal = abs(h_c[i].conj() @ w) ** 2
-        m = a_e * nodes[i].T @ nodes[i].conj() + a_r / math.log(2) * np.outer(h_c[i], h_c[i].conj()) / (system.noise_w + signal) - price[i] * np.outer(h_w[i], h_w[i].conj())
+        m = (
+            a_e * nodes[i].T @ nodes[i].conj()
+            + a_r / math.log(2) * np.outer(h_c[i], h_c[i].conj()) / (system.noise_w + signal)
+            - price[i] * np.outer(h_w[i], h_w[i].conj())
+        )
         mw = m @ w
         nu = (w.conj() @ mw).real / (w.conj() @ w).real
         assert np.linalg.norm(mw - nu * w) <= 1e-4 * np.linalg.norm(mw)
@@ -225,7 +266,12 @@ def test_degenerate_problems() -> None:
     config = _config(2, 1, "paper")
     uav_xy, antenna_x = _slots(config, 4, 2)
     w_c, w_e = uavma.solve_beams(config, uav_xy, antenna_x)
-    assert np.all(w_e == 0) and slot_metrics(SystemModel.from_config(config), uav_xy, antenna_x, w_c, w_e, np.zeros_like(uav_xy), xp=np).covert_ok.all()
+    assert (
+        np.all(w_e == 0)
+        and slot_metrics(
+            SystemModel.from_config(config), uav_xy, antenna_x, w_c, w_e, np.zeros_like(uav_xy), xp=np
+        ).covert_ok.all()
+    )
     # energy only: one beam on the nodes' strongest direction, the whole power
     config = _config(2, 5, "ula", **{"reward.w_rate": 0.0})
     uav_xy, antenna_x = _slots(config, 4, 2)
@@ -238,11 +284,15 @@ def test_degenerate_problems() -> None:
     config = _config(4, 5, "paper", **{"reward.w_energy": 0.0})
     uav_xy, antenna_x = _slots(config, 1, 4)
     w_c, w_e = uavma.solve_beams(config, uav_xy, antenna_x)
-    assert _value(config, uav_xy, antenna_x, w_c, w_e)[0] >= (1 - 5e-3) * float(_value(config, uav_xy[0], antenna_x[0], *_reference(config, uav_xy[0], antenna_x[0])))
+    assert _value(config, uav_xy, antenna_x, w_c, w_e)[0] >= (1 - 5e-3) * float(
+        _value(config, uav_xy[0], antenna_x[0], *_reference(config, uav_xy[0], antenna_x[0]))
+    )
     on_user = _config(4, 5, "paper", **{"scenario.warden": _config(4, 5, "paper").scenario.covert_user})
     w_c, w_e = uavma.solve_beams(on_user, uav_xy, antenna_x)
     slot = slot_metrics(SystemModel.from_config(on_user), uav_xy, antenna_x, w_c, w_e, np.zeros_like(uav_xy), xp=np)
-    assert slot.covert_ok.all() and slot.covert_rate[0] <= math.log2(1 + max_covert_ratio(on_user.radio.covertness)) + 1e-9
+    assert (
+        slot.covert_ok.all() and slot.covert_rate[0] <= math.log2(1 + max_covert_ratio(on_user.radio.covertness)) + 1e-9
+    )
 
 
 def test_negative_weights_are_refused() -> None:

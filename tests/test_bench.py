@@ -17,8 +17,9 @@ def test_bench_all_reports_every_section_and_gives_back_the_machine(tmp_path: Pa
 
     cores_before, threads_before = os.sched_getaffinity(0), torch.get_num_threads()
     out = tmp_path / "bench" / "all.md"
-    args = ["bench", "all", "--steps", "100", "--batch", "64", "--num-envs", "3", "--algos", "sac", "--threads", "1", "--episodes", "1",
-            "--together", "2", "--no-sb3", "--planner-seeds", "0", "--planner-restarts", "1", "--planner-iterations", "10", "--out", str(out)]
+    args = ["bench", "all", "--steps", "100", "--batch", "64", "--num-envs", "3", "--algos", "sac", "--threads", "1",
+            "--episodes", "1", "--together", "2", "--no-sb3", "--planner-seeds", "0", "--planner-restarts", "1",
+            "--planner-iterations", "10", "--out", str(out)]
     assert main(args) == 0
     text = out.read_text()
     for title in ("## Environment and physics", "## Training", "## Planner"):
@@ -36,7 +37,8 @@ def test_bench_all_reports_every_section_and_gives_back_the_machine(tmp_path: Pa
     assert together["fraction_of_matmul_peak"]["sac"] > 0
     # the Planner section is a real plan: the same call gives the same objective
     row = results["planner"]["rows"][0]
-    assert row["objective"] == pytest.approx(plan(restarts=1, iterations=10, seed=0, threads=1, progress=False).mission.objective, rel=1e-9)
+    assert row["objective"] == pytest.approx(plan(restarts=1, iterations=10, seed=0, threads=1,
+                                                  progress=False).mission.objective, rel=1e-9)
     # the single-core pinning of bench env is undone
     assert os.sched_getaffinity(0) == cores_before and torch.get_num_threads() == threads_before
 
@@ -55,22 +57,40 @@ def test_train_report_gives_the_share_of_the_peak_a_target_needs() -> None:
     from uavma.bench.train import _add_together_shares, _target_fractions, report
 
     flops = {"sac": 10**9, "moe-sac": 2 * 10**9}
-    one = {"cores": [0], "matmul_gflops": 40.0, "load_average_1min": [0.0], "steps_per_s": {"sac": 12.0, "moe-sac": 6.0, "sb3-sac": 10.0},
-           "ratio_to_sb3": {"sac": 1.2, "moe-sac": 0.6}, "fraction_of_matmul_peak": {"sac": 0.3, "moe-sac": 0.3},
+    one = {"cores": [0], "matmul_gflops": 40.0, "load_average_1min": [0.0],
+           "steps_per_s": {"sac": 12.0, "moe-sac": 6.0, "sb3-sac": 10.0}, "ratio_to_sb3": {"sac": 1.2, "moe-sac": 0.6},
+           "fraction_of_matmul_peak": {"sac": 0.3, "moe-sac": 0.3},
            "target_fraction_of_matmul_peak": _target_fractions(flops, 10.0, 40.0, ("sac", "moe-sac"))}
     assert one["target_fraction_of_matmul_peak"] == pytest.approx({"sac": 0.5, "moe-sac": 0.75})
-    together = {"runs": 3, "cores": [0, 1], "threads_per_run": 1, "per_run_steps_per_s": {"sac": 8.0, "moe-sac": 4.0, "sb3-sac": 20 / 3},
-                "total_steps_per_s": {"sac": 24.0, "moe-sac": 12.0, "sb3-sac": 20.0}, "ratio_to_sb3": {"sac": 1.2, "moe-sac": 0.6}}
+    together = {
+        "runs": 3,
+        "cores": [0, 1],
+        "threads_per_run": 1,
+        "per_run_steps_per_s": {"sac": 8.0, "moe-sac": 4.0, "sb3-sac": 20 / 3},
+        "total_steps_per_s": {"sac": 24.0, "moe-sac": 12.0, "sb3-sac": 20.0},
+        "ratio_to_sb3": {"sac": 1.2, "moe-sac": 0.6},
+    }
     _add_together_shares(together, one, flops)
     assert together["matmul_gflops"] == 80.0  # three one-thread runs keep both cores busy
     assert together["fraction_of_matmul_peak"] == pytest.approx({"sac": 24 / 80, "moe-sac": 12 * 2 / 80})
     assert together["target_fraction_of_matmul_peak"] == pytest.approx({"sac": 0.5, "moe-sac": 0.75})
-    result = {"machine": "m", "torch": "t", "obs_dim": 1, "act_dim": 1, "episodes": 1, "repeats": 1, "flops_per_update": flops,
-              "by_threads": {"1": one}, "together": together}
+    result = {
+        "machine": "m",
+        "torch": "t",
+        "obs_dim": 1,
+        "act_dim": 1,
+        "episodes": 1,
+        "repeats": 1,
+        "flops_per_update": flops,
+        "by_threads": {"1": one},
+        "together": together,
+    }
     lines = report(result).splitlines()
-    assert lines.count("  target sac x2 SB3 would need 50% of the matmul peak with these FLOPs") == 2  # one thread, and three runs on two cores
+    # one thread, and three runs on two cores
+    assert lines.count("  target sac x2 SB3 would need 50% of the matmul peak with these FLOPs") == 2
     assert lines.count("  target moe-sac x1.5 SB3 would need 75% of the matmul peak with these FLOPs") == 2
-    assert any(line.startswith("  sac ") and "(24.0 in all)" in line and "30% of that peak" in line for line in lines)  # 24 x 1 / 80
+    # 24 x 1 / 80
+    assert any(line.startswith("  sac ") and "(24.0 in all)" in line and "30% of that peak" in line for line in lines)
     # one run alone keeps one core busy, so its peak is the one-thread peak: 24 x 1 / 40 = 60 %
     together["runs"] = 1
     _add_together_shares(together, one, flops)
@@ -100,5 +120,6 @@ def test_update_flops_equal_the_count_by_hand(algo: str) -> None:
         actor_late = h * experts + k * h * 2 * a
     target = actor + 2 * critic
     critic_step = 2 * critic * 2 + 2 * critic_late  # forward and weight gradients, input gradients of layers >= 2
-    actor_step = actor + 2 * critic + 2 * critic + actor + actor_late  # fwd, critics fwd and input grads, actor weight and input grads
+    # fwd, critics fwd and input grads, actor weight and input grads
+    actor_step = actor + 2 * critic + 2 * critic + actor + actor_late
     assert update_flops(algo, o, a, hp) == 2 * batch * (target + critic_step + actor_step)

@@ -12,7 +12,13 @@ from uavma.agents.buffer import ReplayBuffer
 
 def _transition(i: int, obs_dim: int = 3, act_dim: int = 2) -> tuple[np.ndarray, np.ndarray, float, np.ndarray, bool]:
     """Transition i is recognisable from every field: obs = i, act = -i, reward = 10 i, next = i + 0.5."""
-    return np.full(obs_dim, i, np.float32), np.full(act_dim, -i, np.float32), 10.0 * i, np.full(obs_dim, i + 0.5, np.float32), i % 3 == 0
+    return (
+        np.full(obs_dim, i, np.float32),
+        np.full(act_dim, -i, np.float32),
+        10.0 * i,
+        np.full(obs_dim, i + 0.5, np.float32),
+        i % 3 == 0,
+    )
 
 
 def test_sampled_rows_are_stored_transitions_with_consistent_fields() -> None:
@@ -20,7 +26,13 @@ def test_sampled_rows_are_stored_transitions_with_consistent_fields() -> None:
     for i in range(50):
         buf.add(*_transition(i))
     obs, act, rew, next_obs, term = buf.sample(500)
-    assert obs.shape == (500, 3) and act.shape == (500, 2) and rew.shape == (500,) and next_obs.shape == (500, 3) and term.shape == (500,)
+    assert (
+        obs.shape == (500, 3)
+        and act.shape == (500, 2)
+        and rew.shape == (500,)
+        and next_obs.shape == (500, 3)
+        and term.shape == (500,)
+    )
     i = obs[:, 0]
     assert torch.equal(obs, i[:, None].expand(-1, 3))
     assert torch.equal(act, -i[:, None].expand(-1, 2))
@@ -57,7 +69,7 @@ def test_state_dict_round_trip_continues_the_same_sample_sequence() -> None:
     b.load_state_dict(state)
     assert (b.pos, b.size) == (a.pos, a.size)
     for _ in range(3):
-        for x, y in zip(a.sample(16), b.sample(16)):
+        for x, y in zip(a.sample(16), b.sample(16), strict=True):
             assert torch.equal(x, y)
     with pytest.raises(ValueError, match="width"):
         ReplayBuffer(4, 2, capacity=7).load_state_dict(state)

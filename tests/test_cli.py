@@ -16,7 +16,8 @@ def test_evaluate_random_prints_and_saves(tmp_path: Path, capsys) -> None:
     code = main(["evaluate", "--policy", "random", "--seed", "4", "--out", str(tmp_path / "ev")])
     out = capsys.readouterr().out
     assert code == 0
-    for key in ("reward", "harvested_energy_J", "sum_rate", "covert_sum_rate", "propulsion_energy_J", "covert_violations", "reached"):
+    for key in ("reward", "harvested_energy_J", "sum_rate", "covert_sum_rate", "propulsion_energy_J",
+                "covert_violations", "reached"):
         assert key in out
     metrics = json.loads((tmp_path / "ev" / "metrics.json").read_text())
     plan = np.load(tmp_path / "ev" / "plan.npz")

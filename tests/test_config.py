@@ -34,7 +34,8 @@ def test_yaml_round_trip(tmp_path: Path) -> None:
 
 def test_toml_file(tmp_path: Path) -> None:
     path = tmp_path / "c.toml"
-    path.write_text('[radio]\nantennas = 4\nmax_power_w = 2.0\n[radio.pathloss_exponent]\nwarden = 2.5\n[scenario]\nwarden = [250, 50]\n')
+    path.write_text('[radio]\nantennas = 4\nmax_power_w = 2.0\n[radio.pathloss_exponent]\nwarden = '
+                    '2.5\n[scenario]\nwarden = [250, 50]\n')
     c = Config.from_file(path)
     assert c.radio.antennas == 4 and c.radio.max_power_w == 2.0
     assert c.radio.pathloss_exponent.warden == 2.5 and c.radio.pathloss_exponent.iot == 2.0
@@ -47,31 +48,29 @@ def test_with_overrides() -> None:
     assert c.radio.covertness == 0.2 and c.reward.w_rate == 3.0 and c.radio.antennas == 5
 
 
-BAD = [
-    ({"radio": {"antenas": 5}}, "radio.antenas", "unknown key"),
-    ({"scenery": {}}, "scenery", "unknown key"),
-    ({"radio": {"antennas": 18}}, "radio.antennas", "(N-1)*lambda/2 = 1.0625 m but array_length L = 1 m; allowed: 1 <= N <= 17"),
-    ({"radio": {"antennas": 3, "array_length": 0.1}}, "radio.antennas", "N <= 2"),
-    ({"radio": {"covertness": 1.0}}, "radio.covertness", "(0, 1)"),
-    ({"radio": {"covertness": 0.0}}, "radio.covertness", "(0, 1)"),
-    ({"radio": {"covertness": -0.3}}, "radio.covertness", "(0, 1)"),
-    ({"radio": {"max_power_w": 0}}, "radio.max_power_w", "> 0"),
-    ({"radio": {"max_power_w": -1}}, "radio.max_power_w", "> 0"),
-    ({"scenario": {"warden": [400, 10]}}, "scenario.warden", "inside the area"),
-    ({"scenario": {"covert_user": [10, -1]}}, "scenario.covert_user", "inside the area"),
-    ({"scenario": {"iot_nodes": [[10, 10], [10, 301]]}}, "scenario.iot_nodes[1]", "inside the area"),
-    ({"scenario": {"start": [-5, 0]}}, "scenario.start", "inside the area"),
-    ({"scenario": {"destination": [280, 310]}}, "scenario.destination", "inside the area"),
-    ({"scenario": {"slots": 0}}, "scenario.slots", ">= 1"),
-    ({"scenario": {"slots": 2.5}}, "scenario.slots", "integer"),
-    ({"scenario": {"max_speed": -3}}, "scenario.max_speed", "> 0 m/s"),
-    ({"uav_power": {"v0": -1}}, "uav_power.v0", "> 0 m/s"),
-    ({"radio": {"max_power_w": "high"}}, "radio.max_power_w", "expected a number"),
-    ({"scenario": {"altitude": True}}, "scenario.altitude", "expected a number"),
-    ({"scenario": {"start": [0, "a"]}}, "scenario.start[1]", "expected a number"),
-    ({"radio": {"steering": "upa"}}, "radio.steering", "'paper' or 'ula'"),
-    ({"scenario": {"slots": 2}}, "scenario.destination", "can be flown"),
-]
+BAD = [({"radio": {"antenas": 5}}, "radio.antenas", "unknown key"), ({"scenery": {}}, "scenery", "unknown key"),
+       ({"radio": {"antennas": 18}}, "radio.antennas",
+        "(N-1)*lambda/2 = 1.0625 m but array_length L = 1 m; allowed: 1 <= N <= 17"),
+       ({"radio": {"antennas": 3, "array_length": 0.1}}, "radio.antennas", "N <= 2"),
+       ({"radio": {"covertness": 1.0}}, "radio.covertness", "(0, 1)"),
+       ({"radio": {"covertness": 0.0}}, "radio.covertness", "(0, 1)"),
+       ({"radio": {"covertness": -0.3}}, "radio.covertness", "(0, 1)"),
+       ({"radio": {"max_power_w": 0}}, "radio.max_power_w", "> 0"),
+       ({"radio": {"max_power_w": -1}}, "radio.max_power_w", "> 0"),
+       ({"scenario": {"warden": [400, 10]}}, "scenario.warden", "inside the area"),
+       ({"scenario": {"covert_user": [10, -1]}}, "scenario.covert_user", "inside the area"),
+       ({"scenario": {"iot_nodes": [[10, 10], [10, 301]]}}, "scenario.iot_nodes[1]", "inside the area"),
+       ({"scenario": {"start": [-5, 0]}}, "scenario.start", "inside the area"),
+       ({"scenario": {"destination": [280, 310]}}, "scenario.destination", "inside the area"),
+       ({"scenario": {"slots": 0}}, "scenario.slots", ">= 1"), ({"scenario": {"slots": 2.5}}, "scenario.slots",
+                                                                "integer"),
+       ({"scenario": {"max_speed": -3}}, "scenario.max_speed", "> 0 m/s"),
+       ({"uav_power": {"v0": -1}}, "uav_power.v0", "> 0 m/s"), ({"radio": {"max_power_w": "high"}}, "radio.max_power_w",
+                                                                "expected a number"),
+       ({"scenario": {"altitude": True}}, "scenario.altitude", "expected a number"),
+       ({"scenario": {"start": [0, "a"]}}, "scenario.start[1]", "expected a number"),
+       ({"radio": {"steering": "upa"}}, "radio.steering", "'paper' or 'ula'"),
+       ({"scenario": {"slots": 2}}, "scenario.destination", "can be flown"),]
 
 
 @pytest.mark.parametrize("data,key,phrase", BAD, ids=[b[1] + ":" + b[2] for b in BAD])
@@ -110,8 +109,10 @@ def test_cli_turns_config_errors_into_one_line_and_exit_2(tmp_path: Path, data, 
 def test_console_script_exit_code_and_no_traceback(tmp_path: Path) -> None:
     path = tmp_path / "bad.yaml"
     path.write_text("radio: {covertness: 2}\n")
-    proc = subprocess.run([sys.executable, "-m", "uavma", "evaluate", "--policy", "random", "--config", str(path)], capture_output=True, text=True)
+    proc = subprocess.run([sys.executable, "-m", "uavma", "evaluate", "--policy", "random", "--config", str(path)],
+                          capture_output=True, text=True)
     assert proc.returncode == 2
     assert proc.stderr.strip() == "uavma: error: radio.covertness: must be in (0, 1), got 2.0"
-    proc = subprocess.run([sys.executable, "-m", "uavma", "evaluate", "--policy", "random", "--set", "radio.antennas=9", "--set", "radio.array_length=0.2"], capture_output=True, text=True)
+    proc = subprocess.run([sys.executable, "-m", "uavma", "evaluate", "--policy", "random", "--set", "radio.antennas=9",
+                           "--set", "radio.array_length=0.2"], capture_output=True, text=True)
     assert proc.returncode == 2 and proc.stderr.startswith("uavma: error: radio.antennas:")

@@ -89,7 +89,8 @@ def test_env_and_evaluate_plan_agree_slot_by_slot(variant: str) -> None:
     env.reset(seed=3)
     pol = RandomPolicy(env.action_space, seed=3)
     infos = [env.step(pol(None))[4] for _ in range(40)]
-    plan = evaluate_plan(env.config, np.array([i["velocity"] for i in infos]), np.array([i["w_c"] for i in infos]), np.array([i["w_e"] for i in infos]), np.array([i["antenna_x"] for i in infos]))
+    plan = evaluate_plan(env.config, np.array([i["velocity"] for i in infos]), np.array([i["w_c"] for i in infos]),
+                         np.array([i["w_e"] for i in infos]), np.array([i["antenna_x"] for i in infos]))
     for t, info in enumerate(infos):
         np.testing.assert_allclose(plan.position[t], info["position"], rtol=1e-12, atol=1e-9)
         np.testing.assert_allclose(plan.harvested_energy[t], info["harvested_energy"], rtol=1e-9)
@@ -120,7 +121,11 @@ def test_reward_terms_by_hand() -> None:
     e_ref = 0.6 * 1.0 * 5 * 1.0 * 1e-4 / 60.0**2
     r_ref = math.log2(1 + 5 * 1.0 * 1e-4 / 60.0**2 / 1e-17)
     assert rm.energy_ref == pytest.approx(e_ref) and rm.rate_ref == pytest.approx(r_ref)
-    expected_objective = sum(info["harvested_energy"]) / e_ref + info["covert_rate"] / r_ref - info["propulsion_energy"] / hover_power(env.config.uav_power)
+    expected_objective = (
+        sum(info["harvested_energy"]) / e_ref
+        + info["covert_rate"] / r_ref
+        - info["propulsion_energy"] / hover_power(env.config.uav_power)
+    )
     assert info["reward_terms"]["objective"] == pytest.approx(expected_objective, rel=1e-12)
     progress = math.dist((0, 0), (280, 280)) - math.dist((7, 7), (280, 280))
     assert info["reward_terms"]["shaping"] == pytest.approx(0.02 * progress, rel=1e-12)

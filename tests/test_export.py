@@ -26,11 +26,13 @@ def test_export_keeps_the_small_files_of_finished_runs_and_resumes(tmp_path: Pat
     assert list(out.rglob("*.pt")), "the reproduction wrote no checkpoint: nothing would be left out"
     written = export_results(out, tmp_path / "exp")
     exp = tmp_path / "exp"
-    files = {p.relative_to(exp) for p in exp.rglob("*") if p.is_file() and p.name != ".lock"}  # the export's own lock (git ignores it)
+    # the export's own lock (git ignores it)
+    files = {p.relative_to(exp) for p in exp.rglob("*") if p.is_file() and p.name != ".lock"}
     assert files == set(written)
     assert not [p for p in files if p.suffix in (".pt", ".pdf") or "checkpoints" in p.parts or p.name.startswith(".")]
     sac = Path("runs/paper/sac/seed0")
-    for name in ("run.json", "progress.csv", "config.yaml", "eval/metrics.json", "eval/trajectory.csv", "eval/plan.npz"):
+    for name in ("run.json", "progress.csv", "config.yaml", "eval/metrics.json", "eval/trajectory.csv",
+                 "eval/plan.npz"):
         assert sac / name in files, name
     assert {Path("results.csv"), Path("report.md"), Path("reproduce.json"), Path("figures/training_paper.png")} <= files
 

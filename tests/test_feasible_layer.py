@@ -18,8 +18,14 @@ from scipy.optimize import minimize
 import uavma
 from uavma import Config, ConfigError
 from uavma.env import CovertWPTEnv
+from uavma.model.layer import (
+    FeasibleLayer,
+    feasible_plan,
+    project_onto_complement,
+    project_onto_slab,
+    project_velocity_reachable,
+)
 from uavma.model.physics import SystemModel, geometry, max_covert_ratio, slot_metrics
-from uavma.model.layer import FeasibleLayer, feasible_plan, project_onto_complement, project_onto_slab, project_velocity_reachable
 from uavma.model.projection import ActionProjection, PhysicalAction
 from uavma.rollout import run_episode
 
@@ -33,7 +39,8 @@ def _slot(config: Config, q: np.ndarray, y: np.ndarray, slots_after: int, varian
     gain, cosine = geometry(system, q, xp=np)
     act = ActionProjection.from_config(config, variant)(y, cosine=cosine)
     layered, moved = FeasibleLayer.from_config(config)(act, q, slots_after, gain, cosine)
-    return system, act, layered, moved, slot_metrics(system, q, layered.antenna_x, layered.w_c, layered.w_e, layered.velocity, geom=(gain, cosine))
+    return system, act, layered, moved, slot_metrics(system, q, layered.antenna_x, layered.w_c, layered.w_e,
+                                                     layered.velocity, geom=(gain, cosine))
 
 
 # -- feasibility for any action ---------------------------------------------------------------
@@ -49,7 +56,8 @@ def _slot(config: Config, q: np.ndarray, y: np.ndarray, slots_after: int, varian
     steering=st.sampled_from(["paper", "ula"]),
 )
 def test_every_box_action_is_covert_after_the_layer(y, x, yy, frame, null, steering) -> None:
-    config = FEASIBLE.with_overrides({"action.beam_frame": frame, "action.null_energy_at_user": null, "radio.steering": steering})
+    config = FEASIBLE.with_overrides({"action.beam_frame": frame, "action.null_energy_at_user": null,
+                                      "radio.steering": steering})
     *_, slot = _slot(config, np.array([x, yy]), y, slots_after=39)
     assert bool(slot.covert_ok)
     assert float(slot.warden_ratio) <= RHO_MAX
@@ -77,7 +85,8 @@ def test_any_action_sequence_arrives_covertly_inside_the_area(variant, data) -> 
 
 def test_the_layer_holds_on_a_scenario_with_a_tight_horizon() -> None:
     # destination just reachable at full speed: the layer must fly straight at v_max from the start
-    cfg = FEASIBLE.with_overrides({"scenario.destination": [280, 280], "scenario.slots": 12, "scenario.arrival_radius": 5.0})
+    cfg = FEASIBLE.with_overrides({"scenario.destination": [280, 280], "scenario.slots": 12,
+                                   "scenario.arrival_radius": 5.0})
     gap = math.dist((0, 0), (280, 280))
     assert gap <= 35 * 12 + 5 and gap > 35 * 11 + 5
     env = uavma.make_env(cfg)
@@ -119,7 +128,8 @@ def test_identity_on_an_action_inside_every_set() -> None:
 
 
 @settings(max_examples=100, deadline=None)
-@given(y=arrays(np.float64, (27,), elements=unit), x=st.floats(0.0, 300.0), yy=st.floats(0.0, 300.0), t=st.integers(0, 39))
+@given(y=arrays(np.float64, (27,), elements=unit), x=st.floats(0.0, 300.0), yy=st.floats(0.0, 300.0),
+       t=st.integers(0, 39))
 def test_the_layer_is_idempotent(y, x, yy, t) -> None:
     config = FEASIBLE
     system = SystemModel.from_config(config)
@@ -184,7 +194,8 @@ def test_slab_projection_is_the_closest_point(seed) -> None:
         s = np.vdot(a, _complex(z))
         return -2 * np.concatenate([s.real * a.real - s.imag * a.imag, s.real * a.imag + s.imag * a.real])
 
-    res = _solve(_real(w), _real(w) * 0.5, [{"type": "ineq", "fun": lambda z: bound**2 - abs(np.vdot(a, _complex(z))) ** 2, "jac": jac}])
+    res = _solve(_real(w), _real(w) * 0.5, [{"type": "ineq", "fun": lambda z: bound**2
+                                             - abs(np.vdot(a, _complex(z))) ** 2, "jac": jac}])
     assert abs(np.vdot(a, _complex(res.x))) <= bound * (1 + 1e-8)
     _assert_closest(_real(got), _real(w), res.x, agree=1e-7)
     assert abs(np.vdot(a, got)) == pytest.approx(bound, rel=1e-12)
@@ -232,11 +243,10 @@ def test_velocity_projection_is_the_closest_point(seed) -> None:
     # the solver works in units of one step (35 m), where every quantity is O(1)
     k = 35.0
     qs, ds, rs, vs, los, his = q / k, dest / k, reach / k, v / k, lo / k, hi / k
-    cons = [
-        {"type": "ineq", "fun": lambda u: 1.0 - u @ u, "jac": lambda u: -2 * u},
-        {"type": "ineq", "fun": lambda u: rs**2 - np.sum((qs + u - ds) ** 2), "jac": lambda u: -2 * (qs + u - ds)},
-        {"type": "ineq", "fun": lambda u: np.concatenate([qs + u - los, his - qs - u]), "jac": lambda u: np.vstack([np.eye(2), -np.eye(2)])},
-    ]
+    cons = [{"type": "ineq", "fun": lambda u: 1.0 - u @ u, "jac": lambda u: -2 * u},
+            {"type": "ineq", "fun": lambda u: rs**2 - np.sum((qs + u - ds) ** 2), "jac": lambda u: -2 * (qs + u - ds)},
+            {"type": "ineq", "fun": lambda u: np.concatenate([qs + u - los, his - qs - u]),
+             "jac": lambda u: np.vstack([np.eye(2), -np.eye(2)])},]
     best = None
     for start in (np.zeros(2), vs, (ds - qs) / max(1.0, np.linalg.norm(ds - qs))):
         res = _solve(vs, start, cons)
@@ -348,7 +358,7 @@ def test_layer_runs_on_torch_and_matches_numpy() -> None:
 
     a_np, m_np = run(q, y, t_after)
     a_t, m_t = run(torch.tensor(q), torch.tensor(y), torch.tensor(t_after))
-    for got, want in zip((*a_t, *m_t), (*a_np, *m_np)):
+    for got, want in zip((*a_t, *m_t), (*a_np, *m_np), strict=True):
         np.testing.assert_allclose(got.numpy(), want, rtol=1e-10, atol=1e-12)
     # batched == one by one
     for i in (0, 7, 15):
@@ -357,24 +367,25 @@ def test_layer_runs_on_torch_and_matches_numpy() -> None:
         np.testing.assert_allclose(one.w_c, a_np.w_c[i], rtol=1e-13, atol=1e-15)
 
 
-@pytest.mark.parametrize(
-    "overrides, message",
-    [
-        ({"action.layer": "safe"}, "action.layer: must be one of 'paper', 'feasible'"),
-        ({"action.beam_frame": "polar"}, "action.beam_frame: must be one of 'raw', 'channel'"),
-        ({"action.projection_penalty": -1}, "action.projection_penalty: must be >= 0"),
-        ({"action.null_energy_at_user": "yes"}, "action.null_energy_at_user: expected true or false"),
-        ({"action.layer": "feasible", "scenario.arrival_radius": 0}, "scenario.arrival_radius: must be > 0 m with action.layer: feasible"),
-        ({"action.shield": 1}, "action.shield: unknown key"),
-    ],
-)
+@pytest.mark.parametrize("overrides, message", [({"action.layer": "safe"},
+                                                 "action.layer: must be one of 'paper', 'feasible'"),
+                                                ({"action.beam_frame": "polar"},
+                                                 "action.beam_frame: must be one of 'raw', 'channel'"),
+                                                ({"action.projection_penalty": -1},
+                                                 "action.projection_penalty: must be >= 0"),
+                                                ({"action.null_energy_at_user": "yes"},
+                                                 "action.null_energy_at_user: expected true or false"),
+                                                ({"action.layer": "feasible", "scenario.arrival_radius": 0},
+                                                 "scenario.arrival_radius: must be > 0 m with action.layer: feasible"),
+                                                ({"action.shield": 1}, "action.shield: unknown key"),],)
 def test_action_config_errors_name_the_key(overrides, message) -> None:
     with pytest.raises(ConfigError, match=message.replace(".", r"\.").replace("(", r"\(")):
         Config().with_overrides(overrides)
 
 
 def test_action_section_round_trips(tmp_path) -> None:
-    config = Config().with_overrides({"action.layer": "feasible", "action.beam_frame": "channel", "action.projection_penalty": 0.25, "action.null_energy_at_user": False})
+    config = Config().with_overrides({"action.layer": "feasible", "action.beam_frame": "channel",
+                                      "action.projection_penalty": 0.25, "action.null_energy_at_user": False})
     config.save(tmp_path / "c.yaml")
     assert Config.from_file(tmp_path / "c.yaml") == config
 

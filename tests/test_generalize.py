@@ -20,7 +20,8 @@ from uavma.model.layout import heldout_layouts
 @pytest.fixture(scope="module")
 def tiny(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("gen") / "g"
-    generalize(out, mode="quick", episodes=2, layouts=2, planner_restarts=1, planner_iterations=40, jobs=2, progress=False)
+    generalize(out, mode="quick", episodes=2, layouts=2, planner_restarts=1, planner_iterations=40, jobs=2,
+               progress=False)
     return out
 
 
@@ -40,7 +41,16 @@ def test_tiny_generalization_writes_tables_figures_and_report(tiny: Path) -> Non
         if r["policy"] != "Planner":
             # the feasible layer: every mission covert and arriving, whatever the (untrained) policy does
             assert float(r["covert_violations"]) == 0 and float(r["reached"]) == 1
-            saved = json.loads((tiny / "evaluations" / r["policy"].lower().replace("-", "_").replace(" ", "_").replace("(", "").replace(")", "") / "seed0" / f"layout{i:02d}" / "metrics.json").read_text())
+            saved = json.loads(
+                (
+                    tiny
+                    / "evaluations"
+                    / r["policy"].lower().replace("-", "_").replace(" ", "_").replace("(", "").replace(")", "")
+                    / "seed0"
+                    / f"layout{i:02d}"
+                    / "metrics.json"
+                ).read_text()
+            )
             assert saved["layout_positions"]["warden"] == list(layouts[i].warden)
         if r["policy"] not in ("Random", "Planner"):
             assert 0 < float(r["decision_ms"]) < 1000
@@ -55,17 +65,24 @@ def test_generalization_resumes_without_redoing_work(tiny: Path) -> None:
     marker = tiny / "evaluations" / "sac" / "seed0" / "layout01" / "metrics.json"
     before = (marker.stat().st_mtime_ns, (tiny / "runs" / "sac" / "seed0" / "progress.csv").stat().st_mtime_ns)
     report = (tiny / "report.md").read_text().split("## Summary")[1]
-    generalize(tiny, mode="quick", episodes=2, layouts=2, planner_restarts=1, planner_iterations=40, jobs=2, progress=False)
+    generalize(
+        tiny, mode="quick", episodes=2, layouts=2, planner_restarts=1, planner_iterations=40, jobs=2, progress=False
+    )
     assert (marker.stat().st_mtime_ns, (tiny / "runs" / "sac" / "seed0" / "progress.csv").stat().st_mtime_ns) == before
     assert (tiny / "report.md").read_text().split("## Summary")[1] == report
     with pytest.raises(ConfigError, match="another budget or config"):
-        generalize(tiny, mode="quick", episodes=3, layouts=2, planner_restarts=1, planner_iterations=40, jobs=2, progress=False)
+        generalize(
+            tiny, mode="quick", episodes=3, layouts=2, planner_restarts=1, planner_iterations=40, jobs=2, progress=False
+        )
 
 
 @pytest.mark.slow
 def test_beam_maps_are_the_physics_received_power(tiny: Path) -> None:
     mission = load_mission(tiny / "planner" / "layout00")
-    assert mission.config.scenario.warden == heldout_layouts(Config().with_overrides({"scenario.randomize_layout": True}), 2)[0].warden
+    assert (
+        mission.config.scenario.warden
+        == heldout_layouts(Config().with_overrides({"scenario.randomize_layout": True}), 2)[0].warden
+    )
     t = 7
     energy, covert = beam_maps(mission, t)
     # one grid point by hand: h = sqrt(beta0 / d^2) exp(j 2 pi / lambda x c), c = horizontal / d (paper)
@@ -91,6 +108,11 @@ def test_animate_writes_one_frame_per_slot_and_rejects_bad_output(tiny: Path, tm
         assert image.n_frames == 40
     assert main(["animate", str(tiny / "planner" / "layout01"), "--out", str(tmp_path / "m.mp4")]) == 2
     assert "--out: must end in .gif" in capsys.readouterr().err
-    assert main(["plot", str(tiny / "planner" / "layout01"), "--beam-map-slots", "0,39", "--out", str(tmp_path / "bm")]) == 0
+    assert (
+        main(["plot", str(tiny / "planner" / "layout01"), "--beam-map-slots", "0,39", "--out", str(tmp_path / "bm")])
+        == 0
+    )
     assert (tmp_path / "bm" / "beam_map.png").exists()
-    assert main(["plot", str(tiny / "planner" / "layout01"), "--beam-map-slots", "40", "--out", str(tmp_path / "bm")]) == 2
+    assert (
+        main(["plot", str(tiny / "planner" / "layout01"), "--beam-map-slots", "40", "--out", str(tmp_path / "bm")]) == 2
+    )

@@ -28,7 +28,8 @@ def test_failed_write_leaves_the_old_file_and_no_temporary(tmp_path: Path) -> No
     assert sorted(p.name for p in tmp_path.iterdir()) == ["result.csv"]
 
 
-def test_session_clock_counts_every_session_and_survives_a_kill(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_session_clock_counts_every_session_and_survives_a_kill(tmp_path: Path,
+                                                                monkeypatch: pytest.MonkeyPatch) -> None:
     import json
 
     from uavma.experiments import jobs

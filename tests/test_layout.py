@@ -13,7 +13,16 @@ from hypothesis import strategies as st
 import uavma
 from uavma import Config, ConfigError
 from uavma.env import CovertWPTEnv
-from uavma.model.layout import HELDOUT_COUNT, Layout, _HELDOUT_ENTROPY, draw_layout, heldout_layouts, layout_of, min_distance, with_layout
+from uavma.model.layout import (
+    _HELDOUT_ENTROPY,
+    HELDOUT_COUNT,
+    Layout,
+    draw_layout,
+    heldout_layouts,
+    layout_of,
+    min_distance,
+    with_layout,
+)
 from uavma.rollout import run_episode
 
 RANDOM = Config().with_overrides({"scenario.randomize_layout": True})

@@ -11,8 +11,15 @@ from scipy import stats
 from torch import distributions as D
 
 from uavma.agents.moe_sac import mixture_actor_loss
-from uavma.agents.networks import ROUTED_MIN_ROWS, MoEActor, StackedMLP, dense_weights, load_balancing_loss, mixture_log_prob, top_k_router
-
+from uavma.agents.networks import (
+    ROUTED_MIN_ROWS,
+    MoEActor,
+    StackedMLP,
+    dense_weights,
+    load_balancing_loss,
+    mixture_log_prob,
+    top_k_router,
+)
 
 pytestmark = pytest.mark.usefixtures("one_thread")
 
@@ -48,7 +55,8 @@ def test_router_matches_hand_computation() -> None:
 
 
 # -- mixture log-density ---------------------------------------------------------------------------
-def _independent_log_prob(action: torch.Tensor, mean: torch.Tensor, log_std: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
+def _independent_log_prob(action: torch.Tensor, mean: torch.Tensor, log_std: torch.Tensor,
+                          weights: torch.Tensor) -> torch.Tensor:
     """log sum_k g_k pi_k(a) with pi_k = tanh-transformed diagonal Gaussian from torch.distributions."""
     per_expert = []
     for k in range(mean.shape[1]):
@@ -71,7 +79,8 @@ def test_mixture_log_prob_equals_sum_of_tanh_gaussians() -> None:
 
 def test_actor_sample_returns_exact_mixture_log_prob() -> None:
     torch.manual_seed(0)
-    actor = MoEActor(obs_dim=6, act_dim=4, num_experts=5, top_k=2, hidden=16, generator=torch.Generator().manual_seed(2))
+    actor = MoEActor(obs_dim=6, act_dim=4, num_experts=5, top_k=2, hidden=16,
+                     generator=torch.Generator().manual_seed(2))
     obs = torch.randn(128, 6)
     with torch.no_grad():
         action, log_prob, routing, slot = actor.sample(obs, torch.Generator().manual_seed(3))
@@ -103,7 +112,8 @@ def test_policy_samples_have_the_mixture_statistics() -> None:
     assert stats.chisquare(counts, weights / weights.sum() * n).pvalue > 1e-3
 
     x, w = np.polynomial.hermite.hermgauss(80)
-    e_tanh = (w[:, None, None] * np.tanh(mu[None] + np.sqrt(2) * sd[None] * x[:, None, None])).sum(0) / np.sqrt(np.pi)  # (K, D)
+    # (K, D)
+    e_tanh = (w[:, None, None] * np.tanh(mu[None] + np.sqrt(2) * sd[None] * x[:, None, None])).sum(0) / np.sqrt(np.pi)
     expected_mean = weights @ e_tanh
     sample = action.double().numpy()
     assert np.all(np.abs(sample.mean(0) - expected_mean) < 5 * sample.std(0) / np.sqrt(n))
@@ -141,14 +151,15 @@ def test_routed_experts_equal_each_expert_applied_by_hand(k: int, batch: int) ->
     grads = torch.autograd.grad((out * upstream).sum(), [x, *mlp.parameters()])
     dense = mlp(x)[index, torch.arange(batch).unsqueeze(1)]
     expected = torch.autograd.grad((dense * upstream).sum(), [x, *mlp.parameters()])
-    for ours, theirs in zip(grads, expected):
+    for ours, theirs in zip(grads, expected, strict=True):
         torch.testing.assert_close(ours, theirs, rtol=1e-10, atol=1e-12)
     for grad in grads[1:]:  # the expert no row is routed to gets no gradient
         assert float(grad[n - 1].abs().sum()) == 0.0
 
 
 def test_actor_kept_and_deterministic_equal_the_dense_experts() -> None:
-    actor = MoEActor(obs_dim=7, act_dim=3, num_experts=6, top_k=2, hidden=16, generator=torch.Generator().manual_seed(14))
+    actor = MoEActor(obs_dim=7, act_dim=3, num_experts=6, top_k=2, hidden=16,
+                     generator=torch.Generator().manual_seed(14))
     obs = torch.randn(50, 7, generator=torch.Generator().manual_seed(15))
     with torch.no_grad():
         mean, log_std, routing = actor(obs)
@@ -177,11 +188,14 @@ def test_aux_loss_matches_the_paper_formula_on_a_hand_made_batch() -> None:
     ours = load_balancing_loss(dense_weights(routing, 4), routing.probs)
     assert float(ours) == pytest.approx(expected, rel=1e-5)
     # balanced routing has zero loss
-    assert float(load_balancing_loss(torch.full((4, 4), 0.25), torch.full((4, 4), 0.25))) == pytest.approx(0.0, abs=1e-12)
+    assert float(load_balancing_loss(torch.full((4, 4), 0.25), torch.full((4, 4), 0.25))) == pytest.approx(
+        0.0, abs=1e-12
+    )
 
 
 def _grad_norms(actor: MoEActor) -> tuple[torch.Tensor, torch.Tensor]:
     """Per-expert gradient norms of both expert layers, and the router's total gradient norm."""
+
     def norms(p: torch.Tensor) -> torch.Tensor:  # a parameter the loss never reached has grad None
         return torch.zeros(p.shape[0]) if p.grad is None else p.grad.flatten(1).norm(dim=1)
 
@@ -191,12 +205,23 @@ def _grad_norms(actor: MoEActor) -> tuple[torch.Tensor, torch.Tensor]:
 
 
 def test_gradients_reach_the_router_and_every_selected_expert() -> None:
-    actor = MoEActor(obs_dim=5, act_dim=3, num_experts=6, top_k=2, hidden=16, generator=torch.Generator().manual_seed(6))
+    actor = MoEActor(
+        obs_dim=5, act_dim=3, num_experts=6, top_k=2, hidden=16, generator=torch.Generator().manual_seed(6)
+    )
     with torch.no_grad():  # route every state to experts {0, 1, 2} only
         actor.router.layers[1].bias[0, 0] = torch.tensor([4.0, 4.0, 3.5, -8.0, -8.0, -8.0])
     obs = torch.randn(256, 5, generator=torch.Generator().manual_seed(7))
     w = torch.tensor([0.5, -1.0, 0.3])
-    loss = mixture_actor_loss(actor, obs, lambda o, a: a @ w, 0.2, 0.0, aux_coef=1.0, score_coef=1.0, generator=torch.Generator().manual_seed(8))
+    loss = mixture_actor_loss(
+        actor,
+        obs,
+        lambda o, a: a @ w,
+        0.2,
+        0.0,
+        aux_coef=1.0,
+        score_coef=1.0,
+        generator=torch.Generator().manual_seed(8),
+    )
     selected = set(loss.routing.index.unique().tolist())
     assert selected == {0, 1, 2}
     loss.total.backward()
@@ -206,7 +231,16 @@ def test_gradients_reach_the_router_and_every_selected_expert() -> None:
         assert (per_expert[o] > 0) == (o in selected), (o, per_expert)
 
     actor.zero_grad()
-    loss = mixture_actor_loss(actor, obs, lambda o, a: a @ w, 0.2, 0.0, aux_coef=1.0, score_coef=0.0, generator=torch.Generator().manual_seed(8))
+    loss = mixture_actor_loss(
+        actor,
+        obs,
+        lambda o, a: a @ w,
+        0.2,
+        0.0,
+        aux_coef=1.0,
+        score_coef=0.0,
+        generator=torch.Generator().manual_seed(8),
+    )
     loss.aux.backward()  # the auxiliary loss alone trains only the router
     per_expert, router = _grad_norms(actor)
     assert router > 0 and float(per_expert.abs().sum()) == 0.0
@@ -222,15 +256,18 @@ def test_router_gradient_is_unbiased_for_the_true_mixture_objective() -> None:
     n = 200_000
     obs = torch.full((n, 2), 0.5, dtype=torch.float64)
     q = lambda o, a: a @ w  # noqa: E731
-    loss = mixture_actor_loss(actor, obs, q, 0.0, -q(obs, torch.zeros_like(obs)), 0.0, 1.0, torch.Generator().manual_seed(10))
+    loss = mixture_actor_loss(
+        actor, obs, q, 0.0, -q(obs, torch.zeros_like(obs)), 0.0, 1.0, torch.Generator().manual_seed(10)
+    )
     estimated = torch.autograd.grad(loss.total, list(actor.router.parameters()))
 
     x, hw = (torch.tensor(v, dtype=torch.float64) for v in np.polynomial.hermite.hermgauss(60))
     mean, log_std, routing = actor(obs[:1])
     kept = routing.index[0]
-    u = mean[kept, 0].unsqueeze(0) + np.sqrt(2) * log_std[kept, 0].exp().unsqueeze(0) * x[:, None, None]  # (nodes, K, D)
+    # (nodes, K, D)
+    u = mean[kept, 0].unsqueeze(0) + np.sqrt(2) * log_std[kept, 0].exp().unsqueeze(0) * x[:, None, None]
     e_q = ((hw[:, None, None] * torch.tanh(u)).sum(0) / np.sqrt(np.pi)) @ w  # (K,)
     exact = torch.autograd.grad(-(routing.weights[0] * e_q).sum(), list(actor.router.parameters()))
-    for est, ex in zip(estimated, exact):
+    for est, ex in zip(estimated, exact, strict=True):
         assert ex.abs().max() > 1e-4  # the router does get a Q signal
         torch.testing.assert_close(est, ex, atol=0.05 * float(ex.abs().max()), rtol=0.0)

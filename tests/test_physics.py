@@ -70,7 +70,9 @@ def test_steering_vector_and_direction_cosines_by_hand() -> None:
     dx, dy = node - uav
     d = math.sqrt(dx**2 + dy**2 + 60.0**2)
     offset = (node - uav)[None, :]
-    assert direction_cosine(offset, np.array([d]), "paper")[0] == pytest.approx(math.cos(math.asin(60.0 / d)), rel=1e-14)
+    assert direction_cosine(offset, np.array([d]), "paper")[0] == pytest.approx(
+        math.cos(math.asin(60.0 / d)), rel=1e-14
+    )
     assert direction_cosine(offset, np.array([d]), "ula")[0] == pytest.approx(dx / d, rel=1e-14)
     x = np.array([0.0, 0.0625, 0.3])
     c = math.cos(math.asin(60.0 / d))
@@ -105,7 +107,12 @@ def test_hover_power() -> None:
 
 def test_speed_minimizing_propulsion_power_is_about_10_2() -> None:
     p = UavPower()
-    res = minimize_scalar(lambda v: float(propulsion_power(np.float64(v * v), p)), bounds=(0, 35), method="bounded", options={"xatol": 1e-6})
+    res = minimize_scalar(
+        lambda v: float(propulsion_power(np.float64(v * v), p)),
+        bounds=(0, 35),
+        method="bounded",
+        options={"xatol": 1e-6},
+    )
     assert res.x == pytest.approx(10.2, abs=0.05)
 
 
@@ -113,7 +120,11 @@ def test_speed_minimizing_propulsion_power_is_about_10_2() -> None:
 def test_propulsion_power_equals_the_printed_formula(speed: float) -> None:
     p = UavPower()
     v = speed
-    printed = p.P0 * (1 + 3 * v**2 / p.U_tip**2) + p.Pi * (math.sqrt(1 + v**4 / (4 * p.v0**4)) - v**2 / (2 * p.v0**2)) ** 0.5 + 0.5 * p.d0 * p.rho * p.s * p.A * v**3
+    printed = (
+        p.P0 * (1 + 3 * v**2 / p.U_tip**2)
+        + p.Pi * (math.sqrt(1 + v**4 / (4 * p.v0**4)) - v**2 / (2 * p.v0**2)) ** 0.5
+        + 0.5 * p.d0 * p.rho * p.s * p.A * v**3
+    )
     assert float(propulsion_power(np.float64(v * v), p)) == pytest.approx(printed, rel=1e-12)
 
 
@@ -142,9 +153,16 @@ def test_optimal_threshold_minimizes_detection_error(rho: float) -> None:
     zeta0 = 2.5e-15
     zeta1 = zeta0 * (1 + rho)
     tau_star = float(optimal_threshold(np.float64(zeta0), np.float64(rho)))
-    res = minimize_scalar(lambda t: float(detection_error_at(np.float64(t * zeta0), zeta0, zeta1)), bounds=(1e-6, 50), method="bounded", options={"xatol": 1e-10})
+    res = minimize_scalar(
+        lambda t: float(detection_error_at(np.float64(t * zeta0), zeta0, zeta1)),
+        bounds=(1e-6, 50),
+        method="bounded",
+        options={"xatol": 1e-10},
+    )
     assert tau_star == pytest.approx(res.x * zeta0, rel=1e-4)
-    assert float(detection_error_at(np.float64(tau_star), zeta0, zeta1)) == pytest.approx(float(detection_error(np.float64(rho))), abs=1e-12)
+    assert float(detection_error_at(np.float64(tau_star), zeta0, zeta1)) == pytest.approx(
+        float(detection_error(np.float64(rho))), abs=1e-12
+    )
 
 
 @pytest.mark.parametrize("rho", [0.05, 0.3, 1.0, 5.0])
@@ -203,7 +221,9 @@ def test_slot_metrics_by_hand_complex_arithmetic() -> None:
     assert float(m.detection_error) == pytest.approx(_printed_xi_star(rho), rel=1e-9)
     assert bool(m.covert_ok) == (_printed_xi_star(rho) >= 0.9)
     speed = float(np.hypot(*v))
-    assert float(m.propulsion_energy) == pytest.approx(float(propulsion_power(np.float64(speed**2), UavPower())), rel=1e-12)
+    assert float(m.propulsion_energy) == pytest.approx(
+        float(propulsion_power(np.float64(speed**2), UavPower())), rel=1e-12
+    )
 
 
 def test_slot_metrics_batched_over_1e5_slots_equals_one_by_one() -> None:
@@ -217,7 +237,14 @@ def test_slot_metrics_batched_over_1e5_slots_equals_one_by_one() -> None:
         for field in one._fields:
             np.testing.assert_allclose(getattr(m, field)[i], getattr(one, field), rtol=1e-12)
     # arbitrary leading batch shape
-    m2 = slot_metrics(SYS, xy[:12].reshape(3, 4, 2), x[:12].reshape(3, 4, 5), w_c[:12].reshape(3, 4, 5), w_e[:12].reshape(3, 4, 5), v[:12].reshape(3, 4, 2))
+    m2 = slot_metrics(
+        SYS,
+        xy[:12].reshape(3, 4, 2),
+        x[:12].reshape(3, 4, 5),
+        w_c[:12].reshape(3, 4, 5),
+        w_e[:12].reshape(3, 4, 5),
+        v[:12].reshape(3, 4, 2),
+    )
     np.testing.assert_allclose(m2.covert_rate.reshape(-1), m.covert_rate[:12], rtol=1e-12)
 
 
@@ -261,9 +288,13 @@ def test_component_and_stack_last_are_the_plain_indexing_and_stacking(dtype) -> 
     rng = np.random.default_rng(0)
     for a in (rng.standard_normal(3).astype(dtype), rng.standard_normal((4, 3)).astype(dtype)):
         parts = [component(a, k) for k in range(3)] + [a[..., 0] * a[..., 1]]  # scalars (one sample) or (4,) arrays
-        got, want = stack_last(parts, NUMPY), np.stack([a[..., 0], a[..., 1], a[..., 2], a[..., 0] * a[..., 1]], axis=-1)
+        got, want = (
+            stack_last(parts, NUMPY),
+            np.stack([a[..., 0], a[..., 1], a[..., 2], a[..., 0] * a[..., 1]], axis=-1),
+        )
         assert got.dtype == want.dtype and got.shape == want.shape and np.array_equal(got, want)
         if a.ndim == 1:
-            assert all(np.ndim(x) == 0 and not isinstance(x, np.ndarray) for x in parts[:3])  # NumPy scalars, not 0-d arrays
+            # NumPy scalars, not 0-d arrays
+            assert all(np.ndim(x) == 0 and not isinstance(x, np.ndarray) for x in parts[:3])
     t = torch.tensor(rng.standard_normal((4, 3)))
     assert torch.equal(stack_last([component(t, 0), component(t, 2)], array_namespace(t)), t[:, [0, 2]])

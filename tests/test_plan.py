@@ -37,7 +37,8 @@ def test_straight_line_plan_by_hand() -> None:
     from uavma.model.physics import propulsion_power
 
     speed = math.hypot(7.0, 7.0)
-    assert m.total_propulsion_energy == pytest.approx(40 * float(propulsion_power(np.float64(speed**2), CFG.uav_power)), rel=1e-12)
+    assert m.total_propulsion_energy == pytest.approx(40 * float(propulsion_power(np.float64(speed**2), CFG.uav_power)),
+                                                      rel=1e-12)
     assert np.isfinite(plan_objective(CFG, m))
 
 
@@ -95,7 +96,7 @@ def test_episode_totals_of_arrays_are_the_totals_of_each_environment(slots) -> N
     for step in slots:
         for totals, (reward, energy, rate, covert_ok, propulsion) in zip(alone, step, strict=True):
             totals.add_slot(reward, energy, rate, covert_ok, propulsion)
-        reward, energy, rate, covert_ok, propulsion = (np.array(column) for column in zip(*step))
+        reward, energy, rate, covert_ok, propulsion = (np.array(column) for column in zip(*step, strict=True))
         together.add_slot(reward, energy, rate, covert_ok, propulsion)
     for i, totals in enumerate(alone):
         assert totals.covert_violations == sum(not s[i][3] for s in slots)

@@ -14,17 +14,18 @@ import uavma
 from uavma import Config, evaluate_plan
 from uavma.agents.random_agent import RandomPolicy
 from uavma.env import CovertWPTEnv
-from uavma.model.physics import SystemModel, channels, max_covert_ratio
 from uavma.model.metrics import plan_objective
+from uavma.model.physics import SystemModel, channels, max_covert_ratio
+from uavma.model.projection import VARIANTS, straight_line_velocity, ula_positions
 from uavma.planner import CheckpointMismatch, PlannerSettings, PlanProblem, plan, save_plan
 from uavma.planner.problem import planning_config
-from uavma.model.projection import VARIANTS, straight_line_velocity, ula_positions
 from uavma.rollout import METRIC_COLUMNS, run_episode
 
 
 def small_config(**scenario) -> Config:
     """Three slots, destination reachable in them."""
-    return Config().with_overrides({"scenario.slots": 3, "scenario.destination": [60.0, 60.0], **{f"scenario.{k}": v for k, v in scenario.items()}})
+    return Config().with_overrides({"scenario.slots": 3, "scenario.destination": [60.0, 60.0],
+                                    **{f"scenario.{k}": v for k, v in scenario.items()}})
 
 
 def hand_set_ft_plan(config: Config) -> dict[str, np.ndarray]:
@@ -91,7 +92,9 @@ def test_replay_in_environment_matches_plan(preset_result):
     assert replay.plan.sum_rate == pytest.approx(result.metrics.sum_rate, rel=1e-9)
     assert replay.plan.total_propulsion_energy == pytest.approx(result.metrics.total_propulsion_energy, rel=1e-9)
     s, w = config.scenario, config.reward
-    progress = np.hypot(*np.subtract(s.start, s.destination)) - np.hypot(*(result.metrics.position[-1, :2] - np.asarray(s.destination)))
+    progress = np.hypot(*np.subtract(s.start, s.destination)) - np.hypot(
+        *(result.metrics.position[-1, :2] - np.asarray(s.destination))
+    )
     assert result.reward == pytest.approx(result.objective + w.w_shaping * progress + w.arrival_bonus, rel=1e-9)
 
 
@@ -107,7 +110,11 @@ def test_planner_objective_is_the_environment_objective(variant):
     metrics = evaluate_plan(config, act.velocity, act.w_c, act.w_e, act.antenna_x)
     # the environment's solver (the plan's beams) searches to a duality gap of ~1e-8, the optimization's to ~1e-12
     assert float(terms.objective) == pytest.approx(plan_objective(config, metrics), rel=1e-7, abs=1e-12)
-    assert np.all(np.abs(terms.actions.numpy()) <= 1.0) and terms.actions.shape[-1] == CovertWPTEnv(config.with_overrides({"action.layer": "solved"}), variant).action_space.shape[0]
+    assert (
+        np.all(np.abs(terms.actions.numpy()) <= 1.0)
+        and terms.actions.shape[-1]
+        == CovertWPTEnv(config.with_overrides({"action.layer": "solved"}), variant).action_space.shape[0]
+    )
     assert metrics.covert_ok.all() and metrics.power_ok.all()
 
 
@@ -187,7 +194,13 @@ def test_restarts_are_saved_reused_and_checked(tmp_path):
     with pytest.raises(CheckpointMismatch, match="settings"):
         plan(config, restarts=1, iterations=60, progress=False, out_dir=tmp_path)
     with pytest.raises(CheckpointMismatch, match="config"):
-        plan(config.with_overrides({"radio.covertness": 0.2}), restarts=1, iterations=50, progress=False, out_dir=tmp_path)
+        plan(
+            config.with_overrides({"radio.covertness": 0.2}),
+            restarts=1,
+            iterations=50,
+            progress=False,
+            out_dir=tmp_path,
+        )
 
 
 def test_workers_give_the_same_plan_and_resume(tmp_path):
@@ -201,7 +214,9 @@ def test_workers_give_the_same_plan_and_resume(tmp_path):
     assert parallel.best_restart == serial.best_restart and parallel.objective == serial.objective
     assert [r.objective for r in parallel.restarts] == [r.objective for r in serial.restarts]
     assert len({r.objective for r in serial.restarts}) == 5  # the restarts do differ
-    assert sorted(p.name for p in (tmp_path / "restarts").glob("restart_*.npz")) == [f"restart_{k:03d}.npz" for k in range(5)]
+    assert sorted(p.name for p in (tmp_path / "restarts").glob("restart_*.npz")) == [
+        f"restart_{k:03d}.npz" for k in range(5)
+    ]
     again = plan(config, restarts=6, settings=settings, progress=False, workers=2, out_dir=tmp_path)
     assert [r.reused for r in again.restarts] == [True] * 5 + [False]
     with pytest.raises(ValueError, match="workers"):
@@ -217,9 +232,30 @@ def test_ctrl_c_stops_the_workers_at_once(tmp_path):
     import subprocess
     import time
 
-    args = [sys.executable, "-m", "uavma", "plan", "--set", "scenario.slots=3", "--set", "scenario.destination=[60,60]",
-            "--restarts", "5", "--iterations", "1000000", "--workers", "2", "--out", str(tmp_path / "plan")]
-    proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    args = [
+        sys.executable,
+        "-m",
+        "uavma",
+        "plan",
+        "--set",
+        "scenario.slots=3",
+        "--set",
+        "scenario.destination=[60,60]",
+        "--restarts",
+        "5",
+        "--iterations",
+        "1000000",
+        "--workers",
+        "2",
+        "--out",
+        str(tmp_path / "plan"),
+    ]
+    proc = subprocess.Popen(
+        args,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
     try:
         deadline = time.monotonic() + 60
         while len(descendants(proc.pid)) < 3 and time.monotonic() < deadline:  # the fork server and two workers

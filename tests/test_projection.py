@@ -29,7 +29,12 @@ def config_and_action(draw, variant: str = "full"):
     length = (n - 1) * wavelength / 2 + draw(st.floats(0.0, 2.0)) + (0.01 if n == 1 else 0.0)
     config = Config.from_dict(
         {
-            "radio": {"antennas": n, "wavelength": wavelength, "array_length": length, "max_power_w": draw(st.floats(1e-3, 100.0))},
+            "radio": {
+                "antennas": n,
+                "wavelength": wavelength,
+                "array_length": length,
+                "max_power_w": draw(st.floats(1e-3, 100.0)),
+            },
             "scenario": {"max_speed": draw(st.floats(10.0, 100.0))},  # >= 10 m/s keeps the destination reachable
         }
     )
@@ -107,5 +112,5 @@ def test_projection_is_batched() -> None:
     ys = np.random.default_rng(0).uniform(-1, 1, size=(7, 3, 27))
     batch = proj(ys)
     one = proj(ys[4, 2])
-    for got, want in zip(batch, one):
+    for got, want in zip(batch, one, strict=True):
         np.testing.assert_allclose(got[4, 2], want, rtol=1e-15)

@@ -30,4 +30,6 @@ def _package_modules() -> set[str]:
 def test_architecture_table_matches_the_package() -> None:
     listed, present = _table_modules(), _package_modules()
     assert not present - listed, f"modules missing from the README's architecture table: {sorted(present - listed)}"
-    assert not listed - present, f"the README's architecture table names modules that do not exist: {sorted(listed - present)}"
+    assert not listed - present, (
+        f"the README's architecture table names modules that do not exist: {sorted(listed - present)}"
+    )

@@ -34,14 +34,26 @@ def test_two_trainings_into_one_folder_one_is_refused(tmp_path) -> None:
     that it still runs when the second starts).  Seed 1 is refused in one line naming the holder;
     seed 0's run is intact."""
     out = tmp_path / "r6"
-    first = subprocess.Popen([*UAVMA, "train", "--algo", "sac", "--episodes", "60", "--seed", "0", "--out", str(out)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    first = subprocess.Popen([*UAVMA, "train", "--algo", "sac", "--episodes", "60", "--seed", "0", "--out", str(out)],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     try:
         _wait_for(out / "run.json")
-        second = subprocess.run([*UAVMA, "train", "--algo", "sac", "--episodes", "20", "--seed", "1", "--out", str(out)], capture_output=True, text=True, timeout=120)
+        second = subprocess.run([*UAVMA, "train", "--algo", "sac", "--episodes", "20", "--seed", "1", "--out",
+                                 str(out)], capture_output=True, text=True, timeout=120)
         assert second.returncode == 2
-        assert second.stderr.strip() == f"uavma: error: {out} is in use by process {first.pid} (uavma train --algo sac --episodes 60 --seed 0 --out {out})"
-        again = subprocess.run([*UAVMA, "train", "--resume", str(out), "--episodes", "80"], capture_output=True, text=True, timeout=120)
-        assert again.returncode == 2 and "is in use by process" in again.stderr and len(again.stderr.strip().splitlines()) == 1
+        assert (
+            second.stderr.strip()
+            == f"uavma: error: {out} is in use by process {first.pid} "
+            f"(uavma train --algo sac --episodes 60 --seed 0 --out {out})"
+        )
+        again = subprocess.run(
+            [*UAVMA, "train", "--resume", str(out), "--episodes", "80"], capture_output=True, text=True, timeout=120
+        )
+        assert (
+            again.returncode == 2
+            and "is in use by process" in again.stderr
+            and len(again.stderr.strip().splitlines()) == 1
+        )
     finally:
         assert first.wait(timeout=300) == 0, first.stderr.read()
     meta = json.loads((out / "run.json").read_text())
@@ -80,7 +92,12 @@ def test_kill_9_anywhere_then_resume_gives_the_uninterrupted_results(tmp_path) -
     out = tmp_path / "killed"
     rng = np.random.default_rng(2026)
     for moment in rng.uniform(0.5, 12.0, 5):
-        proc = subprocess.Popen([*UAVMA, *args, "--out", str(out)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+        proc = subprocess.Popen(
+            [*UAVMA, *args, "--out", str(out)],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            start_new_session=True,
+        )
         time.sleep(float(moment))
         tree = descendants(proc.pid)
         os.killpg(proc.pid, signal.SIGKILL)  # the command and every worker, at once
@@ -98,7 +115,17 @@ def test_a_failed_write_keeps_the_previous_checkpoint_and_says_so_in_one_line(tm
     import torch
 
     out = tmp_path / "run"
-    base = ["train", "--algo", "ddpg", "--seed", "3", "--set", "scenario.slots=5", "--set", "scenario.destination=[60,60]"]
+    base = [
+        "train",
+        "--algo",
+        "ddpg",
+        "--seed",
+        "3",
+        "--set",
+        "scenario.slots=5",
+        "--set",
+        "scenario.destination=[60,60]",
+    ]
     original = torch.save
     calls = {"n": 0}
 
@@ -111,7 +138,8 @@ def test_a_failed_write_keeps_the_previous_checkpoint_and_says_so_in_one_line(tm
     with monkeypatch.context() as patch:
         patch.setattr(torch, "save", full_disk)
         code = main([*base, "--episodes", "60", "--out", str(out)])
-    said = [line for line in capsys.readouterr().err.replace("\r", "\n").splitlines() if line.startswith("uavma")]  # beside the progress bar
+    # beside the progress bar
+    said = [line for line in capsys.readouterr().err.replace("\r", "\n").splitlines() if line.startswith("uavma")]
     assert code == 1 and said == [f"uavma: error: {out / 'checkpoints' / 'last.pt'}: No space left on device"]
     ckpt = torch.load(out / "checkpoints" / "last.pt", weights_only=True)
     assert ckpt["episodes_done"] == 25 and json.loads((out / "run.json").read_text())["episodes_done"] == 25
@@ -125,7 +153,19 @@ def test_a_failed_write_keeps_the_previous_checkpoint_and_says_so_in_one_line(tm
 @pytest.mark.parametrize("content", [b"\x00\x13garbage" * 100, b""])
 def test_a_broken_checkpoint_is_one_line(tmp_path, capsys, content) -> None:
     out = tmp_path / "run"
-    args = ["train", "--algo", "random", "--episodes", "30", "--set", "scenario.slots=5", "--set", "scenario.destination=[60,60]", "--out", str(out)]
+    args = [
+        "train",
+        "--algo",
+        "random",
+        "--episodes",
+        "30",
+        "--set",
+        "scenario.slots=5",
+        "--set",
+        "scenario.destination=[60,60]",
+        "--out",
+        str(out),
+    ]
     assert main(args) == 0
     (out / "checkpoints" / "last.pt").write_bytes(content)
     (out / "run.json").write_text(json.dumps({**json.loads((out / "run.json").read_text()), "status": "running"}))

@@ -18,10 +18,10 @@ from uavma.experiments.methods import METHODS
 from uavma.experiments.reproduce import DEFAULT_LAYERS, reproduce
 
 
-
 @pytest.mark.slow
 def test_tiny_reproduction_writes_every_figure_and_table(tmp_path: Path) -> None:
-    out = reproduce(tmp_path / "rep", mode="quick", episodes=3, seeds=1, jobs=2, planner_restarts=1, planner_iterations=150, progress=False)
+    out = reproduce(tmp_path / "rep", mode="quick", episodes=3, seeds=1, jobs=2, planner_restarts=1,
+                    planner_iterations=150, progress=False)
     for name in ("approaches", "training", "trajectory"):
         for layer in DEFAULT_LAYERS:
             for ext in ("png", "pdf"):
@@ -31,9 +31,11 @@ def test_tiny_reproduction_writes_every_figure_and_table(tmp_path: Path) -> None
         rows = list(csv.DictReader(fh))
     # one row per method and layer, the Planner once
     learned = [m.name for m in METHODS if m.name != "Planner"]
-    assert [(r["method"], r["layer"]) for r in rows] == [(n, layer) for layer in DEFAULT_LAYERS for n in learned] + [("Planner", "none")]
+    assert [(r["method"], r["layer"]) for r in rows] == [(n, layer) for layer in DEFAULT_LAYERS
+                                                         for n in learned] + [("Planner", "none")]
     for r in rows:
-        for key in ("reward_mean", "harvested_energy_uJ_mean", "sum_rate_mean", "covert_sum_rate_mean", "propulsion_energy_kJ_mean", "covert_violations_mean", "arrival_mean", "wall_s_mean"):
+        for key in ("reward_mean", "harvested_energy_uJ_mean", "sum_rate_mean", "covert_sum_rate_mean",
+                    "propulsion_energy_kJ_mean", "covert_violations_mean", "arrival_mean", "wall_s_mean"):
             assert math.isfinite(float(r[key])), (r["method"], key)
     assert DEFAULT_LAYERS == ("paper", "solved")
     # the solved layer guarantees covertness and arrival, whatever the (barely trained) policy does
@@ -53,7 +55,8 @@ def test_tiny_reproduction_writes_every_figure_and_table(tmp_path: Path) -> None
         assert "layer: solved" in fh.read()
     with (out / "runs" / "paper" / "moe_sac" / "seed0" / "progress.csv").open() as fh:
         header = next(csv.reader(fh))
-    assert header[:9] == ["episode", "reward", "harvested_energy_J", "sum_rate", "covert_sum_rate", "propulsion_energy_J", "covert_violations", "reached", "wall_s"]
+    assert header[:9] == ["episode", "reward", "harvested_energy_J", "sum_rate", "covert_sum_rate",
+                          "propulsion_energy_J", "covert_violations", "reached", "wall_s"]
     # redrawing from the saved files gives the same table
     from uavma.cli import main
 
@@ -65,7 +68,8 @@ def test_tiny_reproduction_writes_every_figure_and_table(tmp_path: Path) -> None
 @pytest.mark.slow
 def test_killed_reproduction_resumes_and_reuses_finished_runs(tmp_path: Path) -> None:
     out = tmp_path / "rep"
-    cmd = [sys.executable, "-m", "uavma", "reproduce", "--episodes", "60", "--methods", "Random,SAC", "--layers", "paper", "--jobs", "2", "--out", str(out)]
+    cmd = [sys.executable, "-m", "uavma", "reproduce", "--episodes", "60", "--methods", "Random,SAC", "--layers",
+           "paper", "--jobs", "2", "--out", str(out)]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     runs = out / "runs" / "paper"
     random_eval = runs / "random" / "seed0" / "eval" / "metrics.json"
@@ -104,8 +108,8 @@ def test_a_stopped_reproduction_leaves_no_worker_running(tmp_path: Path, stop: s
     """Ctrl-C in a terminal (SIGINT to the whole process group) ends the command at once with exit
     130, though two trainings run and more are queued; SIGKILL to the command alone takes its
     workers with it (under forkserver their OS parent is the fork server, not the command)."""
-    cmd = [sys.executable, "-m", "uavma", "reproduce", "--episodes", "100000", "--seeds", "3", "--methods", "SAC", "--layers", "paper",
-           "--jobs", "2", "--out", str(tmp_path / "rep")]
+    cmd = [sys.executable, "-m", "uavma", "reproduce", "--episodes", "100000", "--seeds", "3", "--methods", "SAC",
+           "--layers", "paper", "--jobs", "2", "--out", str(tmp_path / "rep")]
     # SIGINT back to its default, which Python turns into KeyboardInterrupt (a backgrounded pytest ignores it)
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
@@ -139,11 +143,12 @@ def test_reproduction_through_a_local_ray_instance(tmp_path: Path) -> None:
 
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
-        out = reproduce(tmp_path / "rep", mode="quick", episodes=2, seeds=1, jobs=2, methods=("Random", "SAC"), layers=("paper", "feasible"),
-                        backend="ray", progress=False)
+        out = reproduce(tmp_path / "rep", mode="quick", episodes=2, seeds=1, jobs=2, methods=("Random", "SAC"),
+                        layers=("paper", "feasible"), backend="ray", progress=False)
     finally:
         ray.shutdown()
     with (out / "results.csv").open() as fh:
         rows = list(csv.DictReader(fh))
-    assert [(r["method"], r["layer"]) for r in rows] == [("SAC", "paper"), ("Random", "paper"), ("SAC", "feasible"), ("Random", "feasible")]
+    assert [(r["method"], r["layer"]) for r in rows] == [("SAC", "paper"), ("Random", "paper"), ("SAC", "feasible"),
+                                                         ("Random", "feasible")]
     assert (out / "runs" / "feasible" / "sac" / "seed0" / "eval" / "metrics.json").exists()

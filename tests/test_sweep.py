@@ -28,7 +28,8 @@ def _rows(out: Path) -> list[dict[str, str]]:
 
 @pytest.mark.slow
 def test_tiny_sweep_over_two_covertness_values(tmp_path: Path) -> None:
-    out = sweep(tmp_path / "sw", parse_grid(["radio.covertness=0.05,0.2"]), ("Random",), seeds=1, episodes=2, jobs=2, progress=False)
+    out = sweep(tmp_path / "sw", parse_grid(["radio.covertness=0.05,0.2"]), ("Random",), seeds=1, episodes=2, jobs=2,
+                progress=False)
     rows = _rows(out)
     assert sorted(float(r["radio.covertness"]) for r in rows) == [0.05, 0.2]
     assert all(r["method"] == "Random" for r in rows)
@@ -47,7 +48,8 @@ def test_sweep_through_a_local_ray_instance(tmp_path: Path) -> None:
 
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
-        out = sweep(tmp_path / "sw", parse_grid(["radio.covertness=0.05,0.2"]), ("Random",), seeds=1, episodes=2, jobs=2, backend="ray", progress=False)
+        out = sweep(tmp_path / "sw", parse_grid(["radio.covertness=0.05,0.2"]), ("Random",), seeds=1, episodes=2,
+                    jobs=2, backend="ray", progress=False)
     finally:
         ray.shutdown()
     assert len(_rows(out)) == 2
@@ -58,7 +60,8 @@ def test_warden_radius_sweep_draws_the_tradeoff(tmp_path: Path) -> None:
     # Random actions through the feasible layer: covert for every Warden position of each disc, so
     # a larger disc can only cost covert rate
     base = Config().with_overrides({"action.layer": "feasible"})
-    out = sweep(tmp_path / "sw", parse_grid(["scenario.warden_radius=0,40"]), ("Random",), seeds=1, episodes=2, jobs=2, base=base, progress=False)
+    out = sweep(tmp_path / "sw", parse_grid(["scenario.warden_radius=0,40"]), ("Random",), seeds=1, episodes=2, jobs=2,
+                base=base, progress=False)
     rows = _rows(out)
     assert (out / "tradeoff_warden_radius.png").exists()
     by = {float(r["scenario.warden_radius"]): r for r in rows}

@@ -16,12 +16,13 @@ import pytest
 import torch
 
 import uavma
+from uavma._io import LOCK_NAME
 from uavma.cli import main
 from uavma.rollout import METRIC_COLUMNS, run_episode
-from uavma._io import LOCK_NAME
 from uavma.training import RunError, load_policy, run_status, train
 
-REQUIRED = ["episode", "reward", "harvested_energy_J", "sum_rate", "covert_sum_rate", "propulsion_energy_J", "covert_violations", "reached", "wall_s"]
+REQUIRED = ["episode", "reward", "harvested_energy_J", "sum_rate", "covert_sum_rate", "propulsion_energy_J",
+            "covert_violations", "reached", "wall_s"]
 SMALL = {
     "sac": {"critic_hidden": (32, 32), "actor_hidden": (32, 32), "batch_size": 32, "learning_starts": 50},
     "moe-sac": {"critic_hidden": (32, 32), "expert_hidden": 16, "batch_size": 32, "learning_starts": 50},
@@ -60,7 +61,8 @@ def test_short_run_writes_the_run_directory(algo: str, tmp_path: Path) -> None:
         assert int(r["covert_violations"]) in range(41)
     assert float(rows[0]["wall_s"]) < float(rows[1]["wall_s"]) < float(rows[2]["wall_s"])
     meta = json.loads((out / "run.json").read_text())
-    assert (meta["algo"], meta["variant"], meta["seed"], meta["episodes"], meta["episodes_done"], meta["status"], meta["threads"]) == (algo, "full", 1, 3, 3, "finished", 1)
+    assert (meta["algo"], meta["variant"], meta["seed"], meta["episodes"], meta["episodes_done"], meta["status"],
+            meta["threads"]) == (algo, "full", 1, 3, 3, "finished", 1)
     if algo != "random":
         assert int(rows[-1]["updates"]) == 120 - SMALL[algo]["learning_starts"] + 1
         assert np.isfinite(float(rows[-1]["critic_loss"]))
@@ -97,14 +99,19 @@ def test_resume_reproduces_the_uninterrupted_run(algo: str, tmp_path: Path) -> N
 
 def test_resume_after_kill_9_continues_from_the_checkpoint(tmp_path: Path) -> None:
     out = tmp_path / "killed"
-    cmd = [sys.executable, "-m", "uavma", "train", "--algo", "sac", "--episodes", "500", "--checkpoint-every", "3", "--no-progress", "--out", str(out)]
+    cmd = [sys.executable, "-m", "uavma", "train", "--algo", "sac", "--episodes", "500", "--checkpoint-every", "3",
+           "--no-progress", "--out", str(out)]
     for key, value in SMALL["sac"].items():
         cmd += ["--hp", f"{key}={list(value) if isinstance(value, tuple) else value}"]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     try:
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline:
-            if (out / "run.json").exists() and json.loads((out / "run.json").read_text()).get("episodes_done", 0) >= 3 and len(_rows(out)) >= 4:
+            if (
+                (out / "run.json").exists()
+                and json.loads((out / "run.json").read_text()).get("episodes_done", 0) >= 3
+                and len(_rows(out)) >= 4
+            ):
                 break
             assert proc.poll() is None, proc.stderr.read().decode()
             time.sleep(0.05)
@@ -154,26 +161,43 @@ def test_only_termination_stops_bootstrapping(tmp_path: Path) -> None:
     hp = {"critic_hidden": (8,), "actor_hidden": (8,), "learning_starts": 10_000, "buffer_size": 1000}
     pend = train("sac", tmp_path / "pend", env_id="Pendulum-v1", episodes=1, hp=hp, progress=False)
     cwpt = train("sac", tmp_path / "cwpt", episodes=2, hp=hp, progress=False)
-    for run, obs_dim, act_dim, expected in ((pend, 3, 1, np.zeros(200)), (cwpt, 69, 27, np.tile(np.r_[np.zeros(39), 1.0], 2))):
+    for run, obs_dim, act_dim, expected in (
+        (pend, 3, 1, np.zeros(200)),
+        (cwpt, 69, 27, np.tile(np.r_[np.zeros(39), 1.0], 2)),
+    ):
         buffer = torch.load(run / "checkpoints" / "last.pt", weights_only=True)["buffer"]
         terminated = buffer["rows"][:, obs_dim + act_dim + 1].numpy()
         np.testing.assert_array_equal(terminated, expected)
     rows = _rows(pend)
-    assert len(rows) == 1 and rows[0]["reward"] != "" and rows[0]["harvested_energy_J"] == "" and rows[0]["reached"] == ""
+    assert (
+        len(rows) == 1 and rows[0]["reward"] != "" and rows[0]["harvested_energy_J"] == "" and rows[0]["reached"] == ""
+    )
     with pytest.raises(RunError, match="Pendulum-v1"):
         load_policy(pend)
 
 
-def test_evaluation_acts_with_one_torch_thread_whatever_the_caller_uses(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_evaluation_acts_with_one_torch_thread_whatever_the_caller_uses(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     """The thread count changes a policy's actions in the last bits, so `uavma evaluate` (run with
     the machine's default count) would report other metrics than a reproduction's one-thread job:
     the policy acts with one thread, and the caller's count comes back."""
     from uavma.experiments import evaluation
 
-    run = train("sac", tmp_path / "run", episodes=1, hp={"critic_hidden": (8,), "actor_hidden": (8,), "learning_starts": 10}, progress=False)
+    run = train(
+        "sac",
+        tmp_path / "run",
+        episodes=1,
+        hp={"critic_hidden": (8,), "actor_hidden": (8,), "learning_starts": 10},
+        progress=False,
+    )
     seen: list[int] = []
     real = evaluation.run_episode
-    monkeypatch.setattr(evaluation, "run_episode", lambda env, policy, **kw: (seen.append(torch.get_num_threads()), real(env, policy, **kw))[1])
+    monkeypatch.setattr(
+        evaluation,
+        "run_episode",
+        lambda env, policy, **kw: (seen.append(torch.get_num_threads()), real(env, policy, **kw))[1],
+    )
     previous = torch.get_num_threads()
     try:
         torch.set_num_threads(2)
@@ -189,8 +213,29 @@ def test_evaluation_acts_with_one_torch_thread_whatever_the_caller_uses(tmp_path
 
 def test_cli_train_and_evaluate(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "cli"
-    assert main(["train", "--algo", "td3", "--variant", "fixed_antenna", "--episodes", "2", "--out", str(out), "--no-progress",
-                 "--hp", "critic_hidden=[16]", "--hp", "actor_hidden=[16]", "--hp", "learning_starts=30"]) == 0
+    assert (
+        main(
+            [
+                "train",
+                "--algo",
+                "td3",
+                "--variant",
+                "fixed_antenna",
+                "--episodes",
+                "2",
+                "--out",
+                str(out),
+                "--no-progress",
+                "--hp",
+                "critic_hidden=[16]",
+                "--hp",
+                "actor_hidden=[16]",
+                "--hp",
+                "learning_starts=30",
+            ]
+        )
+        == 0
+    )
     assert "2 episodes, 80 steps" in capsys.readouterr().out
     assert json.loads((out / "run.json").read_text())["variant"] == "fixed_antenna"
     assert main(["evaluate", str(out)]) == 0

@@ -25,7 +25,8 @@ CASES = [
 
 def _pair(overrides: dict, variant: str, k: int):
     config = Config().with_overrides(overrides)
-    ours = gym.make_vec(uavma.ENV_ID, num_envs=k, vectorization_mode="vector_entry_point", config=config, variant=variant)
+    ours = gym.make_vec(uavma.ENV_ID, num_envs=k, vectorization_mode="vector_entry_point", config=config,
+                        variant=variant)
     ref = gym.make_vec(uavma.ENV_ID, num_envs=k, vectorization_mode="sync", config=config, variant=variant)
     return ours, ref
 
@@ -35,7 +36,8 @@ def test_vector_env_matches_sync_vector_env_through_autoreset(overrides, variant
     k = 3
     ours, ref = _pair(overrides, variant, k)
     assert isinstance(ours.unwrapped, CovertWPTVectorEnv)
-    assert ours.observation_space == batch_space(ref.single_observation_space, k) and ours.action_space == ref.action_space
+    assert ours.observation_space == batch_space(ref.single_observation_space,
+                                                 k) and ours.action_space == ref.action_space
     assert ours.metadata["autoreset_mode"] == ref.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
     o1, _ = ours.reset(seed=7)
     o2, _ = ref.reset(seed=7)
@@ -54,7 +56,8 @@ def test_vector_env_matches_sync_vector_env_through_autoreset(overrides, variant
         if term1.any():
             ended += 1
             for key in METRIC_COLUMNS:
-                np.testing.assert_allclose(info1["episode_metrics"][key], info2["episode_metrics"][key], rtol=1e-6, atol=1e-9)
+                np.testing.assert_allclose(info1["episode_metrics"][key], info2["episode_metrics"][key], rtol=1e-6,
+                                           atol=1e-9)
     assert ended == 2
 
 

@@ -13,8 +13,17 @@ from hypothesis.extra.numpy import arrays
 import uavma
 from uavma import Config
 from uavma.env import CovertWPTEnv
-from uavma.model.physics import SystemModel, beam_gains, geometry, max_covert_ratio, slot_metrics, steering_phase, warden_disc, worst_warden
 from uavma.model.layer import FeasibleLayer
+from uavma.model.physics import (
+    SystemModel,
+    beam_gains,
+    geometry,
+    max_covert_ratio,
+    slot_metrics,
+    steering_phase,
+    warden_disc,
+    worst_warden,
+)
 from uavma.model.projection import ActionProjection, PhysicalAction
 from uavma.rollout import run_episode
 
@@ -30,10 +39,14 @@ def _disc_points(config: Config, rng: np.random.Generator, count: int) -> np.nda
 
 def _probe(system: SystemModel, points: np.ndarray) -> SystemModel:
     """A system whose entities are Wardens at ``points`` (the disc may reach outside the area)."""
-    return dataclasses.replace(system, entity_xy=points, exponent=np.full(len(points), system.exponent[system.warden_index]))
+    return dataclasses.replace(
+        system, entity_xy=points, exponent=np.full(len(points), system.exponent[system.warden_index])
+    )
 
 
-def _dense_rho(config: Config, q: np.ndarray, antenna_x, w_c, w_e, rng: np.random.Generator, count: int = 20_000) -> np.ndarray:
+def _dense_rho(
+    config: Config, q: np.ndarray, antenna_x, w_c, w_e, rng: np.random.Generator, count: int = 20_000
+) -> np.ndarray:
     """The Warden's rho at ``count`` random positions of its disc: a dense check, with the physics'
     own geometry of each position (nothing of worst_warden's bound)."""
     system = SystemModel.from_config(config)
@@ -69,7 +82,9 @@ def test_radius_zero_is_the_nominal_warden() -> None:
 
 @pytest.mark.parametrize("seed", range(6))
 def test_worst_case_bounds_a_dense_check_of_the_disc(seed) -> None:
-    config = Config().with_overrides({"scenario.warden_radius": [5.0, 20.0, 50.0][seed % 3], "radio.steering": ["paper", "ula"][seed % 2]})
+    config = Config().with_overrides(
+        {"scenario.warden_radius": [5.0, 20.0, 50.0][seed % 3], "radio.steering": ["paper", "ula"][seed % 2]}
+    )
     system = SystemModel.from_config(config)
     rng = np.random.default_rng(seed)
     q = rng.uniform(150, 300, 2)
@@ -98,7 +113,9 @@ def test_feasible_layer_is_covert_over_the_whole_disc(radius) -> None:
     episode = run_episode(env, lambda obs: rng.uniform(-1, 1, 27), seed=0)
     assert episode.metrics["covert_violations"] == 0 and episode.plan.feasible
     for t in range(0, 40, 3):
-        dense = _dense_rho(config, episode.plan.position[t, :2], episode.antenna_x[t], episode.w_c[t], episode.w_e[t], rng, 20_000)
+        dense = _dense_rho(
+            config, episode.plan.position[t, :2], episode.antenna_x[t], episode.w_c[t], episode.w_e[t], rng, 20_000
+        )
         assert dense.max() <= RHO_MAX
 
 
@@ -138,7 +155,9 @@ def test_planner_plans_against_the_whole_disc() -> None:
     rng = np.random.default_rng(9)
     checked = 0
     for t in range(0, 40, 4):
-        dense = _dense_rho(config, metrics.position[t, :2], result.antenna_x[t], result.w_c[t], result.w_e[t], rng, 5000)
+        dense = _dense_rho(
+            config, metrics.position[t, :2], result.antenna_x[t], result.w_c[t], result.w_e[t], rng, 5000
+        )
         # every slot the model calls covert is covert at every position of the dense check
         if metrics.covert_ok[t]:
             assert dense.max() <= RHO_MAX * (1 + 1e-9)

@@ -11,15 +11,16 @@ import gymnasium as _gym
 
 from uavma.env import ENV_ID
 from uavma.errors import ConfigError
-from uavma.model.config import Config
 from uavma.model.beams import solve_beams
+from uavma.model.config import Config
 from uavma.model.metrics import PlanMetrics, evaluate_plan
 
 __all__ = ["Config", "ConfigError", "PlanMetrics", "evaluate_plan", "solve_beams", "ENV_ID", "make_env", "__version__"]
 __version__ = "0.1.0"
 
 if ENV_ID not in _gym.registry:
-    _gym.register(id=ENV_ID, entry_point="uavma.env:CovertWPTEnv", vector_entry_point="uavma.vector_env:CovertWPTVectorEnv")
+    _gym.register(id=ENV_ID, entry_point="uavma.env:CovertWPTEnv",
+                  vector_entry_point="uavma.vector_env:CovertWPTVectorEnv")
 
 
 def make_env(config=None, variant: str = "full"):

@@ -70,7 +70,8 @@ class CovertWPTEnv(gym.Env[np.ndarray, np.ndarray]):
 
     metadata = {"render_modes": []}
 
-    def __init__(self, config: Config | dict | str | None = None, variant: str = "full", layer_steps: Collection[str] | None = None) -> None:
+    def __init__(self, config: Config | dict | str | None = None, variant: str = "full",
+                 layer_steps: Collection[str] | None = None) -> None:
         self.model = MissionModel.from_config(Config.coerce(config), variant, layer_steps)
         self.config = self.model.config
         self.variant = variant
@@ -96,7 +97,9 @@ class CovertWPTEnv(gym.Env[np.ndarray, np.ndarray]):
         return self.model.reward
 
     # -- Gymnasium API ------------------------------------------------------------------------
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
         """Start a mission.  With ``scenario.randomize_layout`` a new layout is drawn from the seeded
         generator; ``options={"layout": Layout}`` sets one (e.g. a held-out layout) instead."""
         super().reset(seed=seed)
@@ -113,7 +116,11 @@ class CovertWPTEnv(gym.Env[np.ndarray, np.ndarray]):
         self._geom = geometry(self.system, self._q, xp=NUMPY)  # of the current position, reused by step()
         self._antenna_x = self.model.initial_antennas.copy()
         self._totals = EpisodeTotals()
-        return self._observation(), {"position": self._position3(self._q), "t": 0, "layout": layout_of(self.episode_config)}
+        return self._observation(), {
+            "position": self._position3(self._q),
+            "t": 0,
+            "layout": layout_of(self.episode_config),
+        }
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self._t >= self.horizon:
@@ -133,7 +140,12 @@ class CovertWPTEnv(gym.Env[np.ndarray, np.ndarray]):
         self._dist = tr.distance
         self._geom = geometry(self.system, tr.next_position, xp=NUMPY)
         self._antenna_x = tr.antenna_x
-        energy, rate, propulsion, covert_ok = float(slot.harvested_energy.sum()), float(slot.covert_rate), float(slot.propulsion_energy), slot.covert_ok
+        energy, rate, propulsion, covert_ok = (
+            float(slot.harvested_energy.sum()),
+            float(slot.covert_rate),
+            float(slot.propulsion_energy),
+            slot.covert_ok,
+        )
         self._totals.add_slot(tr.reward, energy, rate, covert_ok, propulsion)
 
         info: dict[str, Any] = {
@@ -151,7 +163,9 @@ class CovertWPTEnv(gym.Env[np.ndarray, np.ndarray]):
             "warden_ratio": float(slot.warden_ratio),
             "covert_ok": covert_ok,
             "power_ok": bool(power_feasible(tr.w_c, tr.w_e, self.system.max_power_w, xp=NUMPY)),
-            "antenna_ok": bool(antenna_feasible(tr.antenna_x, self.system.array_length, self.system.wavelength, xp=NUMPY)),
+            "antenna_ok": bool(
+                antenna_feasible(tr.antenna_x, self.system.array_length, self.system.wavelength, xp=NUMPY)
+            ),
             "speed_ok": bool(speed_feasible(tr.velocity, self.system.max_speed)),
             "in_bounds": bool(inside_area(tr.next_position, self.system.area)),
             "left_area": tr.left_area,

@@ -76,7 +76,8 @@ class MissionModel:
     side: np.ndarray  # (2,) width and height of the area, m
 
     @classmethod
-    def from_config(cls, config: Config, variant: str = "full", layer_steps: Collection[str] | None = None) -> "MissionModel":
+    def from_config(cls, config: Config, variant: str = "full", layer_steps: Collection[str]
+                    | None = None) -> "MissionModel":
         """The model of ``config`` and ``variant``; ``layer_steps`` (ablations only) overrides which
         projections of the feasible layer apply, whatever ``action.layer`` says."""
         check_variant(variant)
@@ -117,7 +118,8 @@ class MissionModel:
         s = config.scenario
         return np.vstack([self.destination, s.covert_user, s.warden, np.asarray(s.iot_nodes)])
 
-    def observe(self, t: Any, uav_xy: np.ndarray, antenna_x: np.ndarray, geom: tuple[np.ndarray, np.ndarray], targets: np.ndarray, system: SystemModel) -> np.ndarray:
+    def observe(self, t: Any, uav_xy: np.ndarray, antenna_x: np.ndarray, geom: tuple[np.ndarray, np.ndarray],
+                targets: np.ndarray, system: SystemModel) -> np.ndarray:
         """The observation (docs/model.md) at slot ``t`` (...,) of a UAV at ``uav_xy`` (..., 2) with the
         previous slot's antennas (..., N), ``geom = physics.geometry(system, uav_xy)`` and the
         layout's ``targets`` (..., 3+M, 2) -> float32 (..., observation_dim)."""
@@ -135,7 +137,8 @@ class MissionModel:
         )
         return np.concatenate(parts, axis=-1, dtype=np.float32)
 
-    def step(self, system: SystemModel, y: np.ndarray, uav_xy: np.ndarray, t: Any, distance: Any, geom: tuple[np.ndarray, np.ndarray]) -> Transition:
+    def step(self, system: SystemModel, y: np.ndarray, uav_xy: np.ndarray, t: Any, distance: Any,
+             geom: tuple[np.ndarray, np.ndarray]) -> Transition:
         """Slot ``t`` of a UAV at ``uav_xy`` (``distance`` from the destination, ``geom`` its geometry)
         executing the normalized action ``y`` (entries in [-1, 1]): projection, action layer, solved
         beams, flight with the boundary clip, the slot's physics and the reward.
@@ -162,7 +165,8 @@ class MissionModel:
         covert_ok = slot.covert_ok
         energy, rate, propulsion = slot.harvested_energy.sum(-1), slot.covert_rate, slot.propulsion_energy
         if uav_xy.ndim == 1:
-            energy, rate, propulsion, covert_ok, reached = float(energy), float(rate), float(propulsion), bool(covert_ok), bool(reached)
+            energy, rate, propulsion = float(energy), float(rate), float(propulsion)
+            covert_ok, reached = bool(covert_ok), bool(reached)
             terminal = self.reward.terminal(reached) if terminated else 0.0
             if moves is not None:
                 moves = LayerMoves(*(float(v) for v in moves))
@@ -184,7 +188,21 @@ class MissionModel:
             zero = 0.0 if uav_xy.ndim == 1 else np.zeros(len(uav_xy))
             moves = LayerMoves(zero, zero, zero)
         slot = slot._replace(covert_ok=covert_ok)
-        return Transition(velocity, act.w_c, act.w_e, act.antenna_x, q_next, left_area, slot, after, terminated, reached, reward, terms, moves)
+        return Transition(
+            velocity,
+            act.w_c,
+            act.w_e,
+            act.antenna_x,
+            q_next,
+            left_area,
+            slot,
+            after,
+            terminated,
+            reached,
+            reward,
+            terms,
+            moves,
+        )
 
 
 def _numpy() -> Any:

@@ -40,7 +40,8 @@ class CovertWPTVectorEnv(VectorEnv):
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
 
-    def __init__(self, num_envs: int = 1, config: Config | dict | str | None = None, variant: str = "full", layer_steps: Collection[str] | None = None) -> None:
+    def __init__(self, num_envs: int = 1, config: Config | dict | str | None = None, variant: str = "full",
+                 layer_steps: Collection[str] | None = None) -> None:
         if not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs: must be an integer >= 1, got {num_envs!r}")
         self.num_envs = num_envs
@@ -65,7 +66,8 @@ class CovertWPTVectorEnv(VectorEnv):
         self._use_entities()
 
     # -- Gymnasium API ------------------------------------------------------------------------
-    def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+    def reset(self, *, seed: int | list[int | None] | None = None,
+              options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
         seeds = seed if isinstance(seed, list) else [None if seed is None else seed + i for i in range(self.num_envs)]
         if len(seeds) != self.num_envs:
             raise ValueError(f"seed: expected {self.num_envs} seeds, got {len(seeds)}")
@@ -79,18 +81,21 @@ class CovertWPTVectorEnv(VectorEnv):
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         y = np.asarray(actions, dtype=np.float64)
         if y.shape != (self.num_envs, *self.single_action_space.shape):
-            raise ValueError(f"actions: expected shape {(self.num_envs, *self.single_action_space.shape)}, got {y.shape}")
+            raise ValueError(f"actions: expected shape {(self.num_envs, *self.single_action_space.shape)}, got "
+                             f"{y.shape}")
         if not np.isfinite(y).all():
             raise ValueError("actions: contain NaN or inf")
         restart = self._autoreset.copy()
         if restart.any():  # next-step autoreset: these start a new mission and ignore their action
             self._reset_envs(restart)
-            fresh = (self._t[restart].copy(), self._q[restart].copy(), self._dist[restart].copy(), self._antenna_x[restart].copy())
+            fresh = (self._t[restart].copy(), self._q[restart].copy(), self._dist[restart].copy(),
+                     self._antenna_x[restart].copy())
         tr = self.model.step(self._system, np.clip(y, -1.0, 1.0), self._q, self._t, self._dist, self._geom)
         slot = tr.slot
         self._t += 1
         self._q, self._dist, self._antenna_x = tr.next_position, tr.distance, tr.antenna_x
-        self._totals.add_slot(tr.reward, slot.harvested_energy.sum(-1), slot.covert_rate, slot.covert_ok, slot.propulsion_energy)
+        self._totals.add_slot(tr.reward, slot.harvested_energy.sum(-1), slot.covert_rate, slot.covert_ok,
+                              slot.propulsion_energy)
         infos: dict[str, Any] = {
             "harvested_energy": slot.harvested_energy,
             "covert_rate": slot.covert_rate,

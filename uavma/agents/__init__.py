@@ -56,7 +56,8 @@ def hp_class(name: str) -> type:
     return _agent_class(name).HP
 
 
-def make_agent(name: str, obs_dim: int, act_dim: int, hp: Any | Mapping[str, Any] | None = None, seed: int = 0) -> Agent:
+def make_agent(name: str, obs_dim: int, act_dim: int, hp: Any | Mapping[str, Any] | None = None,
+               seed: int = 0) -> Agent:
     """Build agent ``name`` for ``obs_dim``-dimensional observations and actions in ``[-1, 1]^act_dim``.
 
     ``hp`` is None (the SPEC §7 defaults), an instance of the agent's dataclass, or a mapping of

@@ -47,9 +47,11 @@ class OffPolicyHP:
         _check(0.0 < self.tau <= 1.0, "tau", "must be in (0, 1]", self.tau)
         _check(self.batch_size >= 1, "batch_size", "must be an integer >= 1", self.batch_size)
         _check(self.buffer_size >= 1, "buffer_size", "must be an integer >= 1", self.buffer_size)
-        _check(self.learning_starts >= 1, "learning_starts", "must be an integer >= 1 (the buffer must hold a transition)", self.learning_starts)
+        _check(self.learning_starts >= 1, "learning_starts",
+               "must be an integer >= 1 (the buffer must hold a transition)", self.learning_starts)
         _check(self.lr > 0, "lr", "must be > 0", self.lr)
-        _check(len(self.critic_hidden) >= 1 and all(h >= 1 for h in self.critic_hidden), "critic_hidden", "must be a non-empty list of layer widths >= 1", self.critic_hidden)
+        _check(len(self.critic_hidden) >= 1 and all(h >= 1 for h in self.critic_hidden), "critic_hidden",
+               "must be a non-empty list of layer widths >= 1", self.critic_hidden)
 
 
 @dataclass(frozen=True)
@@ -205,7 +207,8 @@ class Agent:
 
 
 def fit_critic(agent: "Agent", obs: Tensor, act: Tensor, target: Tensor) -> Tensor:
-    """One Adam step of ``agent.critic`` on ``1/2 sum_i E[(Q_i(s, a) - y)^2]``; returns ``Q_i(s, a)`` ``(n_critics, B)``.
+    """One Adam step of ``agent.critic`` on ``1/2 sum_i E[(Q_i(s, a) - y)^2]``; returns ``Q_i(s, a)``
+    ``(n_critics, B)``.
 
     The regression every agent's critic update shares (SAC, MoE-SAC, TD3, DDPG differ only in the target ``y``).
     """

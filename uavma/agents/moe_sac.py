@@ -54,7 +54,8 @@ class MoESACHP(SoftHP):
     def __post_init__(self) -> None:
         super().__post_init__()
         _check(self.num_experts >= 1, "num_experts", "must be an integer >= 1", self.num_experts)
-        _check(1 <= self.top_k <= self.num_experts, "top_k", f"must be in [1, num_experts={self.num_experts}]", self.top_k)
+        _check(1 <= self.top_k <= self.num_experts, "top_k", f"must be in [1, num_experts={self.num_experts}]",
+               self.top_k)
         _check(self.expert_hidden >= 1, "expert_hidden", "must be an integer >= 1", self.expert_hidden)
         _check(self.aux_coef >= 0, "aux_coef", "must be >= 0", self.aux_coef)
         _check(self.router_score_coef >= 0, "router_score_coef", "must be >= 0", self.router_score_coef)
@@ -96,7 +97,8 @@ class MoESAC(SAC):
     name = "moe-sac"
     HP = MoESACHP
 
-    def __init__(self, obs_dim: int, act_dim: int, hp: MoESACHP | Mapping[str, Any] | None = None, seed: int = 0) -> None:
+    def __init__(self, obs_dim: int, act_dim: int, hp: MoESACHP | Mapping[str, Any] | None = None,
+                 seed: int = 0) -> None:
         super().__init__(obs_dim, act_dim, hp, seed)
         o = self.hp.num_experts
         self.usage_names = tuple(f"expert_usage_{i}" for i in range(o))
@@ -121,17 +123,21 @@ class MoESAC(SAC):
         return action, log_prob
 
     # -- learning -------------------------------------------------------------------------------
-    def actor_loss(self, obs: torch.Tensor, q_data: torch.Tensor, alpha: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, dict[str, torch.Tensor]]:
+    def actor_loss(
+        self, obs: torch.Tensor, q_data: torch.Tensor, alpha: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, dict[str, torch.Tensor]]:
         """:func:`mixture_actor_loss`; the temperature loss and the Adam step are SAC's."""
         hp = self.hp
         critic = lambda o, a: self.critic(o, a, detach=True).min(0).values  # noqa: E731
         baseline = -q_data.min(0).values  # -Q(s, a_buffer): independent of the expert draw
-        loss = mixture_actor_loss(self.actor, obs, critic, alpha, baseline, hp.aux_coef, hp.router_score_coef, self.generator)
+        loss = mixture_actor_loss(
+            self.actor, obs, critic, alpha, baseline, hp.aux_coef, hp.router_score_coef, self.generator
+        )
         return loss.total, loss.sac.detach(), loss.log_prob, {"aux_loss": loss.aux.detach()}
 
     def pop_stats(self) -> dict[str, float]:
         stats = self.log.pop(self.stat_names)
         usage = stats.pop("expert_usage")
         usage = usage if isinstance(usage, list) else [usage] * self.hp.num_experts  # NaN before the first act()
-        stats.update(zip(self.usage_names, usage))
+        stats.update(zip(self.usage_names, usage, strict=True))
         return stats

@@ -63,7 +63,9 @@ class StackedLinear(nn.Module):
     def __init__(self, n: int, in_features: int, out_features: int, generator: torch.Generator | None = None) -> None:
         super().__init__()
         bound = 1.0 / math.sqrt(in_features)
-        self.weight = nn.Parameter(torch.empty(n, in_features, out_features).uniform_(-bound, bound, generator=generator))
+        self.weight = nn.Parameter(
+            torch.empty(n, in_features, out_features).uniform_(-bound, bound, generator=generator)
+        )
         self.bias = nn.Parameter(torch.empty(n, 1, out_features).uniform_(-bound, bound, generator=generator))
 
     def forward(self, x: Tensor, detach: bool = False) -> Tensor:
@@ -78,7 +80,9 @@ class StackedMLP(nn.Module):
 
     def __init__(self, n: int, sizes: Sequence[int], generator: torch.Generator | None = None) -> None:
         super().__init__()
-        self.layers = nn.ModuleList(StackedLinear(n, a, b, generator) for a, b in zip(sizes[:-1], sizes[1:]))
+        self.layers = nn.ModuleList(
+            StackedLinear(n, a, b, generator) for a, b in zip(sizes[:-1], sizes[1:], strict=True)
+        )
         self._layers = list(self.layers)  # plain list: iterating a ModuleList costs more per step
 
     def forward(self, x: Tensor, detach: bool = False) -> Tensor:
@@ -128,7 +132,14 @@ class Critic(nn.Module):
     constants: the actor loss needs ``dQ/da`` but not the critic's weight gradients.
     """
 
-    def __init__(self, obs_dim: int, act_dim: int, n: int = 2, hidden: Sequence[int] = (256, 256), generator: torch.Generator | None = None) -> None:
+    def __init__(
+        self,
+        obs_dim: int,
+        act_dim: int,
+        n: int = 2,
+        hidden: Sequence[int] = (256, 256),
+        generator: torch.Generator | None = None,
+    ) -> None:
         super().__init__()
         self.n = n
         self.net = StackedMLP(n, [obs_dim + act_dim, *hidden, 1], generator)
@@ -156,7 +167,9 @@ def tanh_log_det_jacobian(u: Tensor) -> Tensor:
 class GaussianActor(nn.Module):
     """SAC's actor: a tanh-squashed diagonal Gaussian, MLP 2x256 -> (mean, log-std)."""
 
-    def __init__(self, obs_dim: int, act_dim: int, hidden: Sequence[int] = (256, 256), generator: torch.Generator | None = None) -> None:
+    def __init__(
+        self, obs_dim: int, act_dim: int, hidden: Sequence[int] = (256, 256), generator: torch.Generator | None = None
+    ) -> None:
         super().__init__()
         self.act_dim = act_dim
         self.net = StackedMLP(1, [obs_dim, *hidden, 2 * act_dim], generator)
@@ -181,7 +194,9 @@ class GaussianActor(nn.Module):
 class DeterministicActor(nn.Module):
     """TD3's and DDPG's actor: ``tanh(MLP(obs))``, MLP 2x256."""
 
-    def __init__(self, obs_dim: int, act_dim: int, hidden: Sequence[int] = (256, 256), generator: torch.Generator | None = None) -> None:
+    def __init__(
+        self, obs_dim: int, act_dim: int, hidden: Sequence[int] = (256, 256), generator: torch.Generator | None = None
+    ) -> None:
         super().__init__()
         self.net = StackedMLP(1, [obs_dim, *hidden, act_dim], generator)
 
@@ -218,7 +233,9 @@ def top_k_router(logits: Tensor, k: int) -> Routing:
 
 def dense_weights(routing: Routing, num_experts: int) -> Tensor:
     """The full ``(B, O)`` gate ``g`` with exact zeros outside the kept experts."""
-    return torch.zeros(routing.index.shape[0], num_experts, dtype=routing.weights.dtype).scatter(1, routing.index, routing.weights)
+    return torch.zeros(routing.index.shape[0], num_experts, dtype=routing.weights.dtype).scatter(
+        1, routing.index, routing.weights
+    )
 
 
 def mixture_log_prob(u: Tensor, mean: Tensor, log_std: Tensor, log_weights: Tensor) -> Tensor:
@@ -256,7 +273,15 @@ class MoEActor(nn.Module):
     analysis).
     """
 
-    def __init__(self, obs_dim: int, act_dim: int, num_experts: int = 8, top_k: int = 3, hidden: int = 256, generator: torch.Generator | None = None) -> None:
+    def __init__(
+        self,
+        obs_dim: int,
+        act_dim: int,
+        num_experts: int = 8,
+        top_k: int = 3,
+        hidden: int = 256,
+        generator: torch.Generator | None = None,
+    ) -> None:
         super().__init__()
         if not 1 <= top_k <= num_experts:
             raise ValueError(f"top_k: must be in [1, num_experts={num_experts}], got {top_k}")

@@ -27,8 +27,11 @@ class RandomPolicy:
     from instead of one seeded by ``seed``.
     """
 
-    def __init__(self, space: spaces.Box | int, seed: int | None = None, rng: np.random.Generator | None = None) -> None:
-        self.action_space = space if isinstance(space, spaces.Box) else spaces.Box(-1.0, 1.0, shape=(int(space),), dtype=np.float32)
+    def __init__(self, space: spaces.Box | int, seed: int | None = None,
+                 rng: np.random.Generator | None = None) -> None:
+        self.action_space = (
+            space if isinstance(space, spaces.Box) else spaces.Box(-1.0, 1.0, shape=(int(space),), dtype=np.float32)
+        )
         self.rng = rng if rng is not None else np.random.default_rng(seed)
 
     def __call__(self, obs: np.ndarray | None = None) -> np.ndarray:

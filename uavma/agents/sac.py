@@ -3,7 +3,8 @@
 Tanh-squashed Gaussian actor 2x256, twin critics 2x256 (one stacked network), automatic
 temperature with target entropy ``-D``.  Losses, in the order of :meth:`SAC.update`:
 
-- critics: ``1/2 sum_i E[(Q_i(s,a) - y)^2]``, ``y = r + gamma (1 - terminated) (min_i Qbar_i(s',a') - alpha log pi(a'|s'))``,
+- critics: ``1/2 sum_i E[(Q_i(s,a) - y)^2]``, ``y = r + gamma (1 - terminated) (min_i Qbar_i(s',a') - alpha log
+pi(a'|s'))``,
   ``a' ~ pi(.|s')``;
 - actor: ``E[alpha log pi(a|s) - min_i Q_i(s,a)]``, ``a ~ pi(.|s)`` reparameterized, with the
   critics' weights held constant (no weight gradients are computed for them);
@@ -99,7 +100,9 @@ class SAC(Agent):
         for name, value in extra.items():
             self.log.add(name, value)
 
-    def actor_loss(self, obs: torch.Tensor, q_data: torch.Tensor, alpha: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, dict[str, torch.Tensor]]:
+    def actor_loss(
+        self, obs: torch.Tensor, q_data: torch.Tensor, alpha: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, dict[str, torch.Tensor]]:
         """``(loss to minimize, loss to report, log pi(a|s) of the sampled actions, other logged
         values)``; SAC's is ``E[alpha log pi(a|s) - min_i Q_i(s,a)]`` (``q_data`` unused)."""
         pi_act, log_prob = self.sample_action(obs)

@@ -18,7 +18,17 @@ from typing import Any, Callable, Mapping
 import numpy as np
 import torch
 
-from uavma.agents.base import Agent, Batch, OffPolicyHP, _check, fit_critic, make_adam, numpy_policy, soft_update, to_tensor
+from uavma.agents.base import (
+    Agent,
+    Batch,
+    OffPolicyHP,
+    _check,
+    fit_critic,
+    make_adam,
+    numpy_policy,
+    soft_update,
+    to_tensor,
+)
 from uavma.agents.networks import Critic, DeterministicActor
 
 __all__ = ["TD3", "TD3HP"]
@@ -65,7 +75,8 @@ class TD3(Agent):
     def act(self, obs: np.ndarray) -> np.ndarray:
         action = self.actor(to_tensor(obs))[0]
         if self.hp.exploration_noise > 0:
-            action = (action + self.hp.exploration_noise * torch.randn(action.shape, generator=self.generator)).clamp_(-1.0, 1.0)
+            action = (action + self.hp.exploration_noise * torch.randn(action.shape,
+                                                                       generator=self.generator)).clamp_(-1.0, 1.0)
         return action.numpy()
 
     def policy(self) -> Callable[[np.ndarray], np.ndarray]:
@@ -93,7 +104,8 @@ class TD3(Agent):
             self.log.add("actor_loss", actor_loss)
 
     def modules(self) -> dict[str, torch.nn.Module]:
-        return {"actor": self.actor, "actor_target": self.actor_target, "critic": self.critic, "critic_target": self.critic_target}
+        return {"actor": self.actor, "actor_target": self.actor_target, "critic": self.critic,
+                "critic_target": self.critic_target}
 
     def optimizers(self) -> dict[str, torch.optim.Optimizer]:
         return {"actor": self.actor_opt, "critic": self.critic_opt}

@@ -27,14 +27,17 @@ def machine_line() -> str:
     cpu = ""
     try:
         with open("/proc/cpuinfo", encoding="utf-8") as fh:
-            fields = dict(line.split(":", 1) for line in fh.read().split("\n\n")[0].splitlines() if ":" in line)  # the first CPU
+            # the first CPU
+            fields = dict(line.split(":", 1) for line in fh.read().split("\n\n")[0].splitlines() if ":" in line)
         fields = {key.strip(): value.strip() for key, value in fields.items()}
         model, flags = fields.get("model name", ""), set(fields.get("flags", "").split())
-        simd = next((name for flag, name in (("amx_tile", "AVX-512/AMX"), ("avx512f", "AVX-512"), ("avx2", "AVX2")) if flag in flags), "")
+        simd = next((name for flag, name in (("amx_tile", "AVX-512/AMX"), ("avx512f", "AVX-512"), ("avx2", "AVX2"))
+                     if flag in flags), "")
         cpu = ", ".join(x for x in (model, simd) if x)
     except OSError:
         pass
-    return ", ".join(x for x in (platform.processor() or platform.machine(), cpu, f"{os.cpu_count()} CPUs", f"Python {platform.python_version()}") if x)
+    return ", ".join(x for x in (platform.processor() or platform.machine(), cpu, f"{os.cpu_count()} CPUs",
+                                 f"Python {platform.python_version()}") if x)
 
 
 def _affinity() -> set[int] | None:

@@ -35,17 +35,18 @@ def _vector_rates(num_envs: int, calls: int, seed: int) -> dict[str, float]:
     import gymnasium as gym
 
     import uavma
-
     from uavma.model.config import ACTION_LAYERS
 
     out: dict[str, float] = {}
-    envs = {layer: gym.make_vec(uavma.ENV_ID, num_envs=num_envs, vectorization_mode="vector_entry_point", config={"action": {"layer": layer}})
-            for layer in ACTION_LAYERS}
+    envs = {layer: gym.make_vec(uavma.ENV_ID, num_envs=num_envs, vectorization_mode="vector_entry_point",
+                                config={"action": {"layer": layer}}) for layer in ACTION_LAYERS}
     for layer, env in envs.items():
         actions = np.random.default_rng(seed).uniform(-1, 1, size=(calls, *env.action_space.shape)).astype(np.float32)
         env.reset(seed=seed)
-        out[f"vector_{layer}"] = _rate(lambda env=env, actions=actions: [env.step(a) for a in actions], calls * num_envs)
-    actions = np.random.default_rng(seed).uniform(-1, 1, size=(calls, *envs["paper"].action_space.shape)).astype(np.float32)
+        out[f"vector_{layer}"] = _rate(lambda env=env, actions=actions: [env.step(a) for a in actions],
+                                       calls * num_envs)
+    actions = np.random.default_rng(seed).uniform(-1, 1, size=(calls,
+                                                               *envs["paper"].action_space.shape)).astype(np.float32)
     try:
         from stable_baselines3.common.vec_env import DummyVecEnv
     except ImportError:
@@ -71,7 +72,9 @@ def _beam_times(num_envs: int, seed: int) -> dict[str, float]:
     r = config.radio
     free = r.array_length - (r.antennas - 1) * r.wavelength / 2
     uav_xy = rng.uniform(0.0, 300.0, (num_envs, 2))
-    spacing = r.wavelength / 2 + rng.dirichlet(np.ones(r.antennas), num_envs)[:, :-1] * free * rng.uniform(0, 1, (num_envs, 1))
+    spacing = r.wavelength / 2 + rng.dirichlet(np.ones(r.antennas), num_envs)[:, :-1] * free * rng.uniform(
+        0, 1, (num_envs, 1)
+    )
     antenna_x = np.concatenate([np.zeros((num_envs, 1)), np.cumsum(spacing, axis=1)], axis=1)
     alone = _rate(lambda: [solver(system, uav_xy[i], antenna_x[i]) for i in range(num_envs)], num_envs)
     batched = _rate(lambda: [solver(system, uav_xy, antenna_x) for _ in range(5)], 5 * num_envs)
@@ -146,7 +149,9 @@ def _bench_env(steps: int, batch: int, seed: int, num_envs: int) -> dict[str, An
     wrapped_env = gym.make(uavma.ENV_ID)
     wrapped = _rate(lambda: run(wrapped_env), steps)
     solved_env = uavma.make_env({"action": {"layer": "solved"}})
-    solved_actions = rng.uniform(-1, 1, size=(max(200, steps // 10), solved_env.action_space.shape[0])).astype(np.float32)
+    solved_actions = rng.uniform(-1, 1, size=(max(200, steps // 10), solved_env.action_space.shape[0])).astype(
+        np.float32
+    )
 
     def run_solved() -> None:
         solved_env.reset(seed=seed)
@@ -161,12 +166,15 @@ def _bench_env(steps: int, batch: int, seed: int, num_envs: int) -> dict[str, An
 
     y = np.clip(actions[:2000].astype(np.float64), -1, 1)
     from uavma.model._array import NUMPY as np_ns
+
     proj = env.projection
     acts = [proj(a, xp=np_ns) for a in y]
     q = np.asarray(env.config.scenario.start, dtype=np.float64) + 50.0
     parts = {
         "projection": _rate(lambda: [proj(a, xp=np_ns) for a in y], len(y)),
-        "slot physics": _rate(lambda: [slot_metrics(env.system, q, a.antenna_x, a.w_c, a.w_e, a.velocity, xp=np_ns) for a in acts], len(y)),
+        "slot physics": _rate(
+            lambda: [slot_metrics(env.system, q, a.antenna_x, a.w_c, a.w_e, a.velocity, xp=np_ns) for a in acts], len(y)
+        ),
         "observation": _rate(lambda: [env._observation() for _ in y], len(y)),
         "channels only": _rate(lambda: [channels(env.system, q, a.antenna_x, xp=np_ns) for a in acts], len(y)),
     }
@@ -196,7 +204,8 @@ def _bench_env(steps: int, batch: int, seed: int, num_envs: int) -> dict[str, An
 def report(result: dict[str, Any]) -> str:
     lines = [
         f"machine: {result['machine']}; pinned to core(s) {result['cores']}; {result['threads']} thread",
-        f"single environment (raw CovertWPTEnv): {result['env_steps_per_s']:,.0f} steps/s ({result['step_us']:.1f} us/step); "
+        f"single environment (raw CovertWPTEnv): {result['env_steps_per_s']:,.0f} steps/s "
+        f"({result['step_us']:.1f} us/step); "
         f"under action.layer: solved {result['env_steps_per_s_solved']:,.0f} steps/s",
         f"solve_beams: {result['solve_beams_us_per_slot_alone']:,.0f} us per slot one slot per call, "
         f"{result['solve_beams_us_per_slot_batched']:,.1f} us per slot in batches of {result['num_envs']}",
@@ -205,7 +214,8 @@ def report(result: dict[str, Any]) -> str:
     ]
     lines += [f"  {k:<14} {v:6.1f}" for k, v in result["split_us"].items()]
     lines += [
-        f"batched physics (float64), {result['batch']:,} slots: NumPy in one call {result['slot_evals_per_s']:,.0f} slot evaluations/s; "
+        f"batched physics (float64), {result['batch']:,} slots: NumPy in one call "
+        f"{result['slot_evals_per_s']:,.0f} slot evaluations/s; "
         f"NumPy in chunks of {result['chunk']} {result['slot_evals_per_s_numpy_chunked']:,.0f}/s; "
         f"torch (1 thread) in chunks of {result['chunk']} {result['slot_evals_per_s_torch_chunked']:,.0f}/s",
         f"batched projection: {result['projections_per_s']:,.0f} actions/s",

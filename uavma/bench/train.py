@@ -89,7 +89,8 @@ def _ours(algo: str, threads: int, episodes: int, seed: int = 0) -> float:
     # the clock starts after the episodes that hold the uniform-random warm-up steps
     warmup_episodes = -(-hp_class(algo)().learning_starts // Config().scenario.slots)
     with tempfile.TemporaryDirectory(prefix="uavma-bench-") as tmp:
-        train(algo, tmp, episodes=warmup_episodes + episodes, seed=seed, threads=threads, progress=False, checkpoint_every=10**9)
+        train(algo, tmp, episodes=warmup_episodes + episodes, seed=seed, threads=threads, progress=False,
+              checkpoint_every=10**9)
         with open(f"{tmp}/progress.csv", encoding="utf-8") as fh:
             rows = list(csv.DictReader(fh))
     first, last = rows[warmup_episodes - 1], rows[-1]
@@ -116,8 +117,9 @@ def _sb3(threads: int, episodes: int, seed: int = 0) -> float:
             return True
 
     env = uavma.make_env()
-    model = SAC("MlpPolicy", env, learning_rate=3e-4, buffer_size=1_000_000, learning_starts=learning_starts, batch_size=256,
-                tau=0.005, gamma=0.99, train_freq=1, gradient_steps=1, policy_kwargs={"net_arch": [256, 256]}, seed=seed, device="cpu", verbose=0)
+    model = SAC("MlpPolicy", env, learning_rate=3e-4, buffer_size=1_000_000, learning_starts=learning_starts,
+                batch_size=256, tau=0.005, gamma=0.99, train_freq=1, gradient_steps=1,
+                policy_kwargs={"net_arch": [256, 256]}, seed=seed, device="cpu", verbose=0)
     model.set_logger(Logger(folder=None, output_formats=[]))  # else SB3 leaves an empty SB3-<date> dir in /tmp
     clock = Clock()
     steps = 40 * episodes
@@ -125,8 +127,8 @@ def _sb3(threads: int, episodes: int, seed: int = 0) -> float:
     return steps / (time.perf_counter() - clock.t0)
 
 
-def bench_train(algos: tuple[str, ...] = ("sac", "moe-sac"), threads: tuple[int, ...] = (1, 2), episodes: int = 20, repeats: int = 1, sb3: bool = True,
-                progress: bool = True, together: int = 3) -> dict[str, Any]:
+def bench_train(algos: tuple[str, ...] = ("sac", "moe-sac"), threads: tuple[int, ...] = (1, 2), episodes: int = 20,
+                repeats: int = 1, sb3: bool = True, progress: bool = True, together: int = 3) -> dict[str, Any]:
     """Median training steps/s per agent and thread count (see the module docstring); with
     ``together`` >= 1 also the per-run steps/s of that many seeds training at once on the whole
     machine (:func:`_measure_together`)."""
@@ -140,13 +142,15 @@ def bench_train(algos: tuple[str, ...] = ("sac", "moe-sac"), threads: tuple[int,
         try:
             import stable_baselines3  # noqa: F401
         except ImportError:
-            print("stable-baselines3 is not installed (pip install -c constraints.txt '.[bench]'); measuring our agents only", file=sys.stderr)
+            print("stable-baselines3 is not installed (pip install -c constraints.txt '.[bench]'); measuring our "
+                  "agents only", file=sys.stderr)
             sb3 = False
     config = uavma.Config()
     obs_dim, act_dim = observation_dim(config), ActionProjection.from_config(config, "full").dim
     flops = {a: update_flops(a, obs_dim, act_dim) for a in algos}
-    results: dict[str, Any] = {"machine": machine_line(), "torch": torch.__version__, "obs_dim": obs_dim, "act_dim": act_dim,
-                               "episodes": episodes, "repeats": repeats, "flops_per_update": flops, "by_threads": {}}
+    results: dict[str, Any] = {"machine": machine_line(), "torch": torch.__version__, "obs_dim": obs_dim,
+                               "act_dim": act_dim, "episodes": episodes, "repeats": repeats, "flops_per_update": flops,
+                               "by_threads": {}}
     if sb3:
         import stable_baselines3
 
@@ -154,7 +158,8 @@ def bench_train(algos: tuple[str, ...] = ("sac", "moe-sac"), threads: tuple[int,
     from tqdm.auto import tqdm
 
     names = (*algos, *(["sb3-sac"] if sb3 else []))
-    bar = tqdm(total=(len(threads) * repeats + (repeats if together else 0)) * len(names), desc="bench train", unit="run", disable=not progress)
+    bar = tqdm(total=(len(threads) * repeats + (repeats if together else 0)) * len(names), desc="bench train",
+               unit="run", disable=not progress)
     try:
         for t in threads:
             with restored_affinity_and_threads():  # every thread count starts from the whole machine
@@ -172,7 +177,8 @@ def _one_run(name: str, threads: int, episodes: int, seed: int = 0) -> float:
     return _sb3(threads, episodes, seed) if name == "sb3-sac" else _ours(name, threads, episodes, seed)
 
 
-def _measure_together(runs: int, names: tuple[str, ...], algos: tuple[str, ...], episodes: int, repeats: int, bar: Any) -> dict[str, Any]:
+def _measure_together(runs: int, names: tuple[str, ...], algos: tuple[str, ...], episodes: int, repeats: int,
+                      bar: Any) -> dict[str, Any]:
     """``runs`` seeds of each agent training at once, one process with one torch thread each, on
     every core of this process -- how ``uavma reproduce`` trains the seeds of a method.  Per-run
     steps/s is the median over the runs (each timed after its own warm-up), ``total`` their sum;
@@ -193,9 +199,11 @@ def _measure_together(runs: int, names: tuple[str, ...], algos: tuple[str, ...],
             bar.update(1)
     entry: dict[str, Any] = {"runs": runs, "cores": cores, "threads_per_run": 1,
                              "per_run_steps_per_s": {k: statistics.median(v) for k, v in per_run.items()},
-                             "total_steps_per_s": {k: statistics.median(v) for k, v in total.items()}, "samples": per_run}
+                             "total_steps_per_s": {k: statistics.median(v) for k, v in total.items()},
+                             "samples": per_run}
     if "sb3-sac" in names:
-        entry["ratio_to_sb3"] = {a: entry["per_run_steps_per_s"][a] / entry["per_run_steps_per_s"]["sb3-sac"] for a in algos}
+        entry["ratio_to_sb3"] = {a: entry["per_run_steps_per_s"][a] / entry["per_run_steps_per_s"]["sb3-sac"]
+                                 for a in algos}
     return entry
 
 
@@ -206,7 +214,8 @@ def _init_together_worker(cores: set[int] | None) -> None:
     _set_affinity(cores)  # the forkserver may have been started while a benchmark pinned this process to fewer cores
 
 
-def _measure(threads: int, names: tuple[str, ...], algos: tuple[str, ...], flops: dict[str, int], episodes: int, repeats: int, bar: Any) -> dict[str, Any]:
+def _measure(threads: int, names: tuple[str, ...], algos: tuple[str, ...], flops: dict[str, int], episodes: int,
+             repeats: int, bar: Any) -> dict[str, Any]:
     """One thread count of :func:`bench_train`, pinned to as many cores: median steps/s per agent,
     their ratio to SB3's SAC and their fraction of the measured matmul peak."""
     cores = pin_to_cores(threads)
@@ -219,8 +228,8 @@ def _measure(threads: int, names: tuple[str, ...], algos: tuple[str, ...], flops
             load.append(os.getloadavg()[0])
             bar.update(1)
     peak = matmul_gflops(threads)
-    entry: dict[str, Any] = {"cores": cores, "matmul_gflops": peak, "load_average_1min": load, "steps_per_s": {k: statistics.median(v) for k, v in samples.items()},
-                             "samples": samples}
+    entry: dict[str, Any] = {"cores": cores, "matmul_gflops": peak, "load_average_1min": load,
+                             "steps_per_s": {k: statistics.median(v) for k, v in samples.items()}, "samples": samples}
     sps = entry["steps_per_s"]
     if "sb3-sac" in names:
         entry["ratio_to_sb3"] = {a: sps[a] / sps["sb3-sac"] for a in algos}
@@ -239,12 +248,15 @@ def _add_together_shares(entry: dict[str, Any], one_thread: dict[str, Any] | Non
     peak = entry["matmul_gflops"] = one_thread["matmul_gflops"] * busy
     entry["fraction_of_matmul_peak"] = {a: _peak_share(flops[a], entry["total_steps_per_s"][a], peak) for a in flops}
     if "sb3-sac" in entry["total_steps_per_s"]:
-        entry["target_fraction_of_matmul_peak"] = _target_fractions(flops, entry["total_steps_per_s"]["sb3-sac"], peak, tuple(flops))
+        entry["target_fraction_of_matmul_peak"] = _target_fractions(flops, entry["total_steps_per_s"]["sb3-sac"], peak,
+                                                                    tuple(flops))
 
 
-def _target_fractions(flops: dict[str, int], sb3_steps_per_s: float, peak_gflops: float, algos: tuple[str, ...]) -> dict[str, float]:
+def _target_fractions(flops: dict[str, int], sb3_steps_per_s: float, peak_gflops: float,
+                      algos: tuple[str, ...]) -> dict[str, float]:
     """Share of the matmul peak that :data:`TARGET_RATIO` x SB3's steps/s would take with ``flops`` per update."""
-    return {a: _peak_share(flops[a], TARGET_RATIO[a] * sb3_steps_per_s, peak_gflops) for a in algos if a in TARGET_RATIO}
+    return {a: _peak_share(flops[a], TARGET_RATIO[a] * sb3_steps_per_s, peak_gflops) for a in algos
+            if a in TARGET_RATIO}
 
 
 def _peak_share(flops_per_update: int, steps_per_s: float, peak_gflops: float) -> float:
@@ -253,14 +265,18 @@ def _peak_share(flops_per_update: int, steps_per_s: float, peak_gflops: float) -
 
 
 def report(result: dict[str, Any]) -> str:
-    lines = [f"machine: {result['machine']}; torch {result['torch']}" + (f"; stable-baselines3 {result['sb3']}" if "sb3" in result else ""),
-             f"uavma/CovertWPT-v0 (obs {result['obs_dim']}, act {result['act_dim']}), batch 256, critics 2x256, one gradient step per env step; "
+    lines = [f"machine: {result['machine']}; torch {result['torch']}"
+             + (f"; stable-baselines3 {result['sb3']}" if "sb3" in result else ""),
+             f"uavma/CovertWPT-v0 (obs {result['obs_dim']}, act {result['act_dim']}), batch 256, critics 2x256, one "
+             "gradient step per env step; "
              f"{result['episodes']} training episodes after the 1000-step warm-up, median of {result['repeats']}"]
     for a, f in result["flops_per_update"].items():
         lines.append(f"FLOPs per update ({a}): {f / 1e6:.1f} MFLOP")
     for t, entry in result["by_threads"].items():
-        lines.append(f"-- {t} thread(s), cores {entry['cores']}; measured fp32 matmul peak {entry['matmul_gflops']:.1f} GFLOP/s; "
-                     f"1-min load average {min(entry['load_average_1min']):.1f}..{max(entry['load_average_1min']):.1f} (ours included)")
+        lines.append(f"-- {t} thread(s), cores {entry['cores']}; measured fp32 matmul peak "
+                     f"{entry['matmul_gflops']:.1f} GFLOP/s; "
+                     f"1-min load average {min(entry['load_average_1min']):.1f}..{max(entry['load_average_1min']):.1f} "
+                     "(ours included)")
         for name, sps in entry["steps_per_s"].items():
             extra = ""
             if name in entry.get("ratio_to_sb3", {}):
@@ -272,16 +288,19 @@ def report(result: dict[str, Any]) -> str:
     if "together" in result:
         entry = result["together"]
         peak = entry.get("matmul_gflops")
-        lines.append(f"-- {entry['runs']} seeds of each agent training at once, one process x {entry['threads_per_run']} thread each, cores {entry['cores']}"
+        lines.append(f"-- {entry['runs']} seeds of each agent training at once, one process x "
+                     f"{entry['threads_per_run']} thread each, cores {entry['cores']}"
                      + (f"; {entry['cores_busy']} x the 1-thread peak = {peak:.1f} GFLOP/s" if peak else ""))
         for name, sps in entry["per_run_steps_per_s"].items():
             extra = f"  x{entry['ratio_to_sb3'][name]:.2f} SB3" if name in entry.get("ratio_to_sb3", {}) else ""
             if name in entry.get("fraction_of_matmul_peak", {}):
                 extra += f"  {100 * entry['fraction_of_matmul_peak'][name]:.0f}% of that peak"
-            lines.append(f"  {name:<8} {sps:7.1f} steps/s per run ({entry['total_steps_per_s'][name]:.1f} in all){extra}")
+            lines.append(f"  {name:<8} {sps:7.1f} steps/s per run ({entry['total_steps_per_s'][name]:.1f} in "
+                         f"all){extra}")
         lines += _target_lines(entry.get("target_fraction_of_matmul_peak", {}))
     return "\n".join(lines)
 
 
 def _target_lines(fractions: dict[str, float]) -> list[str]:
-    return [f"  target {a} x{TARGET_RATIO[a]:g} SB3 would need {100 * f:.0f}% of the matmul peak with these FLOPs" for a, f in fractions.items()]
+    return [f"  target {a} x{TARGET_RATIO[a]:g} SB3 would need {100 * f:.0f}% of the matmul peak with these FLOPs"
+            for a, f in fractions.items()]

@@ -12,7 +12,8 @@ __all__ = ["COMMANDS"]
 @click.command()
 @click.argument("mission", type=click.Path(exists=True, file_okay=False, path_type=Path))
 @click.option("--out", type=click.Path(dir_okay=False, path_type=Path), required=True, help="The GIF to write.")
-@click.option("--fps", type=click.IntRange(min=1, max=30), default=4, show_default=True, help="Slots per second of the animation.")
+@click.option("--fps", type=click.IntRange(min=1, max=30), default=4, show_default=True,
+              help="Slots per second of the animation.")
 def animate(mission: Path, out: Path, fps: int) -> None:
     """Draw MISSION (a planner folder, a training run, or an evaluation folder with plan.npz) slot by
     slot: the UAV on its path over the ground maps of the energy and covert beams' received power

@@ -18,7 +18,8 @@ def bench() -> None:
 @bench.command("env")
 @click.option("--steps", type=click.IntRange(min=100), default=20000, show_default=True)
 @click.option("--batch", type=click.IntRange(min=1), default=100_000, show_default=True)
-@click.option("--num-envs", type=click.IntRange(min=1), default=256, show_default=True, help="Missions per call of the vector environment.")
+@click.option("--num-envs", type=click.IntRange(min=1), default=256, show_default=True,
+              help="Missions per call of the vector environment.")
 @click.option("--json", "as_json", is_flag=True, help="Print the raw numbers as JSON.")
 def bench_env_cmd(steps: int, batch: int, num_envs: int, as_json: bool) -> None:
     """Environment steps/s (one core): single, vector (K per call) vs SB3's DummyVecEnv, and batched physics."""
@@ -29,14 +30,20 @@ def bench_env_cmd(steps: int, batch: int, num_envs: int, as_json: bool) -> None:
 
 
 @bench.command("train")
-@click.option("--algos", default="sac,moe-sac", show_default=True, help="Comma-separated agents to time (any of moe-sac,sac,td3,ddpg).")
+@click.option("--algos", default="sac,moe-sac", show_default=True,
+              help="Comma-separated agents to time (any of moe-sac,sac,td3,ddpg).")
 @click.option("--threads", "threads_", default="1,2", show_default=True, help="Comma-separated torch thread counts.")
-@click.option("--episodes", type=click.IntRange(min=1), default=20, show_default=True, help="Timed training episodes (40 steps each) after the warm-up.")
-@click.option("--repeats", type=click.IntRange(min=1), default=1, show_default=True, help="Alternating rounds; the median is reported.")
-@click.option("--sb3/--no-sb3", default=True, show_default=True, help="Also time Stable-Baselines3's SAC (the [bench] extra).")
-@click.option("--together", type=click.IntRange(min=0), default=3, show_default=True, help="Also time this many seeds per agent training at once, one thread each (0: skip).")
+@click.option("--episodes", type=click.IntRange(min=1), default=20, show_default=True,
+              help="Timed training episodes (40 steps each) after the warm-up.")
+@click.option("--repeats", type=click.IntRange(min=1), default=1, show_default=True,
+              help="Alternating rounds; the median is reported.")
+@click.option("--sb3/--no-sb3", default=True, show_default=True,
+              help="Also time Stable-Baselines3's SAC (the [bench] extra).")
+@click.option("--together", type=click.IntRange(min=0), default=3, show_default=True,
+              help="Also time this many seeds per agent training at once, one thread each (0: skip).")
 @click.option("--json", "as_json", is_flag=True, help="Print the raw numbers as JSON.")
-def bench_train_cmd(algos: str, threads_: str, episodes: int, repeats: int, sb3: bool, together: int, as_json: bool) -> None:
+def bench_train_cmd(algos: str, threads_: str, episodes: int, repeats: int, sb3: bool, together: int,
+                    as_json: bool) -> None:
     """Training steps/s of SAC and MoE-SAC vs Stable-Baselines3's SAC on uavma/CovertWPT-v0."""
     names, counts = _train_args(algos, threads_)
     from uavma.bench.train import bench_train, report
@@ -78,11 +85,14 @@ def _planner_seeds(seeds: str, option: str = "--seeds") -> tuple[int, ...]:
 @bench.command("planner")
 @click.option("--seeds", default="0,1,2", show_default=True, help="Comma-separated seeds, one plan each.")
 @click.option("--restarts", type=click.IntRange(min=1), default=8, show_default=True)
-@click.option("--iterations", type=click.IntRange(min=1), default=None, help="Evaluations per restart (default: the Planner's).")
-@click.option("--workers", type=click.IntRange(min=1), default=2, show_default=True, help="Processes sharing the restarts.")
+@click.option("--iterations", type=click.IntRange(min=1), default=None,
+              help="Evaluations per restart (default: the Planner's).")
+@click.option("--workers", type=click.IntRange(min=1), default=2, show_default=True,
+              help="Processes sharing the restarts.")
 @click.option("--threads", type=click.IntRange(min=1), default=1, show_default=True, help="Torch threads per worker.")
 @click.option("--json", "as_json", is_flag=True, help="Print the raw numbers as JSON.")
-def bench_planner_cmd(seeds: str, restarts: int, iterations: int | None, workers: int, threads: int, as_json: bool) -> None:
+def bench_planner_cmd(seeds: str, restarts: int, iterations: int | None, workers: int, threads: int,
+                      as_json: bool) -> None:
     """Seconds per plan of the Planner on the preset, and the objective it reaches, per seed."""
     from uavma.bench.planner import bench_planner, report
 
@@ -91,21 +101,29 @@ def bench_planner_cmd(seeds: str, restarts: int, iterations: int | None, workers
 
 
 @bench.command("all")
-@click.option("--steps", type=click.IntRange(min=100), default=20000, show_default=True, help="bench env: single-environment steps.")
-@click.option("--batch", type=click.IntRange(min=1), default=100_000, show_default=True, help="bench env: slots of the batched physics.")
-@click.option("--num-envs", type=click.IntRange(min=1), default=256, show_default=True, help="bench env: missions per call of the vector environment.")
+@click.option("--steps", type=click.IntRange(min=100), default=20000, show_default=True,
+              help="bench env: single-environment steps.")
+@click.option("--batch", type=click.IntRange(min=1), default=100_000, show_default=True,
+              help="bench env: slots of the batched physics.")
+@click.option("--num-envs", type=click.IntRange(min=1), default=256, show_default=True,
+              help="bench env: missions per call of the vector environment.")
 @click.option("--algos", default="sac,moe-sac", show_default=True, help="bench train: agents to time.")
 @click.option("--threads", "threads_", default="1,2", show_default=True, help="bench train: torch thread counts.")
-@click.option("--episodes", type=click.IntRange(min=1), default=20, show_default=True, help="bench train: timed episodes.")
-@click.option("--repeats", type=click.IntRange(min=1), default=1, show_default=True, help="bench train: alternating rounds.")
+@click.option("--episodes", type=click.IntRange(min=1), default=20, show_default=True,
+              help="bench train: timed episodes.")
+@click.option("--repeats", type=click.IntRange(min=1), default=1, show_default=True,
+              help="bench train: alternating rounds.")
 @click.option("--sb3/--no-sb3", default=True, show_default=True, help="bench train: also time Stable-Baselines3's SAC.")
-@click.option("--together", type=click.IntRange(min=0), default=3, show_default=True, help="bench train: seeds per agent training at once (0: skip).")
+@click.option("--together", type=click.IntRange(min=0), default=3, show_default=True,
+              help="bench train: seeds per agent training at once (0: skip).")
 @click.option("--planner-seeds", default="0,1,2", show_default=True, help="bench planner: seeds.")
 @click.option("--planner-restarts", type=click.IntRange(min=1), default=8, show_default=True)
 @click.option("--planner-iterations", type=click.IntRange(min=1), default=None)
-@click.option("--out", type=click.Path(dir_okay=False, path_type=Path), default=None, help="Also write the report (Markdown) and FILE.json here, atomically.")
-def bench_all_cmd(steps: int, batch: int, num_envs: int, algos: str, threads_: str, episodes: int, repeats: int, sb3: bool, together: int,
-                  planner_seeds: str, planner_restarts: int, planner_iterations: int | None, out: Path | None) -> None:
+@click.option("--out", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Also write the report (Markdown) and FILE.json here, atomically.")
+def bench_all_cmd(steps: int, batch: int, num_envs: int, algos: str, threads_: str, episodes: int, repeats: int,
+                  sb3: bool, together: int, planner_seeds: str, planner_restarts: int, planner_iterations: int | None,
+                  out: Path | None) -> None:
     """Every benchmark in one run, side by side: environment (single, vector, batched physics),
     training vs SB3's SAC, and the Planner; each section names its threads."""
     from uavma._io import atomic_write_json, atomic_write_text
@@ -115,11 +133,10 @@ def bench_all_cmd(steps: int, batch: int, num_envs: int, algos: str, threads_: s
 
     names, counts = _train_args(algos, threads_)
     seeds = _planner_seeds(planner_seeds, "--planner-seeds")
-    results = {
-        "env": env_bench.bench_env(steps=steps, batch=batch, num_envs=num_envs),
-        "train": train_bench.bench_train(names, counts, episodes, repeats, sb3, together=together),
-        "planner": planner_bench.bench_planner(seeds, planner_restarts, planner_iterations, threads=1, workers=max(counts)),
-    }
+    results = {"env": env_bench.bench_env(steps=steps, batch=batch, num_envs=num_envs),
+               "train": train_bench.bench_train(names, counts, episodes, repeats, sb3, together=together),
+               "planner": planner_bench.bench_planner(seeds, planner_restarts, planner_iterations, threads=1,
+                                                      workers=max(counts)),}
     text = "\n\n".join([
         f"## Environment and physics (`uavma bench env`)\n\n```text\n{env_bench.report(results['env'])}\n```",
         f"## Training (`uavma bench train`)\n\n```text\n{train_bench.report(results['train'])}\n```",

@@ -20,11 +20,11 @@ set_option = click.option(
     "--set", "overrides", multiple=True, metavar="KEY=VALUE",
     help="Override one config key, e.g. --set radio.covertness=0.05 (repeatable; VALUE is YAML).",
 )
-backend_options = [
-    click.option("--backend", type=click.Choice(["local", "ray"]), default="local", show_default=True,
-                 help="Run the jobs in local processes or as Ray tasks (the [ray] extra)."),
-    click.option("--address", default=None, help="Ray cluster address (default: start a local Ray instance); every node needs the output folder."),
-]
+backend_options = [click.option("--backend", type=click.Choice(["local", "ray"]), default="local", show_default=True,
+                                help="Run the jobs in local processes or as Ray tasks (the [ray] extra)."),
+                   click.option("--address", default=None,
+                                help="Ray cluster address (default: start a local Ray instance); every node needs the "
+                                "output folder."),]
 
 
 def with_backend(command):  # noqa: ANN001, ANN201 - a click decorator

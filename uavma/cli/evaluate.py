@@ -14,13 +14,16 @@ __all__ = ["COMMANDS"]
 
 @click.command()
 @click.argument("run_dir", required=False, type=click.Path(path_type=Path))
-@click.option("--policy", type=click.Choice(["random"]), default=None, help="Evaluate a baseline instead of a trained run.")
+@click.option("--policy", type=click.Choice(["random"]), default=None,
+              help="Evaluate a baseline instead of a trained run.")
 @config_option
 @set_option
 @variant_option
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the random policy.")
-@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None, help="Also save metrics.json, trajectory.csv and plan.npz here.")
-def evaluate(run_dir: Path | None, policy: str | None, config_path: Path | None, overrides: tuple[str, ...], variant: str, seed: int, out: Path | None) -> None:
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Also save metrics.json, trajectory.csv and plan.npz here.")
+def evaluate(run_dir: Path | None, policy: str | None, config_path: Path | None, overrides: tuple[str, ...],
+             variant: str, seed: int, out: Path | None) -> None:
     """Evaluate a trained RUN_DIR (its deterministic policy) or --policy random; print the episode metrics.
 
     For a run, the results are also saved to RUN_DIR/eval/ (or --out).

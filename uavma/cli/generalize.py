@@ -12,27 +12,33 @@ __all__ = ["COMMANDS"]
 
 
 @click.command()
-@click.option("--quick", "mode", flag_value="quick", default=True, help="150 episodes per policy, 1 Planner restart per layout (default).")
+@click.option("--quick", "mode", flag_value="quick", default=True,
+              help="150 episodes per policy, 1 Planner restart per layout (default).")
 @click.option("--full", "mode", flag_value="full", help="1000 episodes per policy, 4 Planner restarts per layout.")
 @click.option("--seeds", type=click.IntRange(min=1), default=None, help="Training seeds per policy (default 1).")
 @click.option("--episodes", type=click.IntRange(min=1), default=None, help="Training episodes per policy.")
-@click.option("--layouts", type=click.IntRange(min=1, max=100), default=None, help="How many of the held-out layouts to evaluate on (default 20).")
+@click.option("--layouts", type=click.IntRange(min=1, max=100), default=None,
+              help="How many of the held-out layouts to evaluate on (default 20).")
 @click.option("--planner-restarts", type=click.IntRange(min=1), default=None, help="Planner restarts per layout.")
 @click.option("--jobs", type=click.IntRange(min=1), default=None, help="Parallel processes (default: one per core).")
 @with_backend
 @config_option
 @set_option
-@click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True, help="Output folder; re-running reuses finished work and resumes interrupted runs.")
-def generalize(mode: str, seeds: int | None, episodes: int | None, layouts: int | None, planner_restarts: int | None, jobs: int | None,
-               backend: str, address: str | None, config_path: Path | None, overrides: tuple[str, ...], out: Path) -> None:
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True,
+              help="Output folder; re-running reuses finished work and resumes interrupted runs.")
+def generalize(mode: str, seeds: int | None, episodes: int | None, layouts: int | None, planner_restarts: int | None,
+               jobs: int | None, backend: str, address: str | None, config_path: Path | None,
+               overrides: tuple[str, ...], out: Path) -> None:
     """Train MoE-SAC, SAC and FT on random layouts (and MoE-SAC on the config's own layout), all under
-    the solved action layer (or feasible, with --set action.layer=feasible); evaluate every final policy, FT and Random on the held-out layouts
+    the solved action layer (or feasible, with --set action.layer=feasible); evaluate every final policy, FT and Random
+    on the held-out layouts
     against the Planner run on each; write layouts.csv, summary.{csv,md}, report.md and figures."""
     from uavma.experiments.generalize import generalize as run
 
     config = load_config(config_path, overrides)
     path = run(out, mode=mode, config=config, seeds=seeds, episodes=episodes, layouts=layouts, jobs=jobs,
-               planner_restarts=planner_restarts if planner_restarts is not None else -1, backend=backend, address=address)
+               planner_restarts=planner_restarts if planner_restarts is not None else -1, backend=backend,
+               address=address)
     click.echo(f"report: {path / 'report.md'}")
     click.echo((path / "summary.md").read_text().rstrip())
 

@@ -24,8 +24,10 @@ def show_config(config_path: Path | None, overrides: tuple[str, ...]) -> None:
     click.echo(config.to_yaml().rstrip())
     models = [MissionModel.from_config(config, v) for v in VARIANTS]  # the environments' own spaces
     dims = ", ".join(f"{m.variant} {m.action_dim}" for m in models)
-    click.echo(f"# observation dim {models[0].observation_dim}; action dim under action.layer: {config.action.layer}: {dims}")
-    click.echo(f"# covert when rho <= {max_covert_ratio(config.radio.covertness):.4f} (xi* >= {1 - config.radio.covertness:g})")
+    click.echo(f"# observation dim {models[0].observation_dim}; action dim under action.layer: {config.action.layer}: "
+               f"{dims}")
+    click.echo(f"# covert when rho <= {max_covert_ratio(config.radio.covertness):.4f} (xi* >= "
+               f"{1 - config.radio.covertness:g})")
 
 
 COMMANDS = [show_config]

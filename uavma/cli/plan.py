@@ -16,13 +16,19 @@ __all__ = ["COMMANDS"]
 @config_option
 @set_option
 @variant_option
-@click.option("--restarts", type=click.IntRange(min=1), default=8, show_default=True, help="Number of restarts (restart 0 starts from the straight line).")
-@click.option("--iterations", type=click.IntRange(min=1), default=None, help="Objective+gradient evaluations per restart  [default: 500].")
+@click.option("--restarts", type=click.IntRange(min=1), default=8, show_default=True,
+              help="Number of restarts (restart 0 starts from the straight line).")
+@click.option("--iterations", type=click.IntRange(min=1), default=None,
+              help="Objective+gradient evaluations per restart  [default: 500].")
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the random restarts.")
-@click.option("--threads", type=click.IntRange(min=1), default=1, show_default=True, help="torch.set_num_threads during the optimization (per worker).")
-@click.option("--workers", type=click.IntRange(min=1), default=1, show_default=True, help="Processes that share the restarts (same plan, less time on more cores).")
-@click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True, help="Output folder (finished restarts are reused from it).")
-def plan(config_path: Path | None, overrides: tuple[str, ...], variant: str, restarts: int, iterations: int | None, seed: int, threads: int, workers: int, out: Path) -> int:
+@click.option("--threads", type=click.IntRange(min=1), default=1, show_default=True,
+              help="torch.set_num_threads during the optimization (per worker).")
+@click.option("--workers", type=click.IntRange(min=1), default=1, show_default=True,
+              help="Processes that share the restarts (same plan, less time on more cores).")
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True,
+              help="Output folder (finished restarts are reused from it).")
+def plan(config_path: Path | None, overrides: tuple[str, ...], variant: str, restarts: int, iterations: int | None,
+         seed: int, threads: int, workers: int, out: Path) -> int:
     """Optimize the velocities and antenna positions of all slots at once, each slot's precoders
     solved (uavma.solve_beams), with gradients through the environment's own physics, and save
     plan.npz, metrics.json, trajectory.csv, config.yaml.
@@ -41,12 +47,14 @@ def plan(config_path: Path | None, overrides: tuple[str, ...], variant: str, res
 
     with folder_lock(out):  # one writer per plan folder, through the save
         try:
-            result = run_planner(config, variant=variant, restarts=restarts, iterations=iterations, seed=seed, threads=threads, workers=workers, progress=True, out_dir=out)
+            result = run_planner(config, variant=variant, restarts=restarts, iterations=iterations, seed=seed,
+                                 threads=threads, workers=workers, progress=True, out_dir=out)
         except CheckpointMismatch as exc:
             raise UserError(str(exc)) from None
         save_plan(result, out)
     summary = result.episode().summary()
-    summary.update({"wall_s": result.wall_s, "threads": result.threads, "workers": result.workers, "restarts": len(result.restarts), "best_restart": result.best_restart})
+    summary.update({"wall_s": result.wall_s, "threads": result.threads, "workers": result.workers,
+                    "restarts": len(result.restarts), "best_restart": result.best_restart})
     print_metrics(summary)
     click.echo(f"saved plan.npz, metrics.json, trajectory.csv and config.yaml to {out}")
     if not result.feasible:

@@ -11,8 +11,11 @@ __all__ = ["COMMANDS"]
 
 @click.command()
 @click.argument("run_dirs", nargs=-1, required=True, type=click.Path(exists=True, file_okay=False, path_type=Path))
-@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None, help="Where to write the figures (default: DIR/figures for one reproduction folder, else ./figures).")
-@click.option("--beam-map-slots", default=None, metavar="T1,T2,...", help="Instead: the beam-map figure of these slots (0-based) of one mission folder (a plan, a run, an evaluation).")
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Where to write the figures (default: DIR/figures for one reproduction folder, else ./figures).")
+@click.option("--beam-map-slots", default=None, metavar="T1,T2,...",
+              help="Instead: the beam-map figure of these slots (0-based) of one mission folder (a plan, a run, an "
+              "evaluation).")
 def plot(run_dirs: tuple[Path, ...], out: Path | None, beam_map_slots: str | None) -> None:
     """Redraw the figures from RUN_DIRS: reproduction folders or single training/planner runs. No retraining."""
     from uavma.cli import UserError
@@ -29,10 +32,10 @@ def plot(run_dirs: tuple[Path, ...], out: Path | None, beam_map_slots: str | Non
         for path in plot_beam_map(run_dirs[0], slots, out or Path("figures")):
             click.echo(str(path))
         return
-    from uavma.model.config import Config
     from uavma.experiments.plots import plot_all
     from uavma.experiments.report import write_outputs
     from uavma.experiments.results import collect
+    from uavma.model.config import Config
 
     first = run_dirs[0]
     config_file = first / "config.yaml"

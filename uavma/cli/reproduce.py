@@ -12,19 +12,25 @@ __all__ = ["COMMANDS"]
 
 
 @click.command()
-@click.option("--quick", "mode", flag_value="quick", default=True, help="Every method, 1 seed, few episodes (default; ≤ 10 min on 2 cores).")
+@click.option("--quick", "mode", flag_value="quick", default=True,
+              help="Every method, 1 seed, few episodes (default; ≤ 10 min on 2 cores).")
 @click.option("--full", "mode", flag_value="full", help="The paper's budget: 3 seeds, 1000 episodes per run.")
 @click.option("--seeds", type=click.IntRange(min=1), default=None, help="Seeds per method (default: 1 quick, 3 full).")
-@click.option("--episodes", type=click.IntRange(min=1), default=None, help="Training episodes per run (default: 150 quick, 1000 full).")
-@click.option("--jobs", type=click.IntRange(min=1), default=None, help="Parallel training processes (default: one per core; torch threads are split between them).")
+@click.option("--episodes", type=click.IntRange(min=1), default=None,
+              help="Training episodes per run (default: 150 quick, 1000 full).")
+@click.option("--jobs", type=click.IntRange(min=1), default=None,
+              help="Parallel training processes (default: one per core; torch threads are split between them).")
 @click.option("--methods", default=None, help="Comma-separated subset, e.g. MoE-SAC,SAC,Random (default: all).")
-@click.option("--layers", default="paper,solved", show_default=True, help="Action layers (action.layer: paper, feasible, solved) to train and evaluate every method under.")
+@click.option("--layers", default="paper,solved", show_default=True,
+              help="Action layers (action.layer: paper, feasible, solved) to train and evaluate every method under.")
 @with_backend
 @config_option
 @set_option
-@click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True, help="Output folder; re-running reuses finished runs and resumes interrupted ones.")
-def reproduce(mode: str, seeds: int | None, episodes: int | None, jobs: int | None, methods: str | None, layers: str, backend: str, address: str | None,
-              config_path: Path | None, overrides: tuple[str, ...], out: Path) -> None:
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True,
+              help="Output folder; re-running reuses finished runs and resumes interrupted ones.")
+def reproduce(mode: str, seeds: int | None, episodes: int | None, jobs: int | None, methods: str | None, layers: str,
+              backend: str, address: str | None, config_path: Path | None, overrides: tuple[str, ...],
+              out: Path) -> None:
     """Train every method, evaluate the final policies, and write figures, tables and report.md into --out."""
     from uavma.cli import UserError
     from uavma.experiments.methods import method_by_name
@@ -38,9 +44,22 @@ def reproduce(mode: str, seeds: int | None, episodes: int | None, jobs: int | No
         except KeyError as exc:
             from uavma.experiments.methods import METHODS
 
-            raise UserError(f"--methods: unknown method {exc.args[0]!r}; allowed: {', '.join(m.name for m in METHODS)}") from None
+            raise UserError(
+                f"--methods: unknown method {exc.args[0]!r}; allowed: {', '.join(m.name for m in METHODS)}"
+            ) from None
     chosen_layers = tuple(layer.strip() for layer in layers.split(",") if layer.strip())
-    path = run(out, mode=mode, seeds=seeds, episodes=episodes, jobs=jobs, config=config, methods=chosen, layers=chosen_layers, backend=backend, address=address)
+    path = run(
+        out,
+        mode=mode,
+        seeds=seeds,
+        episodes=episodes,
+        jobs=jobs,
+        config=config,
+        methods=chosen,
+        layers=chosen_layers,
+        backend=backend,
+        address=address,
+    )
     click.echo(f"report: {path / 'report.md'}")
     click.echo((path / "results.md").read_text().rstrip())
 

@@ -12,17 +12,42 @@ __all__ = ["COMMANDS"]
 
 
 @click.command()
-@click.option("--grid", "grid_items", multiple=True, required=True, metavar="KEY=V1,V2,...", help="A swept config key and its values (repeatable); a..b is an integer range, e.g. radio.antennas=2..8.")
-@click.option("--methods", default="MoE-SAC", show_default=True, help="Comma-separated methods, e.g. MoE-SAC,SAC,Planner,Random.")
+@click.option(
+    "--grid",
+    "grid_items",
+    multiple=True,
+    required=True,
+    metavar="KEY=V1,V2,...",
+    help="A swept config key and its values (repeatable); a..b is an integer range, e.g. radio.antennas=2..8.",
+)
+@click.option(
+    "--methods", default="MoE-SAC", show_default=True, help="Comma-separated methods, e.g. MoE-SAC,SAC,Planner,Random."
+)
 @click.option("--seeds", type=click.IntRange(min=1), default=1, show_default=True)
-@click.option("--episodes", type=click.IntRange(min=1), default=200, show_default=True, help="Training episodes per run.")
-@click.option("--planner-restarts", type=click.IntRange(min=1), default=None, help="Restarts of the Planner (default: its own).")
+@click.option(
+    "--episodes", type=click.IntRange(min=1), default=200, show_default=True, help="Training episodes per run."
+)
+@click.option(
+    "--planner-restarts", type=click.IntRange(min=1), default=None, help="Restarts of the Planner (default: its own)."
+)
 @config_option
 @set_option
 @click.option("--jobs", type=click.IntRange(min=1), default=None, help="Runs at a time (default: one per core).")
 @with_backend
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True)
-def sweep(grid_items: tuple[str, ...], methods: str, seeds: int, episodes: int, planner_restarts: int | None, config_path: Path | None, overrides: tuple[str, ...], jobs: int | None, backend: str, address: str | None, out: Path) -> None:
+def sweep(
+    grid_items: tuple[str, ...],
+    methods: str,
+    seeds: int,
+    episodes: int,
+    planner_restarts: int | None,
+    config_path: Path | None,
+    overrides: tuple[str, ...],
+    jobs: int | None,
+    backend: str,
+    address: str | None,
+    out: Path,
+) -> None:
     """Run every grid point × method × seed (reusing finished ones) and plot each metric against the swept keys."""
     from uavma.cli import UserError
     from uavma.experiments.methods import METHODS, method_by_name
@@ -34,8 +59,21 @@ def sweep(grid_items: tuple[str, ...], methods: str, seeds: int, episodes: int, 
     try:
         chosen = tuple(method_by_name(m.strip()).name for m in methods.split(",") if m.strip())
     except KeyError as exc:
-        raise UserError(f"--methods: unknown method {exc.args[0]!r}; allowed: {', '.join(m.name for m in METHODS)}") from None
-    path = run(out, grid, chosen, seeds=seeds, episodes=episodes, base=base, jobs=jobs, backend=backend, address=address, planner_restarts=planner_restarts)
+        raise UserError(
+            f"--methods: unknown method {exc.args[0]!r}; allowed: {', '.join(m.name for m in METHODS)}"
+        ) from None
+    path = run(
+        out,
+        grid,
+        chosen,
+        seeds=seeds,
+        episodes=episodes,
+        base=base,
+        jobs=jobs,
+        backend=backend,
+        address=address,
+        planner_restarts=planner_restarts,
+    )
     click.echo(f"wrote {path / 'sweep.csv'} and plots in {path}")
 
 

@@ -18,20 +18,27 @@ _ALGOS = ("moe-sac", "sac", "td3", "ddpg", "random")  # = uavma.agents.ALGORITHM
 @click.command()
 @click.option("--algo", type=click.Choice(_ALGOS), default=None, help="Agent to train (required unless --resume).")
 @variant_option
-@click.option("--episodes", type=click.IntRange(min=1), default=None, help="Episodes of the run [default: 1000; on --resume: the run's].")
+@click.option("--episodes", type=click.IntRange(min=1), default=None,
+              help="Episodes of the run [default: 1000; on --resume: the run's].")
 @click.option("--seed", type=int, default=0, show_default=True, help="Fixes every random draw of the run.")
 @config_option
 @set_option
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None, help="Run directory to create.")
 @click.option("--resume", "resume_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
-              help="Continue the run in this directory from its last checkpoint (a finished run is left alone unless --episodes is larger).")
-@click.option("--hp", "hp_items", multiple=True, metavar="KEY=VALUE", help="Override an agent hyperparameter, e.g. --hp aux_coef=0.5 (repeatable; VALUE is YAML).")
-@click.option("--threads", type=click.IntRange(min=1), default=1, show_default=True, help="torch threads (one per free core; more than free cores is much slower).")
-@click.option("--checkpoint-every", type=click.IntRange(min=1), default=25, show_default=True, help="Episodes between checkpoints.")
+              help="Continue the run in this directory from its last checkpoint (a finished run is left alone unless "
+              "--episodes is larger).")
+@click.option("--hp", "hp_items", multiple=True, metavar="KEY=VALUE",
+              help="Override an agent hyperparameter, e.g. --hp aux_coef=0.5 (repeatable; VALUE is YAML).")
+@click.option("--threads", type=click.IntRange(min=1), default=1, show_default=True,
+              help="torch threads (one per free core; more than free cores is much slower).")
+@click.option("--checkpoint-every", type=click.IntRange(min=1), default=25, show_default=True,
+              help="Episodes between checkpoints.")
 @click.option("--progress/--no-progress", default=True, show_default=True, help="Show the progress bar.")
-@click.option("--env-id", default="uavma/CovertWPT-v0", show_default=True, hidden=True, help="Gymnasium id to train on instead (e.g. Pendulum-v1, for checks).")
-def train(algo: str | None, variant: str, episodes: int | None, seed: int, config_path: Path | None, overrides: tuple[str, ...], out: Path | None,
-          resume_dir: Path | None, hp_items: tuple[str, ...], threads: int, checkpoint_every: int, progress: bool, env_id: str) -> None:
+@click.option("--env-id", default="uavma/CovertWPT-v0", show_default=True, hidden=True,
+              help="Gymnasium id to train on instead (e.g. Pendulum-v1, for checks).")
+def train(algo: str | None, variant: str, episodes: int | None, seed: int, config_path: Path | None,
+          overrides: tuple[str, ...], out: Path | None, resume_dir: Path | None, hp_items: tuple[str, ...],
+          threads: int, checkpoint_every: int, progress: bool, env_id: str) -> None:
     """Train --algo on --variant for --episodes into --out (config.yaml, run.json, progress.csv,
     checkpoints/last.pt, policy.pt); or continue a run with --resume DIR.
 
@@ -53,7 +60,8 @@ def train(algo: str | None, variant: str, episodes: int | None, seed: int, confi
         for name, value in given.items():
             explicit = name == "algo" or ctx.get_parameter_source(name) == click.core.ParameterSource.COMMANDLINE
             if explicit and value is not None and meta.get(name) != value:
-                raise UserError(f"--{name.replace('_', '-')}: the run in {str(out)!r} has {meta.get(name)!r}, got {value!r}")
+                raise UserError(f"--{name.replace('_', '-')}: the run in {str(out)!r} has {meta.get(name)!r}, got "
+                                f"{value!r}")
         if config_path is not None or overrides:
             raise UserError("--config/--set: a resumed run keeps its own config.yaml")
         algo, variant, seed, env_id = meta["algo"], meta["variant"], meta["seed"], meta["env_id"]
@@ -65,11 +73,13 @@ def train(algo: str | None, variant: str, episodes: int | None, seed: int, confi
         episodes = episodes if episodes is not None else DEFAULT_EPISODES
         config = load_config(config_path, overrides)
     try:
-        path = train_run(algo, out, variant=variant, episodes=episodes, seed=seed, config=config, env_id=env_id, resume=resume_dir is not None,
-                         threads=threads, progress=progress, hp=hp, checkpoint_every=checkpoint_every)
+        path = train_run(algo, out, variant=variant, episodes=episodes, seed=seed, config=config, env_id=env_id,
+                         resume=resume_dir is not None, threads=threads, progress=progress, hp=hp,
+                         checkpoint_every=checkpoint_every)
     except KeyboardInterrupt:
         done = RunDir(out).read_meta().get("episodes_done", 0) if run_status(out) != "missing" else 0
-        click.echo(f"\ninterrupted; last checkpoint after episode {done}. Continue with: uavma train --resume {out}", err=True)
+        click.echo(f"\ninterrupted; last checkpoint after episode {done}. Continue with: uavma train --resume {out}",
+                   err=True)
         raise
     _summary(path)
 
@@ -95,8 +105,10 @@ def _summary(path: Path) -> None:
         values = [float(r[key]) for r in last if r.get(key) not in (None, "")]
         return sum(values) / len(values) if values else math.nan
 
-    click.echo(f"{meta['algo']} {meta['variant']} seed {meta['seed']}: {meta['episodes_done']} episodes, {meta['steps']} steps in {meta['wall_s']:.0f} s "
-               f"({meta['threads']} thread(s)); last {len(last)} episodes: reward {mean('reward'):.4g}, arrival {mean('reached'):.2f}")
+    click.echo(f"{meta['algo']} {meta['variant']} seed {meta['seed']}: {meta['episodes_done']} episodes, "
+               f"{meta['steps']} steps in {meta['wall_s']:.0f} s "
+               f"({meta['threads']} thread(s)); last {len(last)} episodes: reward {mean('reward'):.4g}, arrival "
+               f"{mean('reached'):.2f}")
     click.echo(f"run directory: {path}  (evaluate with: uavma evaluate {path})")
 
 

@@ -46,12 +46,15 @@ def load_mission(path: str | Path) -> Mission:
     if (folder / "eval" / "plan.npz").exists() and not (folder / "plan.npz").exists():
         folder = folder / "eval"
     if not (folder / "plan.npz").exists():
-        raise ConfigError(f"{str(path)!r}: no plan.npz (give a planner folder, a run folder with eval/, or an evaluation folder)")
-    config_file = next((p / "config.yaml" for p in (folder, folder.parent, *folder.parents) if (p / "config.yaml").exists()), None)
+        raise ConfigError(f"{str(path)!r}: no plan.npz (give a planner folder, a run folder with eval/, or an "
+                          "evaluation folder)")
+    config_file = next((p / "config.yaml" for p in (folder, folder.parent, *folder.parents)
+                        if (p / "config.yaml").exists()), None)
     config = Config.from_file(config_file) if config_file is not None else Config()
     metrics = json.loads((folder / "metrics.json").read_text()) if (folder / "metrics.json").exists() else {}
     if "layout_positions" in metrics:
-        config = with_layout(config, Layout(**{k: (tuple(map(tuple, v)) if k == "iot_nodes" else tuple(v)) for k, v in metrics["layout_positions"].items()}))
+        config = with_layout(config, Layout(**{k: (tuple(map(tuple, v)) if k == "iot_nodes" else tuple(v)) for k,
+                                               v in metrics["layout_positions"].items()}))
     with np.load(folder / "plan.npz") as data:
         arrays = {k: np.array(data[k]) for k in ("velocity", "w_c", "w_e", "antenna_x")}
     name = metrics.get("policy") or metrics.get("method") or folder.name
@@ -66,7 +69,8 @@ def _ground(config: Config, points: int = GRID) -> tuple[np.ndarray, np.ndarray,
     gx, gy = np.meshgrid(xs, ys)
     system = SystemModel.from_config(config)
     exponent = float(config.radio.pathloss_exponent.iot)
-    probe = dataclasses.replace(system, entity_xy=np.column_stack([gx.ravel(), gy.ravel()]), exponent=np.full(gx.size, exponent))
+    probe = dataclasses.replace(system, entity_xy=np.column_stack([gx.ravel(), gy.ravel()]),
+                                exponent=np.full(gx.size, exponent))
     return xs, ys, probe
 
 
@@ -76,9 +80,12 @@ def beam_maps(mission: Mission, t: int, probe: Any = None) -> tuple[np.ndarray, 
 
     if probe is None:
         _, _, probe = _ground(mission.config)
-    xy = mission.config.scenario.start + np.vstack([np.zeros((1, 2)), np.cumsum(mission.velocity * mission.config.scenario.slot_duration, axis=0)])
+    xy = mission.config.scenario.start + np.vstack([np.zeros((1, 2)),
+                                                    np.cumsum(mission.velocity * mission.config.scenario.slot_duration,
+                                                              axis=0)])
     gain, cosine = geometry(probe, xy[t], xp=np)
-    g_c, g_e = beam_gains(gain, steering_phase(mission.antenna_x[t], cosine, probe.wavelength), mission.w_c[t], mission.w_e[t], xp=np)
+    g_c, g_e = beam_gains(gain, steering_phase(mission.antenna_x[t], cosine, probe.wavelength), mission.w_c[t],
+                          mission.w_e[t], xp=np)
     n = int(round(np.sqrt(g_e.size)))
     return g_e.reshape(n, n), g_c.reshape(n, n)
 
@@ -102,7 +109,8 @@ def _entities(ax: Any, config: Config) -> None:
     ax.scatter(*s.destination, marker="s", s=20, color="white", zorder=5)
 
 
-def _frame(fig: Any, axes: Any, mission: Mission, metrics: Any, t: int, xs: np.ndarray, ys: np.ndarray, probe: Any) -> None:
+def _frame(fig: Any, axes: Any, mission: Mission, metrics: Any, t: int, xs: np.ndarray, ys: np.ndarray,
+           probe: Any) -> None:
     energy, covert = beam_maps(mission, t, probe)
     path = metrics.position[:, :2]
     extent = (xs[0], xs[-1], ys[0], ys[-1])
@@ -128,14 +136,14 @@ def _frame(fig: Any, axes: Any, mission: Mission, metrics: Any, t: int, xs: np.n
     ax.set_yticks([])
     ax.set_xlabel("antenna positions (m)", fontsize=7)
     v = metrics.position[t + 1, :2] - metrics.position[t, :2]
-    text = (
-        f"{mission.name}\nslot {t + 1}/{len(mission.velocity)}\n"
-        f"covert rate {metrics.covert_rate[t]:.2f} bit/s/Hz\n"
-        f"detection error ξ* {metrics.detection_error[t]:.4f} ({'covert' if metrics.covert_ok[t] else 'NOT covert'})\n"
-        f"harvested {1e9 * metrics.harvested_energy[t].sum():.2f} nJ\n"
-        f"speed {np.hypot(*v) / mission.config.scenario.slot_duration:.1f} m/s, propulsion {metrics.propulsion_energy[t]:.0f} J\n"
-        f"|w_c|² {np.sum(np.abs(mission.w_c[t]) ** 2):.3f} W, |w_e|² {np.sum(np.abs(mission.w_e[t]) ** 2):.3f} W"
-    )
+    text = (f"{mission.name}\nslot {t + 1}/{len(mission.velocity)}\n"
+            f"covert rate {metrics.covert_rate[t]:.2f} bit/s/Hz\n"
+            f"detection error ξ* {metrics.detection_error[t]:.4f} "
+            f"({'covert' if metrics.covert_ok[t] else 'NOT covert'})\n"
+            f"harvested {1e9 * metrics.harvested_energy[t].sum():.2f} nJ\n"
+            f"speed {np.hypot(*v) / mission.config.scenario.slot_duration:.1f} m/s, propulsion "
+            f"{metrics.propulsion_energy[t]:.0f} J\n"
+            f"|w_c|² {np.sum(np.abs(mission.w_c[t]) ** 2):.3f} W, |w_e|² {np.sum(np.abs(mission.w_e[t]) ** 2):.3f} W")
     ax.text(0.0, 0.95, text, transform=ax.transAxes, va="top", fontsize=6.5, family="monospace")
     ax.set_title("array and readouts", fontsize=7)
 
@@ -156,8 +164,9 @@ def plot_beam_map(path: str | Path, slots: list[int], out_dir: str | Path) -> li
         raise ConfigError(f"--beam-map-slots: slots must be in [0, {len(mission.velocity) - 1}], got {bad}")
     xs, ys, probe = _ground(mission.config)
     with plt.rc_context(_STYLE):
-        fig, axes = plt.subplots(len(slots), 3, figsize=(8.0, 2.7 * len(slots)), squeeze=False, gridspec_kw={"width_ratios": [1, 1, 0.9]})
-        for row, t in zip(axes, slots):
+        fig, axes = plt.subplots(len(slots), 3, figsize=(8.0, 2.7 * len(slots)), squeeze=False,
+                                 gridspec_kw={"width_ratios": [1, 1, 0.9]})
+        for row, t in zip(axes, slots, strict=False):
             _frame(fig, row, mission, metrics, t, xs, ys, probe)
         fig.tight_layout()
         return _save(fig, Path(out_dir), "beam_map")

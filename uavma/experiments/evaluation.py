@@ -9,8 +9,8 @@ import numpy as np
 
 from uavma._procs import torch_threads
 from uavma.agents.random_agent import RandomPolicy
-from uavma.model.config import Config
 from uavma.env import CovertWPTEnv
+from uavma.model.config import Config
 from uavma.rollout import METRIC_COLUMNS, Episode, run_episode, save_episode
 
 __all__ = ["evaluate_run", "evaluate_random", "RANDOM_EVAL_EPISODES"]
@@ -19,7 +19,8 @@ __all__ = ["evaluate_run", "evaluate_random", "RANDOM_EVAL_EPISODES"]
 RANDOM_EVAL_EPISODES = 20
 
 
-def evaluate_run(run_dir: str | Path, out_dir: str | Path | None = None, extra: dict[str, Any] | None = None) -> Episode:
+def evaluate_run(run_dir: str | Path, out_dir: str | Path | None = None,
+                 extra: dict[str, Any] | None = None) -> Episode:
     """Run a trained run's deterministic policy for one episode; save to ``out_dir`` (default RUN_DIR/eval).
 
     The policy acts with one torch thread, whatever the caller's count (restored afterwards): its
@@ -32,12 +33,16 @@ def evaluate_run(run_dir: str | Path, out_dir: str | Path | None = None, extra: 
     env = CovertWPTEnv(config=config, variant=variant)
     with torch_threads(1):
         episode = run_episode(env, policy)
-    save_episode(episode, out_dir if out_dir is not None else Path(run_dir) / "eval", {"variant": variant, **(extra or {})})
+    save_episode(episode, out_dir if out_dir is not None else Path(run_dir) / "eval",
+                 {"variant": variant, **(extra or {})})
     return episode
 
 
-def evaluate_random(config: Config, seed: int, out_dir: str | Path, episodes: int = RANDOM_EVAL_EPISODES) -> dict[str, Any]:
-    """Mean metrics of ``episodes`` uniform-random episodes (seeded); the first episode's plan and trajectory are saved."""
+def evaluate_random(
+    config: Config, seed: int, out_dir: str | Path, episodes: int = RANDOM_EVAL_EPISODES
+) -> dict[str, Any]:
+    """Mean metrics of ``episodes`` uniform-random episodes (seeded); the first episode's plan and
+    trajectory are saved."""
     env = CovertWPTEnv(config=config, variant="full")
     policy = RandomPolicy(env.action_space, seed=10_000 + seed)
     runs = [run_episode(env, policy, seed=seed) for _ in range(episodes)]

@@ -87,7 +87,9 @@ def layer_of(config: Config) -> str:
 def _configs(config: Config) -> tuple[Config, Config]:
     """(randomized, preset) training configs: the benchmark's layer, with and without random layouts."""
     layered = config.with_overrides({"action.layer": layer_of(config)})
-    return layered.with_overrides({"scenario.randomize_layout": True}), layered.with_overrides({"scenario.randomize_layout": False})
+    return layered.with_overrides({"scenario.randomize_layout": True}), layered.with_overrides(
+        {"scenario.randomize_layout": False}
+    )
 
 
 def _jobs(out: Path, budget: GeneralizeBudget, config: Config) -> list[Any]:
@@ -100,10 +102,30 @@ def _jobs(out: Path, budget: GeneralizeBudget, config: Config) -> list[Any]:
             continue
         cfg = randomized if policy.randomized else preset
         for seed in range(budget.seeds):
-            jobs.append(Job(policy.method, seed, budget.episodes, str(out / "runs" / policy.slug / f"seed{seed}"), cfg.to_dict(), tag="" if policy.randomized else "preset"))
+            jobs.append(
+                Job(
+                    policy.method,
+                    seed,
+                    budget.episodes,
+                    str(out / "runs" / policy.slug / f"seed{seed}"),
+                    cfg.to_dict(),
+                    tag="" if policy.randomized else "preset",
+                )
+            )
     for i, layout in enumerate(heldout_layouts(randomized, budget.layouts)):
         cfg = with_layout(preset, layout)
-        jobs.append(Job("Planner", 0, 0, str(out / "planner" / f"layout{i:02d}"), cfg.to_dict(), budget.planner_restarts, budget.planner_iterations, tag=f"layout{i:02d}"))
+        jobs.append(
+            Job(
+                "Planner",
+                0,
+                0,
+                str(out / "planner" / f"layout{i:02d}"),
+                cfg.to_dict(),
+                budget.planner_restarts,
+                budget.planner_iterations,
+                tag=f"layout{i:02d}",
+            )
+        )
     return jobs
 
 
@@ -133,11 +155,15 @@ def _evaluate(out: Path, budget: GeneralizeBudget, config: Config, progress: boo
 
     randomized, _ = _configs(config)
     layouts = heldout_layouts(randomized, budget.layouts)
-    planner = [json.loads((out / "planner" / f"layout{i:02d}" / "metrics.json").read_text()) for i in range(len(layouts))]
+    planner = [
+        json.loads((out / "planner" / f"layout{i:02d}" / "metrics.json").read_text()) for i in range(len(layouts))
+    ]
     cases = [(p, s) for p in POLICIES for s in range(budget.seeds)]
     rows: list[dict[str, Any]] = []
     with torch_threads(1):  # decision times are for one core
-        with tqdm(total=len(cases) * len(layouts), desc="evaluate", unit="mission", disable=not progress, dynamic_ncols=True) as bar:
+        with tqdm(
+            total=len(cases) * len(layouts), desc="evaluate", unit="mission", disable=not progress, dynamic_ncols=True
+        ) as bar:
             for policy, seed in cases:
                 if policy.method == "Random":
                     variant, act = "full", None
@@ -166,8 +192,15 @@ def _evaluate(out: Path, budget: GeneralizeBudget, config: Config, progress: boo
                                 solve = lambda t, system=env.system: env.model.beams(system, xy[t], x[t])  # noqa: E731
                             decision = _decision_ms(act, observations, solve)
                             mean = {**episode.metrics, "objective": episode.objective}
-                        extra = {"policy": policy.name, "seed": seed, "layout": i, "layout_set": HELDOUT_NAME, "layout_positions": layout.to_dict(),
-                                 "decision_ms": decision, **mean}
+                        extra = {
+                            "policy": policy.name,
+                            "seed": seed,
+                            "layout": i,
+                            "layout_set": HELDOUT_NAME,
+                            "layout_positions": layout.to_dict(),
+                            "decision_ms": decision,
+                            **mean,
+                        }
                         save_episode(episode, where, extra)
                         metrics = json.loads((where / "metrics.json").read_text())
                     ref = float(planner[i]["objective"])
@@ -192,11 +225,19 @@ def _evaluate(out: Path, budget: GeneralizeBudget, config: Config, progress: boo
     for i, p in enumerate(planner):
         rows.append(
             {
-                "layout": i, "policy": "Planner", "seed": 0, "objective": float(p["objective"]), "planner_objective": float(p["objective"]),
-                "fraction_of_planner": 1.0 if float(p["objective"]) > 0 else math.nan, "reward": float(p["reward"]),
-                "harvested_energy_uJ": 1e6 * float(p["harvested_energy_J"]), "covert_sum_rate": float(p["covert_sum_rate"]),
-                "propulsion_energy_kJ": 1e-3 * float(p["propulsion_energy_J"]), "covert_violations": float(p["covert_violations"]),
-                "reached": float(p["reached"]), "decision_ms": 1e3 * float(p["wall_s"]),
+                "layout": i,
+                "policy": "Planner",
+                "seed": 0,
+                "objective": float(p["objective"]),
+                "planner_objective": float(p["objective"]),
+                "fraction_of_planner": 1.0 if float(p["objective"]) > 0 else math.nan,
+                "reward": float(p["reward"]),
+                "harvested_energy_uJ": 1e6 * float(p["harvested_energy_J"]),
+                "covert_sum_rate": float(p["covert_sum_rate"]),
+                "propulsion_energy_kJ": 1e-3 * float(p["propulsion_energy_J"]),
+                "covert_violations": float(p["covert_violations"]),
+                "reached": float(p["reached"]),
+                "decision_ms": 1e3 * float(p["wall_s"]),
             }
         )
     return rows
@@ -271,24 +312,50 @@ def _targets(summary: list[dict[str, Any]], layouts: int) -> list[tuple[str, boo
     if moe is None:
         return []
     checks = [
-        ("MoE-SAC (random layouts) averages ≥ 0.9 × the Planner's objective per layout", moe["fraction_of_planner_mean"] >= 0.9, f"{moe['fraction_of_planner_mean']:.3f}"),
-        ("… and ≥ 0.7 × on its worst layout", moe["fraction_of_planner_min"] >= 0.7, f"{moe['fraction_of_planner_min']:.3f}"),
+        (
+            "MoE-SAC (random layouts) averages ≥ 0.9 × the Planner's objective per layout",
+            moe["fraction_of_planner_mean"] >= 0.9,
+            f"{moe['fraction_of_planner_mean']:.3f}",
+        ),
+        (
+            "… and ≥ 0.7 × on its worst layout",
+            moe["fraction_of_planner_min"] >= 0.7,
+            f"{moe['fraction_of_planner_min']:.3f}",
+        ),
         ("… with 0 covert violations", moe["covert_violations_total"] == 0, f"{moe['covert_violations_total']:.0f}"),
-        (f"… and {layouts}/{layouts} arrivals (per seed)", moe["arrivals"] == moe["missions"], f"{moe['arrivals']}/{moe['missions']}"),
+        (
+            f"… and {layouts}/{layouts} arrivals (per seed)",
+            moe["arrivals"] == moe["missions"],
+            f"{moe['arrivals']}/{moe['missions']}",
+        ),
     ]
     for other in ("MoE-SAC (preset)", "FT"):
         if other in by:
-            checks.append((f"… and beats {other} on average", moe["objective_mean"] > by[other]["objective_mean"], f"{moe['objective_mean']:.3g} vs {by[other]['objective_mean']:.3g}"))
+            checks.append(
+                (
+                    f"… and beats {other} on average",
+                    moe["objective_mean"] > by[other]["objective_mean"],
+                    f"{moe['objective_mean']:.3g} vs {by[other]['objective_mean']:.3g}",
+                )
+            )
     if "Planner" in by:
         speedup = by["Planner"]["decision_ms_mean"] / moe["decision_ms_mean"]
-        checks.append(("Decision time for a whole mission ≤ 20 ms on one core (beam solves included)", moe["decision_ms_mean"] <= 20.0, f"{moe['decision_ms_mean']:.3g} ms"))
+        checks.append(
+            (
+                "Decision time for a whole mission ≤ 20 ms on one core (beam solves included)",
+                moe["decision_ms_mean"] <= 20.0,
+                f"{moe['decision_ms_mean']:.3g} ms",
+            )
+        )
         checks.append(("… ≥ 10⁴ × faster than the Planner", speedup >= 1e4, f"{speedup:.3g} ×"))
     return checks
 
 
-def write_outputs(out: Path, config: Config, budget: GeneralizeBudget, record: dict[str, Any], rows: list[dict[str, Any]]) -> None:
-    from uavma.experiments.report import _write_csv
+def write_outputs(
+    out: Path, config: Config, budget: GeneralizeBudget, record: dict[str, Any], rows: list[dict[str, Any]]
+) -> None:
     from uavma.experiments.plots import plot_generalization
+    from uavma.experiments.report import _write_csv
 
     _write_csv(out / "layouts.csv", rows)
     summary = summarize(rows)
@@ -299,14 +366,18 @@ def write_outputs(out: Path, config: Config, budget: GeneralizeBudget, record: d
     lines = [
         "# Generalization report",
         "",
-        f"Mode `--{budget.mode}`: {budget.seeds} seed(s) × {budget.episodes} training episodes per policy under the `{layer_of(config)}` action layer; "
+        f"Mode `--{budget.mode}`: {budget.seeds} seed(s) × {budget.episodes} training episodes per policy under "
+        f"the `{layer_of(config)}` action layer; "
         f"{budget.layouts} held-out layouts (`{HELDOUT_NAME}`, never drawn in training); the Planner with "
-        f"{budget.planner_restarts or 'its default'} restart(s) per layout. All SAC variants with the SPEC §7 defaults.",
+        f"{budget.planner_restarts or 'its default'} restart(s) per layout. All SAC variants with the SPEC §7 "
+        "defaults.",
         f"Machine: {record.get('machine', '?')}; measured wall time {sessions_wall_time(record)}.",
         "",
-        "Policies: **MoE-SAC**, **SAC** and **FT** (MoE-SAC on the fixed straight trajectory) trained on a new random layout every episode; "
+        "Policies: **MoE-SAC**, **SAC** and **FT** (MoE-SAC on the fixed straight trajectory) trained on a new "
+        "random layout every episode; "
         "**MoE-SAC (preset)** trained on the config's own layout only; **Random** (mean of "
-        f"{RANDOM_EPISODES} random missions per layout). Decision time: the deterministic policy's 40 decisions of one mission, "
+        f"{RANDOM_EPISODES} random missions per layout). Decision time: the deterministic policy's 40 decisions "
+        "of one mission, "
         "one torch thread (the Planner's: its optimization time).",
         "",
         "## Summary",
@@ -375,7 +446,9 @@ def generalize(
         if path.exists():
             old = json.loads(path.read_text())
             if old.get("budget") != record["budget"] or old.get("config") != record["config"]:
-                raise ConfigError(f"--out: {out} holds a generalization run with another budget or config; use a new --out")
+                raise ConfigError(
+                    f"--out: {out} holds a generalization run with another budget or config; use a new --out"
+                )
             record["sessions"] = old.get("sessions", [])
         cores = available_cores()
         n_jobs = jobs or cores
@@ -383,8 +456,16 @@ def generalize(
         clock = SessionClock(record, path)
         try:
             threads = threads_per_job(n_jobs, backend)
-            execute(_jobs(out, budget, config), n_jobs, threads, backend=backend, address=address, progress=progress, desc=f"generalize --{mode}",
-                    on_refresh=clock.refresh)
+            execute(
+                _jobs(out, budget, config),
+                n_jobs,
+                threads,
+                backend=backend,
+                address=address,
+                progress=progress,
+                desc=f"generalize --{mode}",
+                on_refresh=clock.refresh,
+            )
             rows = _evaluate(out, budget, config, progress)
         finally:
             clock.refresh(final=True)

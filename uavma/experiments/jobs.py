@@ -16,10 +16,11 @@ from pathlib import Path
 from typing import Any, Callable, Iterable
 
 from uavma._procs import init_worker, process_context
-from uavma.model.config import Config
 from uavma.experiments.methods import method_by_name
+from uavma.model.config import Config
 
-__all__ = ["Job", "job_status", "folder_finished", "episodes_done", "run_job", "execute", "available_cores", "threads_per_job", "SessionClock", "sessions_wall_time"]
+__all__ = ["Job", "job_status", "folder_finished", "episodes_done", "run_job", "execute", "available_cores",
+           "threads_per_job", "SessionClock", "sessions_wall_time"]
 
 
 @dataclass(frozen=True)
@@ -28,7 +29,8 @@ class Job:
     seed: int
     episodes: int
     run_dir: str
-    config: dict[str, Any] = field(default_factory=dict, hash=False, compare=False)  # overrides of the preset (Config.to_dict())
+    # overrides of the preset (Config.to_dict())
+    config: dict[str, Any] = field(default_factory=dict, hash=False, compare=False)
     planner_restarts: int | None = None  # None: the planner's defaults
     planner_iterations: int | None = None
     tag: str = ""  # what tells this job from others of its method (a reproduction: the action layer)
@@ -100,7 +102,8 @@ def run_job(job: Job, threads: int = 1) -> dict[str, Any]:
             from uavma.planner import plan, save_plan
 
             # out_dir keeps each finished restart, so an interrupted planning resumes
-            kwargs: dict[str, Any] = {"seed": job.seed, "threads": threads, "progress": False, "out_dir": run_dir, "iterations": job.planner_iterations}
+            kwargs: dict[str, Any] = {"seed": job.seed, "threads": threads, "progress": False, "out_dir": run_dir,
+                                      "iterations": job.planner_iterations}
             if job.planner_restarts is not None:
                 kwargs["restarts"] = job.planner_restarts
             save_plan(plan(config, variant=method.variant, **kwargs), run_dir)
@@ -108,7 +111,8 @@ def run_job(job: Job, threads: int = 1) -> dict[str, Any]:
             from uavma.experiments.evaluation import evaluate_random, evaluate_run
             from uavma.training import train
 
-            train(method.algo, run_dir, variant=method.variant, episodes=job.episodes, seed=job.seed, config=config, resume=True, threads=threads, progress=False)
+            train(method.algo, run_dir, variant=method.variant, episodes=job.episodes, seed=job.seed, config=config,
+                  resume=True, threads=threads, progress=False)
             if method.algo == "random":
                 evaluate_random(config, job.seed, run_dir / "eval")
             else:
@@ -167,10 +171,12 @@ def execute(
 
     def episode_counts() -> dict[str, int]:
         # a finished run holds all its episodes; only the others need their CSV read
-        return {j.run_dir: j.episodes if j.run_dir in finished else min(episodes_done(j.run_dir), j.episodes) for j in job_list if j.trains}
+        return {j.run_dir: j.episodes if j.run_dir in finished else min(episodes_done(j.run_dir), j.episodes)
+                for j in job_list if j.trains}
 
     # `initial`: the rate and ETA count only the episodes trained by this call, not those reused
-    bar = tqdm(total=total, initial=sum(episode_counts().values()), unit="ep", desc=desc, disable=not progress, dynamic_ncols=True)
+    bar = tqdm(total=total, initial=sum(episode_counts().values()), unit="ep", desc=desc, disable=not progress,
+               dynamic_ncols=True)
 
     started: set[str] = set()
 
@@ -205,7 +211,8 @@ def execute(
         bar.close()
 
 
-def _execute_ray(todo: list[Job], n_jobs: int, threads: int, address: str | None, finished: set[str], refresh: Any) -> None:
+def _execute_ray(todo: list[Job], n_jobs: int, threads: int, address: str | None, finished: set[str],
+                 refresh: Any) -> None:
     try:
         import ray
     except ImportError:
@@ -214,7 +221,8 @@ def _execute_ray(todo: list[Job], n_jobs: int, threads: int, address: str | None
         raise ConfigError("--backend ray: Ray is not installed; pip install -c constraints.txt 'uavma[ray]'") from None
     started_here = not ray.is_initialized()
     if started_here:
-        ray.init(address=address, num_cpus=None if address else n_jobs * threads, include_dashboard=False, log_to_driver=False)
+        ray.init(address=address, num_cpus=None if address else n_jobs * threads, include_dashboard=False,
+                 log_to_driver=False)
     try:
         task = ray.remote(num_cpus=threads)(run_job)
         refs = {task.remote(j, threads): j for j in todo}

@@ -19,9 +19,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from uavma._io import atomic_path  # noqa: E402
-from uavma.model.config import Config  # noqa: E402
 from uavma.experiments.methods import DRL_ALGORITHMS, SYSTEM_BASELINES, method_by_name  # noqa: E402
 from uavma.experiments.results import RunRecord, mean_std  # noqa: E402
+from uavma.model.config import Config  # noqa: E402
 
 __all__ = ["plot_all", "plot_approaches", "plot_training", "plot_trajectory", "smooth", "FIGURES"]
 
@@ -82,23 +82,28 @@ def _layer_title(tag: str | None) -> str:
 
 def plot_approaches(groups: dict[str, list[RunRecord]], out_dir: Path, tag: str | None = None) -> list[Path]:
     names = [n for n in (*SYSTEM_BASELINES, "Planner") if n in groups]
-    panels = (("harvested_energy_J", 1e6, "total harvested energy (µJ)", "(a) harvested energy"), ("sum_rate", 1.0, "sum rate (bit/s/Hz)", "(b) sum achievable rate"))
+    panels = (("harvested_energy_J", 1e6, "total harvested energy (µJ)", "(a) harvested energy"),
+              ("sum_rate", 1.0, "sum rate (bit/s/Hz)", "(b) sum achievable rate"))
     with plt.rc_context(_STYLE):
         fig, axes = plt.subplots(1, 2, figsize=(7.0, 2.5))
-        for ax, (key, scale, label, title) in zip(axes, panels):
-            stats = [mean_std(float(r.evaluation[key]) * scale for r in groups[n] if key in r.evaluation) for n in names]
+        for ax, (key, scale, label, title) in zip(axes, panels, strict=False):
+            stats = [mean_std(float(r.evaluation[key]) * scale for r in groups[n] if key in r.evaluation)
+                     for n in names]
             means = [m for m, _ in stats]
             stds = [s for _, s in stats]
             colors = [method_by_name(n).color for n in names]
-            bars = ax.bar(names, means, yerr=stds, color=colors, capsize=3, edgecolor="black", linewidth=0.5, error_kw={"linewidth": 0.8})
-            for bar, m in zip(bars, means):
+            bars = ax.bar(names, means, yerr=stds, color=colors, capsize=3, edgecolor="black", linewidth=0.5,
+                          error_kw={"linewidth": 0.8})
+            for bar, m in zip(bars, means, strict=True):
                 if math.isfinite(m):
-                    ax.annotate(f"{m:.3g}", (bar.get_x() + bar.get_width() / 2, bar.get_height()), ha="center", va="bottom", fontsize=6, xytext=(0, 2), textcoords="offset points")
+                    ax.annotate(f"{m:.3g}", (bar.get_x() + bar.get_width() / 2, bar.get_height()), ha="center",
+                                va="bottom", fontsize=6, xytext=(0, 2), textcoords="offset points")
             ax.set_ylabel(label)
             ax.set_title(title)
             ax.grid(axis="x", visible=False)
         seeds = max((len(groups[n]) for n in names), default=0)
-        fig.suptitle(f"Final deterministic policies; bars: mean, error bars: std over {seeds} seed(s){_layer_title(tag)}", fontsize=7, y=1.02)
+        fig.suptitle(f"Final deterministic policies; bars: mean, error bars: std over {seeds} "
+                     f"seed(s){_layer_title(tag)}", fontsize=7, y=1.02)
         return _save(fig, out_dir, _tagged("approaches", tag))
 
 
@@ -120,7 +125,8 @@ def _curve(record: RunRecord, key: str) -> np.ndarray:
     return p.get(key, np.array([]))
 
 
-def plot_training(groups: dict[str, list[RunRecord]], out_dir: Path, window: int | None = None, tag: str | None = None) -> list[Path]:
+def plot_training(groups: dict[str, list[RunRecord]], out_dir: Path, window: int | None = None,
+                  tag: str | None = None) -> list[Path]:
     names = [n for n in DRL_ALGORITHMS if n in groups and any(r.progress for r in groups[n])]
     lengths = [len(_curve(r, "reward")) for n in names for r in groups[n]]
     episodes = min(lengths) if lengths else 0
@@ -128,10 +134,11 @@ def plot_training(groups: dict[str, list[RunRecord]], out_dir: Path, window: int
         window = max(1, episodes // 40)
     with plt.rc_context(_STYLE):
         fig, axes = plt.subplots(2, 3, figsize=(7.2, 4.2), sharex=True)
-        for ax, (key, scale, label, title) in zip(axes.flat, _TRAINING_PANELS):
+        for ax, (key, scale, label, title) in zip(axes.flat, _TRAINING_PANELS, strict=False):
             for name in names:
                 method = method_by_name(name)
-                curves = np.array([(smooth(_curve(r, key)[:episodes], window if key != "arrival_ratio" else 1)) * scale for r in groups[name]])
+                curves = np.array([(smooth(_curve(r, key)[:episodes], window if key != "arrival_ratio" else 1)) * scale
+                                   for r in groups[name]])
                 if curves.size == 0:
                     continue
                 x = np.arange(1, episodes + 1)
@@ -147,12 +154,15 @@ def plot_training(groups: dict[str, list[RunRecord]], out_dir: Path, window: int
         handles, labels = axes.flat[0].get_legend_handles_labels()
         seeds = max((len(groups[n]) for n in names), default=0)
         fig.legend(handles, labels, loc="upper center", ncol=len(labels), frameon=False, bbox_to_anchor=(0.5, 1.04))
-        fig.text(0.5, -0.01, f"lines: mean over {seeds} seed(s), moving average over {window} episode(s); bands: min–max over seeds{_layer_title(tag)}", ha="center", fontsize=6)
+        fig.text(0.5, -0.01,
+                 f"lines: mean over {seeds} seed(s), moving average over {window} episode(s); bands: min–max over "
+                 f"seeds{_layer_title(tag)}", ha="center", fontsize=6)
         fig.tight_layout()
         return _save(fig, out_dir, _tagged("training", tag))
 
 
-def plot_trajectory(groups: dict[str, list[RunRecord]], out_dir: Path, config: Config, tag: str | None = None) -> list[Path]:
+def plot_trajectory(groups: dict[str, list[RunRecord]], out_dir: Path, config: Config,
+                    tag: str | None = None) -> list[Path]:
     s = config.scenario
     with plt.rc_context(_STYLE):
         fig, ax = plt.subplots(figsize=(3.6, 3.6))
@@ -161,9 +171,12 @@ def plot_trajectory(groups: dict[str, list[RunRecord]], out_dir: Path, config: C
         ax.set_ylim(y0 - 0.03 * (y1 - y0), y1 + 0.03 * (y1 - y0))
         ax.add_patch(plt.Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, linewidth=0.6, linestyle="--", color="grey"))
         nodes = np.asarray(s.iot_nodes)
-        ax.scatter(nodes[:, 0], nodes[:, 1], marker="^", s=28, color="#009E73", edgecolor="black", linewidth=0.4, zorder=5, label="IoT nodes")
-        ax.scatter(*s.covert_user, marker="*", s=70, color="#0072B2", edgecolor="black", linewidth=0.4, zorder=5, label="covert user")
-        ax.scatter(*s.warden, marker="X", s=50, color="#D00000", edgecolor="black", linewidth=0.4, zorder=5, label="Warden")
+        ax.scatter(nodes[:, 0], nodes[:, 1], marker="^", s=28, color="#009E73", edgecolor="black", linewidth=0.4,
+                   zorder=5, label="IoT nodes")
+        ax.scatter(*s.covert_user, marker="*", s=70, color="#0072B2", edgecolor="black", linewidth=0.4, zorder=5,
+                   label="covert user")
+        ax.scatter(*s.warden, marker="X", s=50, color="#D00000", edgecolor="black", linewidth=0.4, zorder=5,
+                   label="Warden")
         ax.scatter(*s.start, marker="o", s=30, color="white", edgecolor="black", zorder=5, label="start")
         ax.scatter(*s.destination, marker="s", s=30, color="black", zorder=5, label="destination")
         ax.add_patch(plt.Circle(s.destination, s.arrival_radius, fill=False, linewidth=0.5, color="black"))
@@ -173,11 +186,13 @@ def plot_trajectory(groups: dict[str, list[RunRecord]], out_dir: Path, config: C
                 continue
             method = method_by_name(name)
             xy = rec.trajectory[:, :2]
-            style: dict[str, Any] = {"color": method.color, "linewidth": 0.7 if name == "Random" else 1.1, "alpha": 0.6 if name == "Random" else 0.95}
+            style: dict[str, Any] = {"color": method.color, "linewidth": 0.7 if name == "Random" else 1.1,
+                                     "alpha": 0.6 if name == "Random" else 0.95}
             ax.plot(xy[:, 0], xy[:, 1], label=f"{name} (seed {rec.seed})", **style)
             idx = np.arange(len(xy) // 16, len(xy) - 1, max(1, len(xy) // 8))  # a few arrows along the path
             d = xy[idx + 1] - xy[idx]
-            ax.quiver(xy[idx, 0], xy[idx, 1], d[:, 0], d[:, 1], color=method.color, angles="xy", scale_units="xy", scale=1, width=0.006, headwidth=4, headlength=5, alpha=style["alpha"], zorder=4)
+            ax.quiver(xy[idx, 0], xy[idx, 1], d[:, 0], d[:, 1], color=method.color, angles="xy", scale_units="xy",
+                      scale=1, width=0.006, headwidth=4, headlength=5, alpha=style["alpha"], zorder=4)
         ax.set_aspect("equal")
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
@@ -186,12 +201,14 @@ def plot_trajectory(groups: dict[str, list[RunRecord]], out_dir: Path, config: C
         return _save(fig, out_dir, _tagged("trajectory", tag))
 
 
-def plot_all(groups: dict[str, list[RunRecord]], out_dir: str | Path, config: Config, tag: str | None = None) -> list[Path]:
+def plot_all(groups: dict[str, list[RunRecord]], out_dir: str | Path, config: Config,
+             tag: str | None = None) -> list[Path]:
     """Draw every figure into ``out_dir`` (named ``<figure>_<tag>`` when ``tag``, e.g. the action
     layer, is given); returns the written files."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    return [*plot_approaches(groups, out, tag), *plot_training(groups, out, tag=tag), *plot_trajectory(groups, out, config, tag)]
+    return [*plot_approaches(groups, out, tag), *plot_training(groups, out, tag=tag),
+            *plot_trajectory(groups, out, config, tag)]
 
 
 #: Colours of the generalization policies (the methods' own where they are one).
@@ -211,9 +228,12 @@ def _draw_layout(ax: Any, config: Config, layout: Any) -> None:
     x0, x1, y0, y1 = s.area
     ax.add_patch(plt.Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, linewidth=0.6, linestyle="--", color="grey"))
     nodes = np.asarray(layout.iot_nodes)
-    ax.scatter(nodes[:, 0], nodes[:, 1], marker="^", s=22, color="#009E73", edgecolor="black", linewidth=0.4, zorder=5, label="IoT nodes")
-    ax.scatter(*layout.covert_user, marker="*", s=60, color="#0072B2", edgecolor="black", linewidth=0.4, zorder=5, label="covert user")
-    ax.scatter(*layout.warden, marker="X", s=40, color="#D00000", edgecolor="black", linewidth=0.4, zorder=5, label="Warden")
+    ax.scatter(nodes[:, 0], nodes[:, 1], marker="^", s=22, color="#009E73", edgecolor="black", linewidth=0.4, zorder=5,
+               label="IoT nodes")
+    ax.scatter(*layout.covert_user, marker="*", s=60, color="#0072B2", edgecolor="black", linewidth=0.4, zorder=5,
+               label="covert user")
+    ax.scatter(*layout.warden, marker="X", s=40, color="#D00000", edgecolor="black", linewidth=0.4, zorder=5,
+               label="Warden")
     if s.warden_radius > 0:
         ax.add_patch(plt.Circle(layout.warden, s.warden_radius, fill=True, alpha=0.15, color="#D00000", linewidth=0))
     ax.scatter(*s.start, marker="o", s=24, color="white", edgecolor="black", zorder=5, label="start")
@@ -244,7 +264,8 @@ def plot_generalization(out_dir: Path, rows: list[dict[str, Any]], config: Confi
                 continue
             color, marker = _POLICY_STYLE.get(name, ("#333333", "."))
             sel = [r for r in rows if r["policy"] == name]
-            ax.scatter([r["planner_objective"] for r in sel], [r["objective"] for r in sel], color=color, marker=marker, s=16, label=name, alpha=0.85)
+            ax.scatter([r["planner_objective"] for r in sel], [r["objective"] for r in sel], color=color, marker=marker,
+                       s=16, label=name, alpha=0.85)
         ax.set_xlabel("Planner's objective on the layout")
         ax.set_ylabel("policy's objective")
         ax.set_title(f"{layouts} held-out layouts (feasible layer)")
@@ -253,15 +274,22 @@ def plot_generalization(out_dir: Path, rows: list[dict[str, Any]], config: Confi
 
         shown = heldout_layouts(config.with_overrides({"scenario.randomize_layout": True}), layouts)[:4]
         fig, axes = plt.subplots(2, 2, figsize=(6.4, 6.0))
-        for i, (ax, layout) in enumerate(zip(axes.flat, shown)):
+        for i, (ax, layout) in enumerate(zip(axes.flat, shown, strict=False)):
             _draw_layout(ax, config, layout)
             for name, (color, _) in _POLICY_STYLE.items():
-                folder = Path(out_dir) / ("planner" if name == "Planner" else "evaluations") / ("" if name == "Planner" else f"{_policy_slug(name)}/seed0") / f"layout{i:02d}"
+                folder = (
+                    Path(out_dir)
+                    / ("planner" if name == "Planner" else "evaluations")
+                    / ("" if name == "Planner" else f"{_policy_slug(name)}/seed0")
+                    / f"layout{i:02d}"
+                )
                 path = folder / "trajectory.csv"
                 if not path.exists():
                     continue
                 xy = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)[:, 1:3]
-                ax.plot(xy[:, 0], xy[:, 1], color=color, linewidth=1.0 if name != "Random" else 0.6, alpha=0.9, label=name)
+                ax.plot(
+                    xy[:, 0], xy[:, 1], color=color, linewidth=1.0 if name != "Random" else 0.6, alpha=0.9, label=name
+                )
             ax.set_title(f"held-out layout {i}")
         handles, labels = axes.flat[0].get_legend_handles_labels()
         fig.legend(handles, labels, loc="lower center", ncol=6, frameon=False, fontsize=6, bbox_to_anchor=(0.5, -0.02))

@@ -17,10 +17,19 @@ from typing import Any
 import numpy as np
 
 from uavma._io import atomic_write_text
-from uavma.model.config import Config
 from uavma.experiments.jobs import sessions_wall_time
 from uavma.experiments.plots import plot_all
-from uavma.experiments.results import PLANNER_LAYER, TABLE_METRICS, RunRecord, collect_layers, layer_groups, mean_std, summarize, summarize_layers
+from uavma.experiments.results import (
+    PLANNER_LAYER,
+    TABLE_METRICS,
+    RunRecord,
+    collect_layers,
+    layer_groups,
+    mean_std,
+    summarize,
+    summarize_layers,
+)
+from uavma.model.config import Config
 
 __all__ = ["write_outputs", "results_markdown", "check_claims", "Claim", "optimality_gap", "optimality_gap_layers"]
 
@@ -42,7 +51,8 @@ def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
 
 def results_markdown(rows: list[dict[str, Any]]) -> str:
     layered = bool(rows) and "layer" in rows[0]
-    head = ["method", *(["layer"] if layered else []), "seeds", *(title for _, _, title, _ in TABLE_METRICS), "wall time (s)"]
+    head = ["method", *(["layer"] if layered else []), "seeds", *(title for _, _, title, _ in TABLE_METRICS),
+            "wall time (s)"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
         cells = [r["method"], *([r["layer"]] if layered else []), str(r["seeds"])]
@@ -88,22 +98,34 @@ def optimality_gap_layers(layers: dict[str, dict[str, list[RunRecord]]]) -> list
     planner = layers.get(PLANNER_LAYER, {})
     if "Planner" not in planner:
         return []
-    rows = [row for layer in layers if layer != PLANNER_LAYER for row in optimality_gap(layer_groups(layers, layer), layer)]
+    rows = [
+        row for layer in layers if layer != PLANNER_LAYER for row in optimality_gap(layer_groups(layers, layer), layer)
+    ]
     rows.append({**optimality_gap(planner)[0], "layer": PLANNER_LAYER})
-    return [{"method": r["method"], "layer": r["layer"], **{k: v for k, v in r.items() if k not in ("method", "layer")}} for r in rows]
+    return [
+        {"method": r["method"], "layer": r["layer"], **{k: v for k, v in r.items() if k not in ("method", "layer")}}
+        for r in rows
+    ]
 
 
 def _gap_markdown(rows: list[dict[str, Any]]) -> str:
     layered = bool(rows) and "layer" in rows[0]
     lines = [
-        "| method |" + (" layer |" if layered else "") + " episode reward | episode objective | fraction of Planner's | gap to Planner | compute time (s) |",
+        "| method |"
+        + (" layer |" if layered else "")
+        + " episode reward | episode objective | fraction of Planner's | gap to Planner | compute time (s) |",
         "|---|" + ("---|" if layered else "") + "---|---|---|---|---|",
     ]
     for r in rows:
-        frac = f"{r['fraction_of_planner']:.3f}" if math.isfinite(r["fraction_of_planner"]) else "n/a (Planner's objective ≤ 0)"
+        frac = (
+            f"{r['fraction_of_planner']:.3f}"
+            if math.isfinite(r["fraction_of_planner"])
+            else "n/a (Planner's objective ≤ 0)"
+        )
         layer = f" {r['layer']} |" if layered else ""
         lines.append(
-            f"| {r['method']} |{layer} {_fmt(r['reward_mean'], r['reward_std'])} | {_fmt(r['objective_mean'], r['objective_std'])} | {frac} | "
+            f"| {r['method']} |{layer} {_fmt(r['reward_mean'], r['reward_std'])} | "
+            f"{_fmt(r['objective_mean'], r['objective_std'])} | {frac} | "
             f"{r['gap_to_planner']:.4g} | {_fmt(r['compute_s_mean'], r['compute_s_std'])} |"
         )
     return "\n".join(lines) + "\n"
@@ -153,10 +175,27 @@ def check_claims(rows: list[dict[str, Any]], groups: dict[str, list[RunRecord]])
 
     if "MoE-SAC" in by and len(drl) > 1:
         for text, high, values in (
-            ("MoE-SAC attains the highest episode reward of the DRL algorithms (final deterministic policy)", True, {n: val(n, "reward") for n in drl}),
-            ("MoE-SAC attains the highest training reward of the DRL algorithms (mean over the last 10% of episodes)", True, {n: _last_fraction(groups[n], "reward") for n in drl}),
-            ("MoE-SAC has the fewest covert violations of the DRL algorithms (final policy)", False, {n: val(n, "covert_violations") for n in drl}),
-            ("MoE-SAC has the fewest covert violations during training (mean over the last 10% of episodes)", False, {n: _last_fraction(groups[n], "covert_violations") for n in drl}),
+            (
+                "MoE-SAC attains the highest episode reward of the DRL algorithms (final deterministic policy)",
+                True,
+                {n: val(n, "reward") for n in drl},
+            ),
+            (
+                "MoE-SAC attains the highest training reward of the DRL algorithms (mean over the "
+                "last 10% of episodes)",
+                True,
+                {n: _last_fraction(groups[n], "reward") for n in drl},
+            ),
+            (
+                "MoE-SAC has the fewest covert violations of the DRL algorithms (final policy)",
+                False,
+                {n: val(n, "covert_violations") for n in drl},
+            ),
+            (
+                "MoE-SAC has the fewest covert violations during training (mean over the last 10% of episodes)",
+                False,
+                {n: _last_fraction(groups[n], "covert_violations") for n in drl},
+            ),
         ):
             ok, evidence = strictly(high, values)
             claims.append(Claim(text, ok, evidence))
@@ -164,7 +203,8 @@ def check_claims(rows: list[dict[str, Any]], groups: dict[str, list[RunRecord]])
         final_arrival = val("MoE-SAC", "arrival")
         claims.append(
             Claim(
-                "MoE-SAC reaches the destination almost always (final policy on every seed, and ≥ 95% of the last 10% of training episodes)",
+                "MoE-SAC reaches the destination almost always (final policy on every seed, and ≥ 95% of "
+                "the last 10% of training episodes)",
                 bool(final_arrival == 1.0 and arrival_last >= 0.95),
                 f"final policy arrival {final_arrival:.3g}; training arrival ratio (last 10%) {arrival_last:.3g}",
             )
@@ -177,7 +217,13 @@ def check_claims(rows: list[dict[str, Any]], groups: dict[str, list[RunRecord]])
     if "Random" in by and len(by) > 1:
         others = [n for n in by if n != "Random"]
         worst = min(by, key=lambda n: val(n, "reward"))
-        claims.append(Claim("Random is the worst method in episode reward", worst == "Random", listing(["Random", *others], "reward")))
+        claims.append(
+            Claim(
+                "Random is the worst method in episode reward",
+                worst == "Random",
+                listing(["Random", *others], "reward"),
+            )
+        )
     if "Random" in by and "FAP" in by:
         claims.append(
             Claim(
@@ -192,8 +238,10 @@ def check_claims(rows: list[dict[str, Any]], groups: dict[str, list[RunRecord]])
 #: What each action layer means, for the report.
 _LAYER_TEXT = {
     "paper": "the paper's action projection and penalties (SPEC §6)",
-    "feasible": "the feasible action layer after the paper's projection: covert, interference and arrival projections (SPEC §10, docs/action-layer.md)",
-    "solved": "the agent chooses the velocity and the antennas (arrival projection of `feasible`); each slot's precoders are solved, `uavma.solve_beams` (SPEC §11, docs/beams.md)",
+    "feasible": "the feasible action layer after the paper's projection: covert, interference and arrival "
+    "projections (SPEC §10, docs/action-layer.md)",
+    "solved": "the agent chooses the velocity and the antennas (arrival projection of `feasible`); each "
+    "slot's precoders are solved, `uavma.solve_beams` (SPEC §11, docs/beams.md)",
 }
 
 
@@ -226,24 +274,36 @@ def write_outputs(out_dir: str | Path, config: Config, record: dict[str, Any] | 
     return {"results": out / "results.csv", "report": out / "report.md", **{p.name: p for p in figures}}
 
 
-def _report(config: Config, record: dict[str, Any], rows: list[dict[str, Any]], gap: list[dict[str, Any]], claims: dict[str, list[Claim]]) -> str:
+def _report(
+    config: Config,
+    record: dict[str, Any],
+    rows: list[dict[str, Any]],
+    gap: list[dict[str, Any]],
+    claims: dict[str, list[Claim]],
+) -> str:
     layers = list(claims) or [PLANNER_LAYER]
     lines = [
         "# Reproduction report",
         "",
-        f"Mode `--{record.get('mode', '?')}`: {record.get('seeds', '?')} seed(s), {record.get('episodes', '?')} training episodes per run "
-        f"({record.get('episodes', 0) * config.scenario.slots:,} environment steps), all SAC variants with the same hyperparameters (SPEC §7 defaults).",
-        f"Machine: {record.get('machine', '?')}; {record.get('jobs', '?')} parallel job(s) with {record.get('threads_per_job', '?')} torch thread(s) each. "
+        f"Mode `--{record.get('mode', '?')}`: {record.get('seeds', '?')} seed(s), {record.get('episodes', '?')} "
+        "training episodes per run "
+        f"({record.get('episodes', 0) * config.scenario.slots:,} environment steps), all SAC variants with the "
+        "same hyperparameters (SPEC §7 defaults).",
+        f"Machine: {record.get('machine', '?')}; {record.get('jobs', '?')} parallel job(s) with "
+        f"{record.get('threads_per_job', '?')} torch thread(s) each. "
         f"Measured wall time: {sessions_wall_time(record)}.",
-        f"Scenario: `config.yaml` in this folder ({'the paper preset' if config == Config() else 'modified from the paper preset'}).",
+        "Scenario: `config.yaml` in this folder "
+        f"({'the paper preset' if config == Config() else 'modified from the paper preset'}).",
         "",
         "Action layers (`action.layer`), each method trained and evaluated under each:",
         "",
         *[f"- `{layer}`: {_LAYER_TEXT.get(layer, layer)}." for layer in claims],
-        f"- `{PLANNER_LAYER}`: the Planner optimizes the velocities and antennas of the whole mission itself, with solved beams (the same for every layer).",
+        f"- `{PLANNER_LAYER}`: the Planner optimizes the velocities and antennas of the whole mission itself, "
+        "with solved beams (the same for every layer).",
         "",
         "Metrics of the table and the bar chart are those of each run's **final deterministic policy** "
-        "(one episode; Random: the mean of 20 random episodes), mean ± std over seeds. Training curves are per training episode.",
+        "(one episode; Random: the mean of 20 random episodes), mean ± std over seeds. Training curves are per "
+        "training episode.",
         "",
         "## Results",
         "",
@@ -253,8 +313,10 @@ def _report(config: Config, record: dict[str, Any], rows: list[dict[str, Any]], 
         lines += [
             "## Optimality gap",
             "",
-            "Episode objective = the reward without shaping, penalties and arrival bonus (`uavma.model.metrics.plan_objective`), "
-            "the same physical quantity under every layer; the Planner optimizes the whole plan with gradients through the model (`uavma plan`). "
+            "Episode objective = the reward without shaping, penalties and arrival bonus "
+            "(`uavma.model.metrics.plan_objective`), "
+            "the same physical quantity under every layer; the Planner optimizes the whole plan with gradients "
+            "through the model (`uavma plan`). "
             "Compute time: training (or planning) wall time.",
             "",
             _gap_markdown(gap),
@@ -278,7 +340,8 @@ def _report(config: Config, record: dict[str, Any], rows: list[dict[str, Any]], 
         lines += [
             f"![approaches](figures/approaches_{layer}.png)",
             "",
-            f"*Total harvested energy and sum rate of MoE-SAC vs FAP vs FT vs Random{title} (paper Fig. performance comparison).*",
+            f"*Total harvested energy and sum rate of MoE-SAC vs FAP vs FT vs Random{title} (paper Fig. "
+            "performance comparison).*",
             "",
             f"![training](figures/training_{layer}.png)",
             "",

@@ -27,9 +27,9 @@ from typing import Any
 
 from uavma._io import folder_lock
 from uavma.errors import ConfigError
-from uavma.model.config import ACTION_LAYERS, Config
 from uavma.experiments.jobs import Job, SessionClock, available_cores, execute, threads_per_job
 from uavma.experiments.methods import METHODS, method_by_name
+from uavma.model.config import ACTION_LAYERS, Config
 
 __all__ = ["Budget", "QUICK", "FULL", "reproduction_jobs", "reproduce", "LAYERS", "DEFAULT_LAYERS"]
 
@@ -52,7 +52,8 @@ QUICK = Budget("quick", seeds=1, episodes=150, planner_restarts=2)
 FULL = Budget("full", seeds=3, episodes=1000, planner_restarts=None)
 
 
-def reproduction_jobs(out_dir: Path, budget: Budget, config: Config, methods: tuple[str, ...] | None = None, layers: tuple[str, ...] = DEFAULT_LAYERS) -> list[Job]:
+def reproduction_jobs(out_dir: Path, budget: Budget, config: Config, methods: tuple[str, ...] | None = None,
+                      layers: tuple[str, ...] = DEFAULT_LAYERS) -> list[Job]:
     """One job per method, layer and seed, in ``out_dir/runs/<layer>/<method>/seed<k>`` (the
     Planner once per seed, in ``out_dir/runs/planner/seed<k>``)."""
     names = methods or tuple(m.name for m in METHODS)
@@ -63,7 +64,8 @@ def reproduction_jobs(out_dir: Path, budget: Budget, config: Config, methods: tu
             run_config = config if layer is None else config.with_overrides({"action.layer": layer})
             folder = out_dir / "runs" / m.slug if layer is None else out_dir / "runs" / layer / m.slug
             for seed in range(budget.seeds):
-                jobs.append(Job(m.name, seed, budget.episodes, str(folder / f"seed{seed}"), run_config.to_dict(), budget.planner_restarts, budget.planner_iterations, layer or ""))
+                jobs.append(Job(m.name, seed, budget.episodes, str(folder / f"seed{seed}"), run_config.to_dict(),
+                                budget.planner_restarts, budget.planner_iterations, layer or ""))
     return jobs
 
 
@@ -74,7 +76,8 @@ def _check_budget(out_dir: Path, record: dict[str, Any]) -> None:
         return
     old = json.loads(path.read_text())
     if old.get("episodes") != record["episodes"]:
-        raise ConfigError(f"--episodes: {out_dir} holds runs of {old.get('episodes')} episodes; use --episodes {old.get('episodes')} or a new --out")
+        raise ConfigError(f"--episodes: {out_dir} holds runs of {old.get('episodes')} episodes; use --episodes "
+                          f"{old.get('episodes')} or a new --out")
     if old.get("config") != record["config"]:
         raise ConfigError(f"--config: {out_dir} holds runs of another config; use the same config or a new --out")
 
@@ -104,14 +107,16 @@ def reproduce(
     from uavma.experiments.report import write_outputs
 
     base = {"quick": QUICK, "full": FULL}[mode]
-    budget = Budget(mode, seeds or base.seeds, episodes or base.episodes, base.planner_restarts if planner_restarts == -1 else planner_restarts, planner_iterations)
+    budget = Budget(mode, seeds or base.seeds, episodes or base.episodes,
+                    base.planner_restarts if planner_restarts == -1 else planner_restarts, planner_iterations)
     if budget.seeds < 1:
         raise ConfigError(f"--seeds: must be >= 1, got {budget.seeds}")
     if budget.episodes < 1:
         raise ConfigError(f"--episodes: must be >= 1, got {budget.episodes}")
     layers = tuple(dict.fromkeys(layers))
     if not layers or any(layer not in LAYERS for layer in layers):
-        raise ConfigError(f"--layers: must be a non-empty subset of {', '.join(LAYERS)}, got {', '.join(layers) or 'nothing'}")
+        raise ConfigError(f"--layers: must be a non-empty subset of {', '.join(LAYERS)}, got "
+                          f"{', '.join(layers) or 'nothing'}")
     cores = available_cores()
     n_jobs = jobs or cores
     if backend not in ("local", "ray"):
@@ -122,26 +127,20 @@ def reproduce(
     config = config or Config()
     out = Path(out_dir)
     with folder_lock(out):  # one writer per experiment folder: a second command into it is refused
-        record: dict[str, Any] = {
-            "mode": budget.mode,
-            "seeds": budget.seeds,
-            "episodes": budget.episodes,
-            "planner_restarts": budget.planner_restarts,
-            "layers": list(layers),
-            "jobs": n_jobs,
-            "threads_per_job": threads,
-            "config": config.to_dict(),
-            "machine": f"{platform.processor() or platform.machine()}, {cores} cores, Python {platform.python_version()}",
-            "command": "uavma " + " ".join(sys.argv[1:]) if Path(sys.argv[0]).name == "uavma" else None,
-        }
+        record: dict[str, Any] = {"mode": budget.mode, "seeds": budget.seeds, "episodes": budget.episodes,
+                                  "planner_restarts": budget.planner_restarts, "layers": list(layers), "jobs": n_jobs,
+                                  "threads_per_job": threads, "config": config.to_dict(),
+                                  "machine": f"{platform.processor() or platform.machine()}, {cores} cores, Python "
+                                  f"{platform.python_version()}", "command": "uavma " + " ".join(sys.argv[1:])
+                                  if Path(sys.argv[0]).name == "uavma" else None,}
         _check_budget(out, record)
         config.save(out / "config.yaml")
         previous = json.loads((out / "reproduce.json").read_text()) if (out / "reproduce.json").exists() else {}
         record["sessions"] = previous.get("sessions", [])
         clock = SessionClock(record, out / "reproduce.json")
         try:
-            execute(reproduction_jobs(out, budget, config, methods, layers), n_jobs, threads, backend=backend, address=address, progress=progress,
-                    desc=f"reproduce --{mode}", on_refresh=clock.refresh)
+            execute(reproduction_jobs(out, budget, config, methods, layers), n_jobs, threads, backend=backend,
+                    address=address, progress=progress, desc=f"reproduce --{mode}", on_refresh=clock.refresh)
         finally:
             clock.refresh(final=True)
         write_outputs(out, config, record)

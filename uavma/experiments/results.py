@@ -115,7 +115,8 @@ def load_run(run_dir: str | Path, method: Method | None = None, seed: int | None
         wall = float(progress["wall_s"][-1])
     else:
         wall = float(info.get("wall_s", math.nan))
-    return RunRecord(method, path, seed, layer, progress, evaluation, _load_trajectory(eval_dir / "trajectory.csv"), wall)
+    return RunRecord(method, path, seed, layer, progress, evaluation, _load_trajectory(eval_dir / "trajectory.csv"),
+                     wall)
 
 
 def _run_layer(path: Path) -> str:

@@ -29,16 +29,17 @@ import numpy as np
 
 from uavma._io import atomic_write_json, atomic_write_text, folder_lock
 from uavma.errors import ConfigError
-from uavma.model.config import Config, split_assignment
 from uavma.experiments.jobs import Job, available_cores, execute, threads_per_job
 from uavma.experiments.methods import method_by_name
 from uavma.experiments.results import TABLE_METRICS, load_run, mean_std
+from uavma.model.config import Config, split_assignment
 
 __all__ = ["parse_grid", "grid_points", "sweep_jobs", "sweep", "summarize_sweep"]
 
 
 def parse_grid(items: list[str] | tuple[str, ...]) -> dict[str, list[Any]]:
-    """``["radio.covertness=0.01,0.05", "radio.antennas=2..8"]`` -> ``{key: [values]}`` (values parsed as YAML; ``a..b`` is an integer range)."""
+    """``["radio.covertness=0.01,0.05", "radio.antennas=2..8"]`` -> ``{key: [values]}`` (values
+    parsed as YAML; ``a..b`` is an integer range)."""
     import yaml
 
     grid: dict[str, list[Any]] = {}
@@ -63,13 +64,21 @@ def parse_grid(items: list[str] | tuple[str, ...]) -> dict[str, list[Any]]:
 def grid_points(base: Config, grid: dict[str, list[Any]]) -> list[dict[str, Any]]:
     """Every combination, each validated (a bad value fails before anything runs)."""
     keys = list(grid)
-    points = [dict(zip(keys, combo)) for combo in itertools.product(*(grid[k] for k in keys))]
+    points = [dict(zip(keys, combo, strict=True)) for combo in itertools.product(*(grid[k] for k in keys))]
     for p in points:
         base.with_overrides(p)
     return points
 
 
-def sweep_jobs(out_dir: Path, base: Config, grid: dict[str, list[Any]], methods: tuple[str, ...], seeds: int, episodes: int, planner_restarts: int | None = None) -> list[Job]:
+def sweep_jobs(
+    out_dir: Path,
+    base: Config,
+    grid: dict[str, list[Any]],
+    methods: tuple[str, ...],
+    seeds: int,
+    episodes: int,
+    planner_restarts: int | None = None,
+) -> list[Job]:
     jobs = []
     for k, point in enumerate(grid_points(base, grid)):
         point_dir = out_dir / "points" / f"{k:03d}"
@@ -80,7 +89,9 @@ def sweep_jobs(out_dir: Path, base: Config, grid: dict[str, list[Any]], methods:
         for name in methods:
             m = method_by_name(name)
             for seed in range(seeds):
-                jobs.append(Job(m.name, seed, episodes, str(point_dir / m.slug / f"seed{seed}"), config, planner_restarts))
+                jobs.append(
+                    Job(m.name, seed, episodes, str(point_dir / m.slug / f"seed{seed}"), config, planner_restarts)
+                )
     return jobs
 
 
@@ -116,7 +127,7 @@ def _plot_sweep(rows: list[dict[str, Any]], grid: dict[str, list[Any]], out_dir:
         others = [k for k in grid if k != key]
         with plt.rc_context(_STYLE):
             fig, axes = plt.subplots(2, 4, figsize=(8.0, 3.8))
-            for ax, (out, title) in zip(axes.flat, panels):
+            for ax, (out, title) in zip(axes.flat, panels, strict=False):
                 for name in methods:
                     method = method_by_name(name)
                     combos = sorted({tuple(r[o] for o in others) for r in rows if r["method"] == name}, key=str)
@@ -126,8 +137,22 @@ def _plot_sweep(rows: list[dict[str, Any]], grid: dict[str, list[Any]], out_dir:
                         x = [r[key] for r in sel]
                         y = np.array([r[f"{out}_mean"] for r in sel])
                         e = np.array([r[f"{out}_std"] for r in sel])
-                        label = name + ("" if not others else " (" + ", ".join(f"{o}={v}" for o, v in zip(others, combo)) + ")")
-                        ax.errorbar(x, y, yerr=e, color=method.color, marker=method.marker, markersize=3, capsize=2, linestyle=["-", "--", ":", "-."][ci % 4], label=label)
+                        label = name + (
+                            ""
+                            if not others
+                            else " (" + ", ".join(f"{o}={v}" for o, v in zip(others, combo, strict=True)) + ")"
+                        )
+                        ax.errorbar(
+                            x,
+                            y,
+                            yerr=e,
+                            color=method.color,
+                            marker=method.marker,
+                            markersize=3,
+                            capsize=2,
+                            linestyle=["-", "--", ":", "-."][ci % 4],
+                            label=label,
+                        )
                 ax.set_title(title)
                 ax.set_xlabel(key)
             axes.flat[0].legend(loc="best", fontsize=5)
@@ -151,7 +176,11 @@ def _plot_pareto(rows: list[dict[str, Any]], out_dir: Path) -> list[Path]:
 
     from uavma.experiments.plots import _STYLE, _save
 
-    ok = [r for r in rows if all(math.isfinite(r[k]) for k in ("harvested_energy_uJ_mean", "sum_rate_mean", "propulsion_energy_kJ_mean"))]
+    ok = [
+        r
+        for r in rows
+        if all(math.isfinite(r[k]) for k in ("harvested_energy_uJ_mean", "sum_rate_mean", "propulsion_energy_kJ_mean"))
+    ]
     if not ok:
         return []
     pts = np.array([[r["harvested_energy_uJ_mean"], r["sum_rate_mean"], -r["propulsion_energy_kJ_mean"]] for r in ok])
@@ -164,8 +193,25 @@ def _plot_pareto(rows: list[dict[str, Any]], out_dir: Path) -> list[Path]:
         for name in dict.fromkeys(r["method"] for r in ok):
             idx = [i for i, r in enumerate(ok) if r["method"] == name]
             method = method_by_name(name)
-            sc = ax.scatter(pts[idx, 0], pts[idx, 1], c=-pts[idx, 2], cmap="viridis", norm=norm, marker=method.marker, s=28, label=name)
-        ax.scatter(pts[front, 0], pts[front, 1], s=110, facecolors="none", edgecolors="red", linewidths=0.9, label="Pareto-optimal")
+            sc = ax.scatter(
+                pts[idx, 0],
+                pts[idx, 1],
+                c=-pts[idx, 2],
+                cmap="viridis",
+                norm=norm,
+                marker=method.marker,
+                s=28,
+                label=name,
+            )
+        ax.scatter(
+            pts[front, 0],
+            pts[front, 1],
+            s=110,
+            facecolors="none",
+            edgecolors="red",
+            linewidths=0.9,
+            label="Pareto-optimal",
+        )
         if sc is not None:
             fig.colorbar(sc, ax=ax, label="propulsion energy (kJ)")
         ax.set_xlabel("total harvested energy (µJ)")
@@ -189,15 +235,35 @@ def _plot_tradeoff(rows: list[dict[str, Any]], grid: dict[str, list[Any]], out_d
     others = [k for k in grid if k != key]
     with plt.rc_context(_STYLE):
         fig, axes = plt.subplots(1, 2, figsize=(7.0, 2.8))
-        for ax, (metric, title) in zip(axes, (("covert_sum_rate", "covert sum rate (bit/s/Hz)"), ("objective", "episode objective"))):
+        for ax, (metric, title) in zip(
+            axes, (("covert_sum_rate", "covert sum rate (bit/s/Hz)"), ("objective", "episode objective")), strict=False
+        ):
             for name in dict.fromkeys(r["method"] for r in rows):
                 method = method_by_name(name)
                 combos = sorted({tuple(r[o] for o in others) for r in rows if r["method"] == name}, key=str)
                 for ci, combo in enumerate(combos):
-                    sel = sorted((r for r in rows if r["method"] == name and tuple(r[o] for o in others) == combo), key=lambda r: r[key])
-                    label = name + ("" if not others else " (" + ", ".join(f"{o.split('.')[-1]}={v}" for o, v in zip(others, combo)) + ")")
-                    ax.errorbar([r[key] for r in sel], [r[f"{metric}_mean"] for r in sel], yerr=[r[f"{metric}_std"] for r in sel], color=method.color,
-                                marker=method.marker, markersize=3, capsize=2, linestyle=["-", "--", ":", "-."][ci % 4], label=label)
+                    sel = sorted(
+                        (r for r in rows if r["method"] == name and tuple(r[o] for o in others) == combo),
+                        key=lambda r: r[key],
+                    )
+                    label = name + (
+                        ""
+                        if not others
+                        else " ("
+                        + ", ".join(f"{o.split('.')[-1]}={v}" for o, v in zip(others, combo, strict=True))
+                        + ")"
+                    )
+                    ax.errorbar(
+                        [r[key] for r in sel],
+                        [r[f"{metric}_mean"] for r in sel],
+                        yerr=[r[f"{metric}_std"] for r in sel],
+                        color=method.color,
+                        marker=method.marker,
+                        markersize=3,
+                        capsize=2,
+                        linestyle=["-", "--", ":", "-."][ci % 4],
+                        label=label,
+                    )
             ax.set_xlabel("Warden position uncertainty: radius (m)")
             ax.set_ylabel(title)
         axes[0].legend(loc="best", fontsize=5)
@@ -226,8 +292,12 @@ def sweep(
         spec = {"grid": grid, "methods": list(methods), "seeds": seeds, "episodes": episodes, "base": base.to_dict()}
         if (out / "sweep.json").exists():
             old = json.loads((out / "sweep.json").read_text())
-            if {k: old.get(k) for k in ("grid", "base", "episodes")} != {k: spec[k] for k in ("grid", "base", "episodes")}:
-                raise ConfigError(f"--out: {out} holds a sweep with another grid, base config or episode budget; use a new --out")
+            if {k: old.get(k) for k in ("grid", "base", "episodes")} != {
+                k: spec[k] for k in ("grid", "base", "episodes")
+            }:
+                raise ConfigError(
+                    f"--out: {out} holds a sweep with another grid, base config or episode budget; use a new --out"
+                )
         atomic_write_json(out / "sweep.json", spec)
         n_jobs = jobs or available_cores()
         threads = threads_per_job(n_jobs, backend)

@@ -78,11 +78,13 @@ class BeamSolution(NamedTuple):
     w_e: np.ndarray  # (..., N) complex, sqrt(W)
     value: np.ndarray  # (...,) the slot's energy and rate terms of the objective (SPEC §6 normalization)
     bound: np.ndarray  # (...,) an upper bound on that value over all feasible beams (the dual's)
-    warden_price: np.ndarray  # (...,) multiplier of the covert constraint written as rho <= target (objective per unit rho)
+    # (...,) multiplier of the covert constraint written as rho <= target (objective per unit rho)
+    warden_price: np.ndarray
     interference_price: np.ndarray  # (...,) complex multiplier of h_c^H w_e = 0 (objective per sqrt(W))
 
 
-def power_split(e_c: Array, e_e: Array, snr: Array, leak: Array, masking: Array, rho: float, p_max: Array | None = None) -> tuple[Array, Array]:
+def power_split(e_c: Array, e_e: Array, snr: Array, leak: Array, masking: Array, rho: float,
+                p_max: Array | None = None) -> tuple[Array, Array]:
     """The best covert share ``p`` of the power for fixed beam directions, and the value it gives.
 
     In units where the rate's weight is 1 (nats) and the power is 1: the covert beam's direction
@@ -154,7 +156,8 @@ class BeamSolver:
     def from_system(cls, system: SystemModel, weights: Reward, step: float = 1e-2) -> "BeamSolver":
         for name in ("w_energy", "w_rate"):
             if getattr(weights, name) < 0:
-                raise ConfigError(f"reward.{name}: must be >= 0 for solved beams (they maximize the objective), got {getattr(weights, name)!r}")
+                raise ConfigError(f"reward.{name}: must be >= 0 for solved beams (they maximize the objective), got "
+                                  f"{getattr(weights, name)!r}")
         rm = RewardModel.from_system(system, weights)
         return cls(
             energy_weight=weights.w_energy * system.eh_efficiency * system.slot_duration / rm.energy_ref,
@@ -170,12 +173,18 @@ class BeamSolver:
         antenna_x = np.asarray(antenna_x, dtype=np.float64)
         h = np.asarray(channels(system, uav_xy, antenna_x, xp=np))  # (..., E, N)
         batch, n = h.shape[:-2], h.shape[-1]
-        flat_xy, flat_x, h = np.broadcast_to(uav_xy, (*batch, 2)).reshape(-1, 2), np.broadcast_to(antenna_x, (*batch, n)).reshape(-1, n), h.reshape(-1, *h.shape[-2:])
+        flat_xy, flat_x, h = (
+            np.broadcast_to(uav_xy, (*batch, 2)).reshape(-1, 2),
+            np.broadcast_to(antenna_x, (*batch, n)).reshape(-1, n),
+            h.reshape(-1, *h.shape[-2:]),
+        )
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # poles and empty families: masked below
             if system.warden_radius > 0:
                 sol = self._robust(system, flat_xy, flat_x, h)
             else:
-                sol = self._covert(system, flat_xy, flat_x, h, self._solve(system, h, h[:, system.warden_index]), exact_value=False)
+                sol = self._covert(
+                    system, flat_xy, flat_x, h, self._solve(system, h, h[:, system.warden_index]), exact_value=False
+                )
         return BeamSolution(*(np.reshape(a, (*batch, *a.shape[1:])) for a in sol))
 
     # -- one Warden direction -----------------------------------------------------------------
@@ -195,7 +204,9 @@ class BeamSolver:
         slots = _prepare(to_nats * self.energy_weight * p_max * gram, gain * h[:, system.covert_index], gain * h_w)
         best, bound = _best(slots, self.rho, n, self.step)
         d = best.mu[:, :1] - slots.lam
-        u_c = (slots.basis @ ((slots.c - best.beta[:, :1] * slots.w) / _safe(d, slots.scale[:, None]))[..., None])[..., 0]
+        u_c = (slots.basis @ ((slots.c - best.beta[:, :1] * slots.w) / _safe(d, slots.scale[:, None]))[..., None])[
+            ..., 0
+        ]
         u_c /= np.sqrt(_abs2(u_c).sum(-1))[:, None]
         if n > 1:
             gap = best.nu_e[:, :1] - slots.lam_e
@@ -221,7 +232,15 @@ class BeamSolver:
         return BeamSolution(w_c, w_e, best.value[:, 0] * back, bound * back, price * (masking_w + noise), xi)
 
     # -- feasibility and the Warden's disc ----------------------------------------------------
-    def _covert(self, system: SystemModel, uav_xy: np.ndarray, antenna_x: np.ndarray, h: np.ndarray, sol: BeamSolution, exact_value: bool) -> BeamSolution:
+    def _covert(
+        self,
+        system: SystemModel,
+        uav_xy: np.ndarray,
+        antenna_x: np.ndarray,
+        h: np.ndarray,
+        sol: BeamSolution,
+        exact_value: bool,
+    ) -> BeamSolution:
         """Scale ``w_c`` down where ``rho`` exceeds the target (rounding, or what the exchanges left;
         over the disc by the physics' own worst case) and give the freed power to ``w_e``, which
         only adds masking; with ``exact_value``, the value is re-evaluated by the physics."""
@@ -235,7 +254,9 @@ class BeamSolver:
         scale = np.sqrt(np.minimum(self.rho / np.maximum(rho, 1e-300), 1.0))
         power_c = (np.abs(sol.w_c) ** 2).sum(-1)
         power_e = (np.abs(sol.w_e) ** 2).sum(-1)
-        grow = np.sqrt(np.where(power_e > 0, (power_e + power_c * (1.0 - scale**2)) / np.where(power_e > 0, power_e, 1.0), 1.0))
+        grow = np.sqrt(
+            np.where(power_e > 0, (power_e + power_c * (1.0 - scale**2)) / np.where(power_e > 0, power_e, 1.0), 1.0)
+        )
         w_c, w_e = sol.w_c * scale[:, None], sol.w_e * grow[:, None]
         value = sol.value
         if exact_value or bool((scale < 1.0).any()):
@@ -255,7 +276,8 @@ class BeamSolver:
         from uavma.model.physics import geometry
 
         gain, lo, hi = warden_disc(system, uav_xy, xp=np)
-        cosine = np.clip(geometry(system, uav_xy, xp=np)[1][:, system.warden_index], lo, hi)  # the nominal direction first
+        # the nominal direction first
+        cosine = np.clip(geometry(system, uav_xy, xp=np)[1][:, system.warden_index], lo, hi)
         previous = cosine
         best, bound, todo = None, None, np.ones(len(h), dtype=bool)
         for _ in range(_EXCHANGES):
@@ -273,7 +295,9 @@ class BeamSolver:
             sub = uav_xy[rows], antenna_x[rows]
             pair = np.stack([previous[rows], cosine[rows]], -1)  # (K', 2)
             for _ in range(_EXCHANGES):
-                raw = self._pair_solve(system, h[rows], _warden_channel(system, sub[1][:, None, :], gain[rows, None], pair))
+                raw = self._pair_solve(
+                    system, h[rows], _warden_channel(system, sub[1][:, None, :], gain[rows, None], pair)
+                )
                 fixed = self._on_disc(system, *sub, h[rows], raw, gain[rows], lo[rows], hi[rows])
                 better = _put(np.zeros(len(h), dtype=bool), rows, fixed.value > best.value[rows])
                 best = _where(better, _scatter(best, rows, fixed), best)
@@ -288,8 +312,17 @@ class BeamSolver:
                 pair = np.where(still[:, None] & (np.arange(2) == slack[:, None]), worst[:, None], pair)
         return best._replace(bound=np.maximum(bound, best.value))
 
-    def _on_disc(self, system: SystemModel, uav_xy: np.ndarray, antenna_x: np.ndarray, h: np.ndarray, sol: BeamSolution,
-                 gain: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> BeamSolution:
+    def _on_disc(
+        self,
+        system: SystemModel,
+        uav_xy: np.ndarray,
+        antenna_x: np.ndarray,
+        h: np.ndarray,
+        sol: BeamSolution,
+        gain: np.ndarray,
+        lo: np.ndarray,
+        hi: np.ndarray,
+    ) -> BeamSolution:
         """``sol``'s beam directions with the best covert share that is covert for every Warden
         direction of the disc: the share's cap over :data:`~uavma.model.physics.WARDEN_GRID`
         directions, then :meth:`_covert` for the exact worst case; the value by the physics."""
@@ -305,15 +338,27 @@ class BeamSolver:
         leak = _abs2((wardens.conj() * u_c[:, None, :]).sum(-1))
         masking = _abs2((wardens.conj() * u_e[:, None, :]).sum(-1))
         # p P leak <= rho ((1 - p) P masking + sigma^2) at every direction: p <= cap
-        cap = np.minimum(1.0, (self.rho * (p_max * masking + noise) / np.maximum(p_max * (leak + self.rho * masking), 1e-300)).min(-1))
+        cap = np.minimum(
+            1.0,
+            (self.rho * (p_max * masking + noise) / np.maximum(p_max * (leak + self.rho * masking), 1e-300)).min(-1),
+        )
         nodes = h[:, : system.num_iot]
         energy_c = _abs2((nodes.conj() * u_c[:, None, :]).sum(-1)).sum(-1)
         energy_e = _abs2((nodes.conj() * u_e[:, None, :]).sum(-1)).sum(-1)
         to_nats = math.log(2.0) / self.rate_weight
         snr = p_max * _abs2((h[:, system.covert_index].conj() * u_c).sum(-1)) / noise
         e_c, e_e = to_nats * self.energy_weight * p_max * energy_c, to_nats * self.energy_weight * p_max * energy_e
-        share, _ = power_split(e_c, e_e, snr, 0.0, 0.0, self.rho, p_max=np.where(power_e > 0, cap, np.minimum(cap, 1.0)))
-        w = BeamSolution(np.sqrt(p_max * share)[:, None] * u_c, np.sqrt(p_max * (1.0 - share))[:, None] * u_e, sol.value, sol.bound, sol.warden_price, sol.interference_price)
+        share, _ = power_split(
+            e_c, e_e, snr, 0.0, 0.0, self.rho, p_max=np.where(power_e > 0, cap, np.minimum(cap, 1.0))
+        )
+        w = BeamSolution(
+            np.sqrt(p_max * share)[:, None] * u_c,
+            np.sqrt(p_max * (1.0 - share))[:, None] * u_e,
+            sol.value,
+            sol.bound,
+            sol.warden_price,
+            sol.interference_price,
+        )
         return self._covert(system, uav_xy, antenna_x, h, w, exact_value=True)
 
     def _pair_solve(self, system: SystemModel, h: np.ndarray, h_w: np.ndarray) -> BeamSolution:
@@ -322,7 +367,6 @@ class BeamSolver:
         on a grid in their logarithms with zooms; then its member.  The covert share is capped by
         both constraints; the caller's last scaling covers the rest of the disc."""
         p_max, noise = system.max_power_w, system.noise_w
-        n = h.shape[-1]
         nodes = h[:, : system.num_iot]
         gram = np.swapaxes(nodes, -1, -2) @ nodes.conj()
         to_nats = math.log(2.0) / self.rate_weight
@@ -330,7 +374,8 @@ class BeamSolver:
         rn, g_c, g_w = to_nats * self.energy_weight * p_max * gram, gain * h[:, system.covert_index], gain * h_w
         lam, basis = np.linalg.eigh(rn)
         adjoint = np.swapaxes(basis.conj(), -1, -2)
-        c, w = (adjoint @ g_c[..., None])[..., 0], (adjoint @ np.swapaxes(g_w, -1, -2)).swapaxes(-1, -2)  # (K, N), (K, 2, N)
+        # (K, N), (K, 2, N)
+        c, w = (adjoint @ g_c[..., None])[..., 0], (adjoint @ np.swapaxes(g_w, -1, -2)).swapaxes(-1, -2)
         complement = _complement(g_c)
         lam_e, vec_e = np.linalg.eigh(np.swapaxes(complement.conj(), -1, -2) @ gram @ complement)
         lam_e = to_nats * self.energy_weight * p_max * lam_e
@@ -360,15 +405,22 @@ class BeamSolver:
         back = 1.0 / to_nats
         w_c, w_e = np.sqrt(p_max * share)[:, None] * u_c, np.sqrt(p_max * (1.0 - share))[:, None] * u_e
         value = np.nan_to_num(value, nan=-np.inf)
-        return BeamSolution(w_c, w_e, value * back, np.maximum(bound, value) * back, np.zeros(len(h)), np.zeros(len(h), complex))
+        return BeamSolution(
+            w_c, w_e, value * back, np.maximum(bound, value) * back, np.zeros(len(h)), np.zeros(len(h), complex)
+        )
 
 
 def _warden_channel(system: SystemModel, antenna_x: np.ndarray, gain: np.ndarray, cosine: np.ndarray) -> np.ndarray:
     """The Warden's channel (..., N) at direction cosines ``cosine`` (...) with path gain ``gain``."""
-    return np.sqrt(gain)[..., None] * np.asarray(steering_vector(antenna_x, cosine[..., None], system.wavelength, xp=np))[..., 0, :]
+    return (
+        np.sqrt(gain)[..., None]
+        * np.asarray(steering_vector(antenna_x, cosine[..., None], system.wavelength, xp=np))[..., 0, :]
+    )
 
 
-def _ratios(system: SystemModel, antenna_x: np.ndarray, gain: np.ndarray, cosine: np.ndarray, w_c: np.ndarray, w_e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _ratios(
+    system: SystemModel, antenna_x: np.ndarray, gain: np.ndarray, cosine: np.ndarray, w_c: np.ndarray, w_e: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """The Warden's ``rho`` at each of the directions ``cosine`` (K, J), and its masking power."""
     h_w = _warden_channel(system, antenna_x[:, None, :], gain[:, None], cosine)  # (K, J, N)
     leak = _abs2((h_w.conj() * w_c[:, None, :]).sum(-1))
@@ -376,14 +428,18 @@ def _ratios(system: SystemModel, antenna_x: np.ndarray, gain: np.ndarray, cosine
     return leak / masking, masking
 
 
-def _pair_member(lam: np.ndarray, c: np.ndarray, w: np.ndarray, lam_e: np.ndarray, z: np.ndarray, price: np.ndarray, rho: float) -> tuple[np.ndarray, ...]:
+def _pair_member(
+    lam: np.ndarray, c: np.ndarray, w: np.ndarray, lam_e: np.ndarray, z: np.ndarray, price: np.ndarray, rho: float
+) -> tuple[np.ndarray, ...]:
     """The two-direction masking family's member at multipliers ``price`` (K, G, 2): its value
     (covert share capped by both constraints), the share, the covert direction ``M^-1 c`` (K, G, N)
     and energy direction (K, G, N-1), and its dual bound (+inf where it is not a dual point)."""
     zz = np.einsum("kja,kjb->kjab", z, z.conj())  # (K, 2, N-1, N-1)
     eig_b, vec_b = np.linalg.eigh(_diag(lam_e)[:, None] + rho * np.einsum("kgj,kjab->kgab", price, zz))
     nu, y = eig_b[..., -1], vec_b[..., -1]
-    m = _diag(nu[..., None] - lam[:, None, :]) + np.einsum("kgj,kjab->kgab", price, np.einsum("kja,kjb->kjab", w, w.conj()))
+    m = _diag(nu[..., None] - lam[:, None, :]) + np.einsum(
+        "kgj,kjab->kgab", price, np.einsum("kja,kjb->kjab", w, w.conj())
+    )
     definite = np.linalg.eigvalsh(m)[..., 0] > 0
     x = np.linalg.solve(m, np.broadcast_to(c[:, None, :, None], (*m.shape[:-1], 1)))[..., 0]
     quad = (c.conj()[:, None, :] * x).sum(-1).real
@@ -394,8 +450,16 @@ def _pair_member(lam: np.ndarray, c: np.ndarray, w: np.ndarray, lam_e: np.ndarra
     e_e, masking = (lam_e[:, None, :] * _abs2(y)).sum(-1), _abs2(np.einsum("kja,kga->kgj", z.conj(), y))
     cap = rho * (masking + 1.0) / np.maximum(leak + rho * masking, 1e-300)
     j = np.argmin(cap, axis=-1)[..., None]  # the binding one of the two covert constraints caps the share
-    share, value = power_split(e_c, e_e, snr, np.take_along_axis(leak, j, -1)[..., 0], np.take_along_axis(masking, j, -1)[..., 0], rho)
-    return np.nan_to_num(value, nan=-np.inf), share, x, y, np.where(definite & (quad > 0) & (bound == bound), bound, np.inf)
+    share, value = power_split(
+        e_c, e_e, snr, np.take_along_axis(leak, j, -1)[..., 0], np.take_along_axis(masking, j, -1)[..., 0], rho
+    )
+    return (
+        np.nan_to_num(value, nan=-np.inf),
+        share,
+        x,
+        y,
+        np.where(definite & (quad > 0) & (bound == bound), bound, np.inf),
+    )
 
 
 def _where(mask: np.ndarray, a: BeamSolution, b: BeamSolution) -> BeamSolution:
@@ -424,10 +488,20 @@ def _best(slots: _Slots, rho: float, n: int, step: float) -> tuple[_Member, np.n
         u = _search(lambda v: -_masking_bound(slots, v, rho), lo, hi, step)
         best = _masking_member(slots, u[:, None], rho)
         bound = _masking_bound(slots, u[:, None], rho)[:, 0]
-        fallback = lambda sub: _maximize(lambda v: _masking_member(sub, v, rho), lo_of(sub), np.log(1e6 * sub.scale))  # noqa: E731
-    lo_of = lambda sub: np.log(sub.scale * np.minimum(1e-10, 1e-6 * rho * sub.z2.sum(-1) / np.maximum(sub.w2.sum(-1), 1e-300)) + 1e-300)  # noqa: E731
-    searches = [lambda sub: _maximize(lambda v: _null_member(sub, v, rho, n), np.log(1e-10 * sub.scale), np.log(1e6 * sub.scale)),
-                lambda sub: _dual_search(sub, rho)]
+
+        def fallback(sub: _Slots) -> _Member:
+            return _maximize(lambda v: _masking_member(sub, v, rho), lo_of(sub), np.log(1e6 * sub.scale))
+
+    def lo_of(sub: _Slots) -> np.ndarray:
+        return np.log(sub.scale * np.minimum(1e-10, 1e-6 * rho * sub.z2.sum(-1) / np.maximum(sub.w2.sum(-1), 1e-300))
+                      + 1e-300)
+
+    searches = [
+        lambda sub: _maximize(
+            lambda v: _null_member(sub, v, rho, n), np.log(1e-10 * sub.scale), np.log(1e6 * sub.scale)
+        ),
+        lambda sub: _dual_search(sub, rho),
+    ]
     if n > 1:
         searches.insert(0, fallback)
     for search in searches:
@@ -637,8 +711,14 @@ def _dual_search(slots: _Slots, rho: float) -> _Member:
         best = _dual_pick(slots, np.clip(best[:, None] + step[:, None] * offsets, lo[:, None], hi[:, None]), rho)
         step = step / 2.0
     lam1, price = np.exp(best[:, 0]), np.exp(best[:, 1])
-    mu = np.linalg.eigvalsh(_diag(slots.lam) + lam1[:, None, None] * _outer(slots.c) - price[:, None, None] * _outer(slots.w))[:, -1:]
-    nu_e = np.linalg.eigvalsh(_diag(slots.lam_e) + (rho * price)[:, None, None] * _outer(slots.z))[:, -1:] if slots.lam_e.shape[-1] else 0.0 * mu
+    mu = np.linalg.eigvalsh(
+        _diag(slots.lam) + lam1[:, None, None] * _outer(slots.c) - price[:, None, None] * _outer(slots.w)
+    )[:, -1:]
+    nu_e = (
+        np.linalg.eigvalsh(_diag(slots.lam_e) + (rho * price)[:, None, None] * _outer(slots.z))[:, -1:]
+        if slots.lam_e.shape[-1]
+        else 0.0 * mu
+    )
     inv_d = _poles(slots, mu)
     s = (slots.w.conj()[:, None, :] * slots.c[:, None, :] * inv_d).sum(-1)
     k = (inv_d @ slots.w2[:, :, None])[..., 0]
@@ -657,7 +737,11 @@ def _dual_search(slots: _Slots, rho: float) -> _Member:
 def _dual_pick(slots: _Slots, u: np.ndarray, rho: float) -> np.ndarray:
     """The candidate ``u`` (K, G, 2) of least dual value, per slot (K, 2)."""
     lam1, price = np.exp(u[..., 0]), np.exp(u[..., 1])
-    a = _diag(slots.lam)[:, None] + lam1[..., None, None] * _outer(slots.c)[:, None] - price[..., None, None] * _outer(slots.w)[:, None]
+    a = (
+        _diag(slots.lam)[:, None]
+        + lam1[..., None, None] * _outer(slots.c)[:, None]
+        - price[..., None, None] * _outer(slots.w)[:, None]
+    )
     top = np.linalg.eigvalsh(a)[..., -1]
     if slots.lam_e.shape[-1]:
         b = _diag(slots.lam_e)[:, None] + (rho * price)[..., None, None] * _outer(slots.z)[:, None]
@@ -711,7 +795,10 @@ def _search(score: Any, lo: np.ndarray, hi: np.ndarray, min_step: float) -> np.n
     while bool(active.any()):
         best = grid[rows, best_i]
         step = np.where(active, step * (2.0 / (_POINTS - 1)), step)
-        u = np.minimum(np.maximum(best[:, None] + (step * (_POINTS - 1) / 2.0)[:, None] * (2.0 * ticks - 1.0), lo[:, None]), hi[:, None])
+        u = np.minimum(
+            np.maximum(best[:, None] + (step * (_POINTS - 1) / 2.0)[:, None] * (2.0 * ticks - 1.0), lo[:, None]),
+            hi[:, None],
+        )
         new = score(u)
         # a finished slot keeps its last grid and values: the same as if it had been alone
         grid, values = np.where(active[:, None], u, grid), np.where(active[:, None], new, values)
@@ -723,7 +810,11 @@ def _search(score: Any, lo: np.ndarray, hi: np.ndarray, min_step: float) -> np.n
     h = grid[rows, inner + 1] - grid[rows, inner]
     curve = left - 2.0 * mid + right
     vertex = grid[rows, inner] + 0.5 * h * (left - right) / curve
-    vertex = np.where((curve < 0) & (vertex == vertex), np.minimum(np.maximum(vertex, grid[rows, inner - 1]), grid[rows, inner + 1]), best)
+    vertex = np.where(
+        (curve < 0) & (vertex == vertex),
+        np.minimum(np.maximum(vertex, grid[rows, inner - 1]), grid[rows, inner + 1]),
+        best,
+    )
     both = np.stack([best, vertex], -1)
     return both[rows, np.argmax(score(both), axis=-1)]
 

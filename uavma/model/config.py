@@ -21,7 +21,8 @@ import yaml
 
 from uavma.errors import ConfigError
 
-__all__ = ["Config", "ConfigError", "split_assignment", "parse_assignments", "Scenario", "Radio", "PathlossExponent", "UavPower", "Reward", "Action", "ACTION_LAYERS", "BEAM_FRAMES"]
+__all__ = ["Config", "ConfigError", "split_assignment", "parse_assignments", "Scenario", "Radio", "PathlossExponent",
+           "UavPower", "Reward", "Action", "ACTION_LAYERS", "BEAM_FRAMES"]
 
 
 Point = tuple[float, float]
@@ -378,7 +379,8 @@ def _validate(c: Config) -> None:
 
 def _validate_scenario(s: Scenario) -> None:
     x0, x1, y0, y1 = s.area
-    _require(x0 < x1 and y0 < y1, "scenario.area", "must be [x_min, x_max, y_min, y_max] with x_min < x_max and y_min < y_max", list(s.area))
+    _require(x0 < x1 and y0 < y1, "scenario.area",
+             "must be [x_min, x_max, y_min, y_max] with x_min < x_max and y_min < y_max", list(s.area))
     _require(s.altitude > 0, "scenario.altitude", "must be > 0 m", s.altitude)
     _require(s.slots >= 1, "scenario.slots", "must be an integer >= 1", s.slots)
     _require(s.slot_duration > 0, "scenario.slot_duration", "must be > 0 s", s.slot_duration)
@@ -387,7 +389,8 @@ def _validate_scenario(s: Scenario) -> None:
     _require(len(s.iot_nodes) >= 1, "scenario.iot_nodes", "must list at least one node", list(s.iot_nodes))
 
     def inside(key: str, p: Point) -> None:
-        _require(x0 <= p[0] <= x1 and y0 <= p[1] <= y1, key, f"must lie inside the area x in [{x0:g}, {x1:g}], y in [{y0:g}, {y1:g}]", list(p))
+        _require(x0 <= p[0] <= x1 and y0 <= p[1] <= y1, key,
+                 f"must lie inside the area x in [{x0:g}, {x1:g}], y in [{y0:g}, {y1:g}]", list(p))
 
     inside("scenario.start", s.start)
     inside("scenario.destination", s.destination)
@@ -395,7 +398,8 @@ def _validate_scenario(s: Scenario) -> None:
         inside(f"scenario.iot_nodes[{i}]", p)
     inside("scenario.covert_user", s.covert_user)
     inside("scenario.warden", s.warden)
-    _require(isinstance(s.randomize_layout, bool), "scenario.randomize_layout", "must be true or false", s.randomize_layout)
+    _require(isinstance(s.randomize_layout, bool), "scenario.randomize_layout", "must be true or false",
+             s.randomize_layout)
     _require(s.min_separation >= 0, "scenario.min_separation", "must be >= 0 m", s.min_separation)
     _require(s.warden_radius >= 0, "scenario.warden_radius", "must be >= 0 m", s.warden_radius)
     if s.randomize_layout:
@@ -403,20 +407,14 @@ def _validate_scenario(s: Scenario) -> None:
         # destination) pairwise min_separation apart: their discs of radius min_separation/2 fit
         count = len(s.iot_nodes) + 4
         need = count * math.pi * (s.min_separation / 2) ** 2
-        _require(
-            need <= 0.5 * (x1 - x0) * (y1 - y0),
-            "scenario.min_separation",
-            f"is too large to place {count} points that far apart in the area (allowed: <= {2 * math.sqrt(0.5 * (x1 - x0) * (y1 - y0) / (count * math.pi)):.1f} m)",
-            s.min_separation,
-        )
+        _require(need <= 0.5 * (x1 - x0) * (y1 - y0), "scenario.min_separation",
+                 f"is too large to place {count} points that far apart in the area (allowed: <= "
+                 f"{2 * math.sqrt(0.5 * (x1 - x0) * (y1 - y0) / (count * math.pi)):.1f} m)", s.min_separation,)
     reach = s.max_speed * s.slots * s.slot_duration + s.arrival_radius
     gap = math.dist(s.start, s.destination)
-    _require(
-        gap <= reach,
-        "scenario.destination",
-        f"is {gap:.1f} m from the start but at most max_speed*slots*slot_duration + arrival_radius = {reach:.1f} m can be flown",
-        list(s.destination),
-    )
+    _require(gap <= reach, "scenario.destination",
+             f"is {gap:.1f} m from the start but at most max_speed*slots*slot_duration + arrival_radius = {reach:.1f} "
+             "m can be flown", list(s.destination),)
 
 
 def _validate_radio(r: Radio) -> None:
@@ -452,12 +450,16 @@ def _validate_power_and_reward(u: UavPower, w: Reward) -> None:
 
 def _validate_action(a: Action, s: Scenario, w: Reward) -> None:
     _require(a.layer in ACTION_LAYERS, "action.layer", f"must be one of {', '.join(map(repr, ACTION_LAYERS))}", a.layer)
-    _require(a.beam_frame in BEAM_FRAMES, "action.beam_frame", f"must be one of {', '.join(map(repr, BEAM_FRAMES))}", a.beam_frame)
-    _require(isinstance(a.null_energy_at_user, bool), "action.null_energy_at_user", "must be true or false", a.null_energy_at_user)
+    _require(a.beam_frame in BEAM_FRAMES, "action.beam_frame", f"must be one of {', '.join(map(repr, BEAM_FRAMES))}",
+             a.beam_frame)
+    _require(isinstance(a.null_energy_at_user, bool), "action.null_energy_at_user", "must be true or false",
+             a.null_energy_at_user)
     _require(a.projection_penalty >= 0, "action.projection_penalty", "must be >= 0", a.projection_penalty)
     if a.layer in ("feasible", "solved"):
         # a radius of 0 asks for q_T == q_d exactly, which floating-point flight cannot guarantee
-        _require(s.arrival_radius > 0, "scenario.arrival_radius", f"must be > 0 m with action.layer: {a.layer} (it guarantees arrival within the radius)", s.arrival_radius)
+        _require(s.arrival_radius > 0, "scenario.arrival_radius",
+                 f"must be > 0 m with action.layer: {a.layer} (it guarantees arrival within the radius)",
+                 s.arrival_radius)
     if a.layer == "solved":  # the solved beams maximize the objective's energy and rate terms
         for key in ("w_energy", "w_rate"):
             _require(getattr(w, key) >= 0, f"reward.{key}", "must be >= 0 with action.layer: solved", getattr(w, key))

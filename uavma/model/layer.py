@@ -121,7 +121,8 @@ def project_velocity_reachable(
     The set is the intersection of two discs and a box (convex).  In the plane, the closest point
     of such an intersection is the point itself, the projection onto one of the sets, or a point
     where two of the boundaries cross (two active constraints suffice in 2-D, by Carathéodory's
-    theorem on the normal cone).  All 29 such candidates (and full speed towards the destination) are formed in closed form and the closest
+    theorem on the normal cone).  All 29 such candidates (and full speed towards the destination) are formed in closed
+    form and the closest
     feasible one is taken; when the set is empty (the destination was already out of reach), the
     least violating candidate.  Batched over leading axes; NumPy or torch.
     """
@@ -137,13 +138,22 @@ def project_velocity_reachable(
     # (NumPy scalars for one sample: the single environment's path)
     px, py, ux, uy, dx, dy = (component(a, k) for a in (p, uav_xy, dest) for k in (0, 1))
     lox, loy, hix, hiy = lo_[0], lo_[1], hi_[0], hi_[1]
-    inside = (_hypot(px - dx, py - dy, xp) <= r2) & (px >= lox) & (px <= hix) & (py >= loy) & (py <= hiy) & (speed_squared(velocity) <= max_speed**2)
+    inside = (
+        (_hypot(px - dx, py - dy, xp) <= r2)
+        & (px >= lox)
+        & (px <= hix)
+        & (py >= loy)
+        & (py <= hiy)
+        & (speed_squared(velocity) <= max_speed**2)
+    )
     if bool(xp.all(inside)):  # the common case, and exactly the identity
         return velocity
     if velocity.ndim == 2 and bool(xp.any(inside)):  # a batch: search only where the velocity must move
         out = xp.asarray(velocity, copy=True)
         outside = ~inside
-        out[outside] = project_velocity_reachable(velocity[outside], uav_xy[outside], destination, r2[outside], max_speed, slot_duration, lo, hi, xp)
+        out[outside] = project_velocity_reachable(
+            velocity[outside], uav_xy[outside], destination, r2[outside], max_speed, slot_duration, lo, hi, xp
+        )
         return out
     r1 = step + xp.zeros_like(r2)
     full = lambda value: value + 0 * px  # noqa: E731  a constant coordinate, broadcast like px
@@ -177,7 +187,10 @@ def project_velocity_reachable(
     bad[..., crossing : crossing + 2] = concentric[..., None]
     scale = max(step, float(np.max(np.asarray(hi, dtype=np.float64) - np.asarray(lo, dtype=np.float64))))
     violation = xp.maximum(
-        xp.maximum(_hypot(cand_x - ux[..., None], cand_y - uy[..., None], xp) - r1[..., None], _hypot(cand_x - dx[..., None], cand_y - dy[..., None], xp) - r2[..., None]),
+        xp.maximum(
+            _hypot(cand_x - ux[..., None], cand_y - uy[..., None], xp) - r1[..., None],
+            _hypot(cand_x - dx[..., None], cand_y - dy[..., None], xp) - r2[..., None],
+        ),
         xp.maximum(xp.maximum(lox - cand_x, loy - cand_y), xp.maximum(cand_x - hix, cand_y - hiy)),
     )
     violation = xp.where(bad | xp.isnan(violation), xp.inf, violation)
@@ -204,7 +217,9 @@ def _onto_disc(x: Array, y: Array, cx: Array, cy: Array, radius: Array, xp: Any)
     return cx + ox * scale, cy + oy * scale
 
 
-def _circle_circle(x1: Array, y1: Array, r1: Array, x2: Array, y2: Array, r2: Array, xp: Any) -> tuple[tuple[Array, Array], tuple[Array, Array], Array]:
+def _circle_circle(
+    x1: Array, y1: Array, r1: Array, x2: Array, y2: Array, r2: Array, xp: Any
+) -> tuple[tuple[Array, Array], tuple[Array, Array], Array]:
     """The two crossing points of two circles and where they are undefined (concentric circles).
 
     Where the circles do not cross (or rounding says so for touching ones), both points fall on the
@@ -223,7 +238,9 @@ def _circle_circle(x1: Array, y1: Array, r1: Array, x2: Array, y2: Array, r2: Ar
     return (base_x + h * perp_x, base_y + h * perp_y), (base_x - h * perp_x, base_y - h * perp_y), concentric
 
 
-def _circle_lines(cx: Array, cy: Array, radius: Array, lox: Array, loy: Array, hix: Array, hiy: Array, xp: Any) -> list[tuple[Array, Array]]:
+def _circle_lines(
+    cx: Array, cy: Array, radius: Array, lox: Array, loy: Array, hix: Array, hiy: Array, xp: Any
+) -> list[tuple[Array, Array]]:
     """Crossing points of a circle with the four lines x = lo_x, x = hi_x, y = lo_y, y = hi_y."""
     out = []
     # a line that misses the circle gives its foot point, which the caller's check judges
@@ -362,7 +379,8 @@ class FeasibleLayer:
         """
         xp = namespace(xp, uav_xy)
         c, w = self.covert_index, self.warden_index
-        if self.interference or self.covert:  # unit-modulus steering vectors of the covert user and the Warden: (..., 2, N)
+        # unit-modulus steering vectors of the covert user and the Warden: (..., 2, N)
+        if self.interference or self.covert:
             a = steering_vector(act.antenna_x, cosine[..., c : w + 1], self.wavelength, xp)
             a_c, a_w = a[..., 0, :], a[..., 1, :]
         w_c, w_e, v = act.w_c, act.w_e, act.velocity
@@ -382,17 +400,29 @@ class FeasibleLayer:
             moved_c = _norm_c(w_c - act.w_c, xp)
         if self.arrival:
             v = project_velocity_reachable(
-                act.velocity, uav_xy, self.destination, self.reach_radius(slots_after), self.max_speed, self.slot_duration, self.lo, self.hi, xp
+                act.velocity,
+                uav_xy,
+                self.destination,
+                self.reach_radius(slots_after),
+                self.max_speed,
+                self.slot_duration,
+                self.lo,
+                self.hi,
+                xp,
             )
             moved_v = xp.sqrt(speed_squared(v - act.velocity))
-        return PhysicalAction(velocity=v, w_c=w_c, w_e=w_e, antenna_x=act.antenna_x), LayerMoves(moved_c, moved_e, moved_v)
+        return PhysicalAction(velocity=v, w_c=w_c, w_e=w_e, antenna_x=act.antenna_x), LayerMoves(
+            moved_c, moved_e, moved_v
+        )
 
 
 def _norm_c(x: Array, xp: Any) -> Array:
     return xp.sqrt((xp.real(x) ** 2 + xp.imag(x) ** 2).sum(-1))
 
 
-def feasible_plan(config: Config, velocity: Any, w_c: Any, w_e: Any, antenna_x: Any, layer: FeasibleLayer | None = None) -> tuple[PhysicalAction, LayerMoves]:
+def feasible_plan(
+    config: Config, velocity: Any, w_c: Any, w_e: Any, antenna_x: Any, layer: FeasibleLayer | None = None
+) -> tuple[PhysicalAction, LayerMoves]:
     """A whole physical plan (the arguments of :func:`uavma.evaluate_plan`, each (T, ...)) passed
     slot by slot through the feasible layer, as the environment would execute it.
 
@@ -403,15 +433,23 @@ def feasible_plan(config: Config, velocity: Any, w_c: Any, w_e: Any, antenna_x: 
     from uavma.model.physics import geometry
 
     system = SystemModel.from_config(config)
-    layer = layer or FeasibleLayer.from_system(system, FeasibleLayer.steps_of(config.with_overrides({"action.layer": "feasible"})))
+    layer = layer or FeasibleLayer.from_system(
+        system, FeasibleLayer.steps_of(config.with_overrides({"action.layer": "feasible"}))
+    )
     s = config.scenario
     q = np.asarray(s.start, dtype=np.float64)
     out, moves = [], []
     for t in range(s.slots):
-        act = PhysicalAction(np.asarray(velocity[t], np.float64), np.asarray(w_c[t], np.complex128), np.asarray(w_e[t], np.complex128), np.asarray(antenna_x[t], np.float64))
+        act = PhysicalAction(
+            np.asarray(velocity[t], np.float64),
+            np.asarray(w_c[t], np.complex128),
+            np.asarray(w_e[t], np.complex128),
+            np.asarray(antenna_x[t], np.float64),
+        )
         act, moved = layer(act, q, s.slots - t - 1, *geometry(system, q, xp=np), xp=np, system=system)
         q = q + act.velocity * s.slot_duration
         out.append(act)
         moves.append(moved)
     stack = lambda rows: np.stack([np.asarray(r) for r in rows])  # noqa: E731
-    return PhysicalAction(*(stack(f) for f in zip(*out))), LayerMoves(*(stack(f) for f in zip(*moves)))
+    actions = PhysicalAction(*(stack(f) for f in zip(*out, strict=True)))
+    return actions, LayerMoves(*(stack(f) for f in zip(*moves, strict=True)))

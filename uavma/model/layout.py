@@ -53,7 +53,8 @@ class Layout(NamedTuple):
         return cls(tuple(pts[:-2]), pts[-2], pts[-1])
 
     def to_dict(self) -> dict[str, list]:
-        return {"iot_nodes": [list(p) for p in self.iot_nodes], "covert_user": list(self.covert_user), "warden": list(self.warden)}
+        return {"iot_nodes": [list(p) for p in self.iot_nodes], "covert_user": list(self.covert_user),
+                "warden": list(self.warden)}
 
 
 def layout_of(config: Config) -> Layout:
@@ -67,9 +68,8 @@ def with_layout(config: Config, layout: Layout) -> Config:
     that ``evaluate_plan``, the Planner and the environment accept as any other."""
     if len(layout.iot_nodes) != config.num_iot:
         raise ConfigError(f"layout: has {len(layout.iot_nodes)} IoT nodes, the config {config.num_iot}")
-    s = dataclasses.replace(
-        config.scenario, iot_nodes=tuple(layout.iot_nodes), covert_user=tuple(layout.covert_user), warden=tuple(layout.warden), randomize_layout=False
-    )
+    s = dataclasses.replace(config.scenario, iot_nodes=tuple(layout.iot_nodes), covert_user=tuple(layout.covert_user),
+                            warden=tuple(layout.warden), randomize_layout=False)
     return dataclasses.replace(config, scenario=s)
 
 
@@ -90,10 +90,8 @@ def _draw(config: Config, rng: np.random.Generator) -> np.ndarray:
         xy = np.column_stack([rng.uniform(x0, x1, k), rng.uniform(y0, y1, k)])
         if _separated(xy, fixed, s.min_separation):
             return xy
-    raise ConfigError(
-        f"scenario.min_separation: no layout with {k} entities {s.min_separation:g} m apart (and from start and destination) "
-        f"found in {_MAX_TRIES} draws; lower it"
-    )
+    raise ConfigError(f"scenario.min_separation: no layout with {k} entities {s.min_separation:g} m apart (and from "
+                      "start and destination) " f"found in {_MAX_TRIES} draws; lower it")
 
 
 def draw_layout(config: Config, rng: np.random.Generator) -> Layout:

@@ -54,7 +54,8 @@ class EpisodeTotals:
 
     @classmethod
     def from_plan(cls, plan: "PlanMetrics", reward: float) -> "EpisodeTotals":
-        return cls(reward, plan.total_harvested_energy, plan.sum_rate, plan.covert_sum_rate, plan.total_propulsion_energy, plan.covert_violations, int(plan.reached))
+        return cls(reward, plan.total_harvested_energy, plan.sum_rate, plan.covert_sum_rate,
+                   plan.total_propulsion_energy, plan.covert_violations, int(plan.reached))
 
     def as_dict(self) -> dict[str, float]:
         return {f.name: getattr(self, f.name) for f in fields(self)}
@@ -88,9 +89,8 @@ class PlanMetrics:
     @property
     def feasible(self) -> bool:
         """Every constraint holds: covert, power, antennas, speed, inside the area, arrived."""
-        return bool(
-            self.covert_ok.all() and self.power_ok.all() and self.antenna_ok.all() and self.speed_ok.all() and self.in_bounds.all() and self.reached
-        )
+        return bool(self.covert_ok.all() and self.power_ok.all() and self.antenna_ok.all() and self.speed_ok.all()
+                    and self.in_bounds.all() and self.reached)
 
     def violated_constraints(self) -> list[str]:
         """Human-readable list of the constraints that fail (empty when feasible)."""
@@ -189,4 +189,5 @@ def plan_objective(config: Config, metrics: PlanMetrics) -> float:
     from uavma.model.reward import RewardModel
 
     model = RewardModel.from_config(config)
-    return float(model.objective(metrics.harvested_energy.sum(axis=1), metrics.covert_rate, metrics.propulsion_energy).sum())
+    return float(model.objective(metrics.harvested_energy.sum(axis=1), metrics.covert_rate,
+                                 metrics.propulsion_energy).sum())

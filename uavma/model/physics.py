@@ -16,6 +16,7 @@ import math
 from typing import Any, NamedTuple
 
 import numpy as np
+
 from uavma.model._array import component
 from uavma.model._array import const as _const
 from uavma.model._array import namespace as _ns
@@ -114,7 +115,8 @@ def geometry(system: "SystemModel", uav_xy: Array, xp: Any = None) -> tuple[Arra
 
 
 def channels(system: "SystemModel", uav_xy: Array, antenna_x: Array, xp: Any = None) -> Array:
-    """Channel vectors ``h_i = sqrt(g_i) a_i`` from a UAV at ``uav_xy`` (..., 2) to every entity: complex (..., E, N)."""
+    """Channel vectors ``h_i = sqrt(g_i) a_i`` from a UAV at ``uav_xy`` (..., 2) to every entity:
+    complex (..., E, N)."""
     xp = _ns(xp, uav_xy)
     gain, cosine = geometry(system, uav_xy, xp)
     return xp.sqrt(gain)[..., None] * steering_vector(antenna_x, cosine, system.wavelength, xp)
@@ -295,14 +297,18 @@ def warden_disc(system: SystemModel, uav_xy: Array, xp: Any = None) -> tuple[Arr
     return gain, xp.min(c, axis=-1) - slack, xp.max(c, axis=-1) + slack
 
 
-def _ratio_at(gain: Array, cosine: Array, antenna_x: Array, w_c: Array, w_e: Array, system: SystemModel, xp: Any) -> tuple[Array, Array]:
+def _ratio_at(
+    gain: Array, cosine: Array, antenna_x: Array, w_c: Array, w_e: Array, system: SystemModel, xp: Any
+) -> tuple[Array, Array]:
     """``rho`` and ``|a^H w_e|^2`` at cosines (..., K) with gain ``gain`` (...,)."""
     g = gain[..., None] + 0.0 * cosine
     gain_c, gain_e = beam_gains(g, steering_phase(antenna_x, cosine, system.wavelength), w_c, w_e, xp)
     return gain_c / (gain_e + system.noise_w), gain_e
 
 
-def worst_warden(system: SystemModel, uav_xy: Array, antenna_x: Array, w_c: Array, w_e: Array, xp: Any = None) -> tuple[Array, Array]:
+def worst_warden(
+    system: SystemModel, uav_xy: Array, antenna_x: Array, w_c: Array, w_e: Array, xp: Any = None
+) -> tuple[Array, Array]:
     """The worst case of ``rho`` over the Warden's disc: ``(rho, cosine)`` (...,).
 
     With radius 0 it is the nominal Warden's rho.  Otherwise the bound of :func:`warden_disc` (gain

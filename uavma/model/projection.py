@@ -27,12 +27,14 @@ from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 import numpy as np
-from uavma.model._array import component, const, namespace
+
 from uavma.errors import ConfigError
+from uavma.model._array import component, const, namespace
 from uavma.model.config import Config
 from uavma.model.physics import SystemModel, onto_speed_disc, steering_vector
 
-__all__ = ["VARIANTS", "SPACING_TEMPERATURE", "PhysicalAction", "ActionProjection", "ula_positions", "straight_line_velocity", "check_variant"]
+__all__ = ["VARIANTS", "SPACING_TEMPERATURE", "PhysicalAction", "ActionProjection", "ula_positions",
+           "straight_line_velocity", "check_variant"]
 
 VARIANTS = ("full", "fixed_antenna", "fixed_trajectory")
 #: kappa of ``softmax(kappa * y)`` for the spacing ratios (SPEC §6, §9).
@@ -66,7 +68,9 @@ def straight_line_velocity(system: "SystemModel | Config") -> np.ndarray:
     """Constant velocity (m/s) that flies start -> destination in exactly T slots."""
     if isinstance(system, Config):
         system = SystemModel.from_config(system)
-    return (np.asarray(system.destination, dtype=np.float64) - np.asarray(system.start, dtype=np.float64)) / (system.slots * system.slot_duration)
+    return (np.asarray(system.destination, dtype=np.float64) - np.asarray(system.start, dtype=np.float64)) / (
+        system.slots * system.slot_duration
+    )
 
 
 @dataclass(frozen=True)
@@ -91,7 +95,9 @@ class ActionProjection:
         return cls.from_system(SystemModel.from_config(config), variant, config.action.beam_frame)
 
     @classmethod
-    def from_system(cls, system: SystemModel, variant: str = "full", beam_frame: str = "raw", precoders: bool = True) -> "ActionProjection":
+    def from_system(
+        cls, system: SystemModel, variant: str = "full", beam_frame: str = "raw", precoders: bool = True
+    ) -> "ActionProjection":
         """``precoders=False`` (``action.layer: solved``) drops the 4N precoder entries of the action."""
         check_variant(variant)
         n, m = system.num_antennas, system.num_iot
@@ -162,7 +168,12 @@ class ActionProjection:
             # precoders: sqrt(p_max) y per real/imaginary part, then the Euclidean projection onto the
             # ball ||w_c||^2 + ||w_e||^2 <= p_max (scale by sqrt(p_max / P) when P > p_max)
             power = self.max_power_w * (block * block).sum(-1)
-            block = block * (math.sqrt(self.max_power_w) * xp.sqrt(self.max_power_w / xp.maximum(power, self.max_power_w)))[..., None]
+            block = (
+                block
+                * (math.sqrt(self.max_power_w) * xp.sqrt(self.max_power_w / xp.maximum(power, self.max_power_w)))[
+                    ..., None
+                ]
+            )
             parts = block.reshape((*batch, 2, 2, n))  # [c/e][re/im][n]; the method: xp.reshape's dispatch costs ~1 us
             w = parts[..., 0, :] + 1j * parts[..., 1, :]  # (..., 2, N) complex
             w_c, w_e = w[..., 0, :], w[..., 1, :]

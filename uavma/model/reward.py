@@ -79,8 +79,9 @@ class RewardModel:
         (a bool or a bool array)."""
         return self.weights.arrival_bonus * (2.0 * reached - 1.0)
 
-    def slot_reward(self, energy: Array, covert_rate: Array, propulsion_energy: Array, left_area: Array, covert_violation: Array,
-                    distance_before: Array, distance_after: Array, terminal: Array, layer_moved: tuple[Array, Array] | None = None) -> tuple[Array, dict[str, Array]]:
+    def slot_reward(self, energy: Array, covert_rate: Array, propulsion_energy: Array, left_area: Array,
+                    covert_violation: Array, distance_before: Array, distance_after: Array, terminal: Array,
+                    layer_moved: tuple[Array, Array] | None = None) -> tuple[Array, dict[str, Array]]:
         """The reward of one slot (SPEC §6) and its terms: objective - penalties + shaping + terminal
         (``terminal``: :meth:`terminal` at the last slot, else 0) - the projection penalty of the
         feasible layer (``layer_moved``: how far it moved the velocity and the precoders; None
@@ -90,4 +91,5 @@ class RewardModel:
         r_shaping = self.shaping(distance_before, distance_after)
         r_projection = self.projection_penalty(*layer_moved) if layer_moved is not None else 0.0
         reward = r_objective - r_penalty + r_shaping + terminal - r_projection
-        return reward, {"objective": r_objective, "penalty": -r_penalty, "shaping": r_shaping, "terminal": terminal, "projection": -r_projection}
+        return reward, {"objective": r_objective, "penalty": -r_penalty, "shaping": r_shaping, "terminal": terminal,
+                        "projection": -r_projection}

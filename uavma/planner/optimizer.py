@@ -59,7 +59,7 @@ def _two_loop(g: torch.Tensor, history: list[tuple[torch.Tensor, torch.Tensor, t
         yy = (y * y).sum(-1)
         gamma = torch.where(yy > 0, (s * y).sum(-1) / torch.where(yy > 0, yy, 1.0), 1.0)
         q *= gamma[:, None]
-    for (s, y, rho), a in zip(history, reversed(alphas)):
+    for (s, y, rho), a in zip(history, reversed(alphas), strict=True):
         b = rho * (y * q).sum(-1)
         q += (a - b)[:, None] * s
     return -q
@@ -99,7 +99,8 @@ class _Batch:
             f = t.objective.detach()
             violation = torch.clamp(t.constraints.detach(), min=0.0).amax(-1)
             key = torch.clamp(violation - self.st.tolerance, min=0.0)
-            better = rows & torch.isfinite(f) & ((key < self.best_key) | ((key == self.best_key) & (f > self.best_objective)))
+            better = rows & torch.isfinite(f) & ((key < self.best_key)
+                                                 | ((key == self.best_key) & (f > self.best_objective)))
             for i in torch.nonzero(better).flatten().tolist():
                 self.best_actions[i] = t.actions[i].detach().numpy().copy()
             self.best_key = torch.where(better, key, self.best_key)
@@ -109,7 +110,8 @@ class _Batch:
             self.evaluations += rows.long()
         if self.bar is not None:
             self.bar.update(int(counted.sum()))
-            self.bar.set_postfix(restarts=len(self.restarts), it=int(self.evaluations.max()), best=f"{float(self.best_objective.max()):.3f}", refresh=False)
+            self.bar.set_postfix(restarts=len(self.restarts), it=int(self.evaluations.max()),
+                                 best=f"{float(self.best_objective.max()):.3f}", refresh=False)
         return loss.detach(), grad
 
     def value(self, x: torch.Tensor) -> torch.Tensor:
@@ -120,7 +122,8 @@ class _Batch:
             t = self.problem.terms(x.reshape(reps * self.shape[0], *self.shape[1:]))
             return augmented_lagrangian(t, self.multipliers.repeat(reps, 1), self.penalty.repeat(reps))
 
-    def line_search(self, x: torch.Tensor, f: torch.Tensor, d: torch.Tensor, gd: torch.Tensor, t0: torch.Tensor, rows: torch.Tensor) -> torch.Tensor:
+    def line_search(self, x: torch.Tensor, f: torch.Tensor, d: torch.Tensor, gd: torch.Tensor, t0: torch.Tensor,
+                    rows: torch.Tensor) -> torch.Tensor:
         """Per row, the largest step of ``t0 * (1, 1/2, 1/4, ...)`` along ``d`` that satisfies Armijo's
         condition (0 when none of :data:`_MAX_BACKTRACKS` does): the first trial of every row in one
         batched evaluation (it passes for most rows), then, if a row is still pending, the next three
@@ -133,7 +136,9 @@ class _Batch:
                 return chosen
             factors = torch.tensor(group, dtype=torch.float64)
             trials = factors[:, None] * steps[None]  # (k, R)
-            values = self.value((x[None] + trials[..., None] * d[None]).reshape(-1, x.shape[-1])).reshape(len(factors), -1)
+            values = self.value((x[None] + trials[..., None] * d[None]).reshape(-1, x.shape[-1])).reshape(
+                len(factors), -1
+            )
             ok = pending[None] & torch.isfinite(values) & (values <= f[None] + _ARMIJO * trials * gd[None])
             first = torch.argmax(ok.to(torch.int8), dim=0)  # the largest passing step
             found = ok.any(0)
@@ -181,7 +186,13 @@ class _Batch:
             sy = (s * y).sum(-1)
             keep = moved & (sy > 1e-10)
             if bool(keep.any()):
-                history.append((torch.where(keep[:, None], s, 0.0), torch.where(keep[:, None], y, 0.0), torch.where(keep, 1.0 / torch.where(keep, sy, 1.0), 0.0)))
+                history.append(
+                    (
+                        torch.where(keep[:, None], s, 0.0),
+                        torch.where(keep[:, None], y, 0.0),
+                        torch.where(keep, 1.0 / torch.where(keep, sy, 1.0), 0.0),
+                    )
+                )
                 del history[: max(0, len(history) - st.history)]
             converged = (g_new.abs().amax(-1) <= 1e-9) | ((f_new - f).abs() <= 1e-12) | ~moved
             steps += running.long()
@@ -215,13 +226,21 @@ def optimize_restarts(problem: PlanProblem, restarts: list[int], seed: int, bar:
         x, steps = batch.lbfgs(x)
         with torch.no_grad():
             g = problem.terms(x.reshape(batch.shape)).constraints
-            batch.multipliers = torch.where(batch.active[:, None], torch.clamp(batch.multipliers + batch.penalty[:, None] * g, min=0.0), batch.multipliers)
+            batch.multipliers = torch.where(
+                batch.active[:, None],
+                torch.clamp(batch.multipliers + batch.penalty[:, None] * g, min=0.0),
+                batch.multipliers,
+            )
             violation = torch.clamp(g, min=0.0).amax(-1)
         grow = batch.active & (violation > st.shrink * last_violation) & (violation > st.tolerance)
-        batch.penalty = torch.where(grow, torch.clamp(batch.penalty * st.penalty_growth, max=st.penalty_max), batch.penalty)
+        batch.penalty = torch.where(
+            grow, torch.clamp(batch.penalty * st.penalty_growth, max=st.penalty_max), batch.penalty
+        )
         last_violation = torch.where(batch.active, violation, last_violation)
         # converged: feasible and L-BFGS stopped early twice in a row
-        quiet = torch.where((steps < st.inner_steps // 2) & (violation <= st.tolerance), quiet + 1, torch.zeros_like(quiet))
+        quiet = torch.where(
+            (steps < st.inner_steps // 2) & (violation <= st.tolerance), quiet + 1, torch.zeros_like(quiet)
+        )
         batch.active &= (quiet < 2) & (batch.evaluations < st.iterations)
     if bar is not None:
         bar.update(int(torch.clamp(st.iterations - batch.evaluations, min=0).sum()))  # unused budget of early stops
@@ -232,6 +251,14 @@ def optimize_restarts(problem: PlanProblem, restarts: list[int], seed: int, bar:
         if y is None:  # every evaluation was NaN: report the start, evaluate_plan will say why
             with torch.no_grad():
                 y = problem.actions(problem.initial_point(k, seed)).numpy()
-        results.append(RestartResult(restart=k, actions=y, objective=float(batch.best_objective[i]), max_violation=float(batch.best_violation[i]),
-                                     evaluations=int(batch.evaluations[i]), wall_s=wall))
+        results.append(
+            RestartResult(
+                restart=k,
+                actions=y,
+                objective=float(batch.best_objective[i]),
+                max_violation=float(batch.best_violation[i]),
+                evaluations=int(batch.evaluations[i]),
+                wall_s=wall,
+            )
+        )
     return results

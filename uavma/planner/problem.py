@@ -149,7 +149,10 @@ class PlanProblem:
         h_c = channels(self.system, here, act.antenna_x)[..., self.system.covert_index, :]
         leak = (h_c.conj() * w_e).sum(-1)
         xi = torch.from_numpy(beams.interference_price)
-        moved = torch.from_numpy(beams.warden_price) * (slot.warden_ratio - slot.warden_ratio.detach()) + 2.0 * (xi.conj() * (leak - leak.detach())).real
+        moved = (
+            torch.from_numpy(beams.warden_price) * (slot.warden_ratio - slot.warden_ratio.detach())
+            + 2.0 * (xi.conj() * (leak - leak.detach())).real
+        )
         objective = (objective - moved).sum(-1)
         parts = []
         if self.projection.has_velocity:
@@ -199,7 +202,8 @@ def planning_config(config: Config) -> Config:
 
 def augmented_lagrangian(t: PlanTerms, multipliers: torch.Tensor, penalty: float | torch.Tensor) -> torch.Tensor:
     """PHR augmented Lagrangian ``-f + sum (max(0, lam + mu g)^2 - lam^2) / (2 mu)`` of ``t`` (to minimize)."""
-    mu = penalty[..., None] if isinstance(penalty, torch.Tensor) and penalty.ndim else penalty  # one penalty per row of a batch
+    # one penalty per row of a batch
+    mu = penalty[..., None] if isinstance(penalty, torch.Tensor) and penalty.ndim else penalty
     shifted = torch.clamp(multipliers + mu * t.constraints, min=0.0)
     return -t.objective + (shifted**2 - multipliers**2).sum(-1) / (2.0 * penalty)
 

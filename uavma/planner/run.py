@@ -148,7 +148,8 @@ class _Checked(NamedTuple):
         return (False, -len(self.metrics.violated_constraints()), -self.restart.max_violation)
 
 
-def _finish(problem: PlanProblem, results: list[RestartResult], seed: int, threads: int, workers: int, optimize_s: float, t_check: float) -> PlanResult:
+def _finish(problem: PlanProblem, results: list[RestartResult], seed: int, threads: int, workers: int,
+            optimize_s: float, t_check: float) -> PlanResult:
     config, variant = problem.config, problem.variant
     checked = []
     for r in results:
@@ -214,7 +215,8 @@ def _save_restart(path: Path, r: RestartResult) -> None:
 
     with atomic_path(path / f"restart_{r.restart:03d}.npz") as tmp:
         with open(tmp, "wb") as fh:
-            np.savez(fh, actions=r.actions, objective=r.objective, max_violation=r.max_violation, evaluations=r.evaluations, wall_s=r.wall_s)
+            np.savez(fh, actions=r.actions, objective=r.objective, max_violation=r.max_violation,
+                     evaluations=r.evaluations, wall_s=r.wall_s)
 
 
 def _checkpoint_dir(out_dir: Path, fingerprint: dict[str, Any]) -> Path:
@@ -287,9 +289,12 @@ def plan(
 
     from uavma._io import folder_lock
 
-    with folder_lock(out_dir) if out_dir is not None else nullcontext(), torch_threads(threads):  # one writer per plan folder
-        ckpt = _checkpoint_dir(Path(out_dir), _fingerprint(config, variant, seed, settings)) if out_dir is not None else None
-        results: list[RestartResult | None] = [(_load_restart(ckpt, k) if ckpt is not None else None) for k in range(restarts)]
+    # one writer per plan folder
+    with folder_lock(out_dir) if out_dir is not None else nullcontext(), torch_threads(threads):
+        ckpt = _checkpoint_dir(Path(out_dir), _fingerprint(config, variant, seed,
+                                                           settings)) if out_dir is not None else None
+        results: list[RestartResult | None] = [(_load_restart(ckpt, k) if ckpt is not None else None)
+                                               for k in range(restarts)]
         reused = sum(r is not None for r in results)
         missing = [k for k in range(restarts) if results[k] is None]
 
@@ -299,7 +304,8 @@ def plan(
             results[r.restart] = r
 
         t_optimize = time.perf_counter()
-        with tqdm(total=restarts * settings.iterations, initial=reused * settings.iterations, desc="plan", unit="it", disable=not progress, dynamic_ncols=True) as bar:
+        with tqdm(total=restarts * settings.iterations, initial=reused * settings.iterations, desc="plan", unit="it",
+                  disable=not progress, dynamic_ncols=True) as bar:
             # the missing restarts in batches of settings.batch, each batch one batched problem
             batches = [missing[first : first + settings.batch] for first in range(0, len(missing), settings.batch)]
             if workers == 1 or len(batches) <= 1:
@@ -343,7 +349,8 @@ def _optimize_batch(problem: PlanProblem, restarts: list[int], seed: int) -> lis
     return optimize_restarts(problem, restarts, seed, _CountingBar())
 
 
-def _optimize_in_workers(problem: PlanProblem, batches: list[list[int]], seed: int, threads: int, workers: int, bar: Any) -> Iterator[RestartResult]:
+def _optimize_in_workers(problem: PlanProblem, batches: list[list[int]], seed: int, threads: int, workers: int,
+                         bar: Any) -> Iterator[RestartResult]:
     """Every batch optimized in one of ``workers`` processes, exactly as the serial loop would
     (same batches, same threads, hence the same iterates), yielded as each batch finishes.  Leaving
     early (an error, Ctrl-C) terminates the workers at once."""

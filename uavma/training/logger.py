@@ -41,7 +41,8 @@ def _cell(value: Any) -> str:
 class EpisodeLogger:
     """Writes ``progress.csv`` and drives the tqdm bar (episode, ETA, recent reward, arrival ratio)."""
 
-    def __init__(self, path: Path, columns: Sequence[str], rows: list[list[Any]], total: int, desc: str, progress: bool, window: int = 20) -> None:
+    def __init__(self, path: Path, columns: Sequence[str], rows: list[list[Any]], total: int, desc: str, progress: bool,
+                 window: int = 20) -> None:
         self.path, self.columns, self.rows = path, tuple(columns), rows
         buf = io.StringIO()
         writer = csv.writer(buf, lineterminator="\n")

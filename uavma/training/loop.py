@@ -54,7 +54,8 @@ DEFAULT_EPISODES = 1000
 DEFAULT_CHECKPOINT_EVERY = 25
 #: Columns of ``evaluations.csv``: training episodes done, training wall time, then the
 #: deterministic policy's episode (``objective`` is :func:`uavma.model.metrics.plan_objective`).
-EVAL_COLUMNS = ("episode", "wall_s", "objective", "reward", "harvested_energy_J", "covert_sum_rate", "propulsion_energy_J", "covert_violations", "reached")
+EVAL_COLUMNS = ("episode", "wall_s", "objective", "reward", "harvested_energy_J", "covert_sum_rate",
+                "propulsion_energy_J", "covert_violations", "reached")
 #: The reset seed of every periodic evaluation episode (fixes its layout when layouts are random).
 EVAL_SEED = 12345
 
@@ -147,16 +148,19 @@ def train(
         Config.coerce(config)
     run = RunDir(out_dir)
     with folder_lock(run.path):  # one writer per run folder: a second train or resume is refused
-        return _train_locked(run, algo, hp_cls, variant=variant, episodes=episodes, seed=seed, config=config, env_id=env_id, resume=resume,
-                             threads=threads, progress=progress, hp=hp, checkpoint_every=checkpoint_every)
+        return _train_locked(run, algo, hp_cls, variant=variant, episodes=episodes, seed=seed, config=config,
+                             env_id=env_id, resume=resume, threads=threads, progress=progress, hp=hp,
+                             checkpoint_every=checkpoint_every)
 
 
-def _train_locked(run: RunDir, algo: str, hp_cls: Any, *, variant: str, episodes: int, seed: int, config: Config | None, env_id: str, resume: bool,
-                  threads: int | None, progress: bool, hp: Any, checkpoint_every: int) -> Path:
+def _train_locked(run: RunDir, algo: str, hp_cls: Any, *, variant: str, episodes: int, seed: int, config: Config | None,
+                  env_id: str, resume: bool, threads: int | None, progress: bool, hp: Any,
+                  checkpoint_every: int) -> Path:
     status = run_status(run.path)
     if status != "missing":
         if not resume:
-            raise RunError(f"{str(run.path)!r} already holds a {status} run; resume it (uavma train --resume DIR) or choose another --out")
+            raise RunError(f"{str(run.path)!r} already holds a {status} run; resume it (uavma train --resume DIR) or "
+                           "choose another --out")
         meta = run.read_meta()
         for key, value in (("algo", algo), ("variant", variant), ("env_id", env_id), ("seed", seed)):
             if meta.get(key) != value:
@@ -187,7 +191,8 @@ class _Run:
     """One training run: its environment, agent, buffer, generators and counters, and the three
     things done with them -- restore from the last checkpoint, play an episode, save a checkpoint."""
 
-    def __init__(self, algo: str, run: RunDir, *, variant: str, seed: int, config: Config, env_id: str, hp: Any) -> None:
+    def __init__(self, algo: str, run: RunDir, *, variant: str, seed: int, config: Config, env_id: str,
+                 hp: Any) -> None:
         self.algo, self.run, self.seed = algo, run, seed
         self.env = make_training_env(env_id, config, variant)
         obs_dim = int(np.prod(self.env.observation_space.shape))
@@ -203,7 +208,8 @@ class _Run:
         self.episodes_done, self.steps, self.updates, self.wall_offset = 0, 0, 0, 0.0
         self.obs_dim = obs_dim
         # the periodic deterministic evaluation: CovertWPT runs of learning agents
-        self.eval_env = make_training_env(env_id, config, variant) if env_id == uavma.ENV_ID and self.agent.learns else None
+        self.eval_env = make_training_env(env_id, config,
+                                          variant) if env_id == uavma.ENV_ID and self.agent.learns else None
         self.evaluations: list[list[Any]] = []
 
     def restore(self) -> None:
@@ -217,24 +223,28 @@ class _Run:
         self.rng.bit_generator.state = json.loads(ckpt["rng"])
         self.rows = json.loads(ckpt["rows"])
         self.evaluations = json.loads(ckpt.get("evaluations", "[]"))  # absent in checkpoints of earlier versions
-        self.episodes_done, self.steps, self.updates, self.wall_offset = ckpt["episodes_done"], ckpt["steps"], ckpt["updates"], ckpt["wall_s"]
+        self.episodes_done, self.steps = ckpt["episodes_done"], ckpt["steps"]
+        self.updates, self.wall_offset = ckpt["updates"], ckpt["wall_s"]
 
     def save(self, wall: float, meta: dict[str, Any]) -> None:
         """Write the checkpoint atomically, then the run's metadata."""
-        self.run.save(self.run.checkpoint, {
-            "format": CHECKPOINT_FORMAT,
-            "algo": self.algo,
-            "columns": list(self.columns),
-            "episodes_done": self.episodes_done,
-            "steps": self.steps,
-            "updates": self.updates,
-            "wall_s": wall,
-            "agent": self.agent.state_dict(),
-            "buffer": self.buffer.state_dict() if self.buffer is not None else None,
-            "rng": _json_state(self.rng),
-            "rows": json.dumps(self.rows),
-            "evaluations": json.dumps(self.evaluations),
-        })
+        self.run.save(
+            self.run.checkpoint,
+            {
+                "format": CHECKPOINT_FORMAT,
+                "algo": self.algo,
+                "columns": list(self.columns),
+                "episodes_done": self.episodes_done,
+                "steps": self.steps,
+                "updates": self.updates,
+                "wall_s": wall,
+                "agent": self.agent.state_dict(),
+                "buffer": self.buffer.state_dict() if self.buffer is not None else None,
+                "rng": _json_state(self.rng),
+                "rows": json.dumps(self.rows),
+                "evaluations": json.dumps(self.evaluations),
+            },
+        )
         meta.update(episodes_done=self.episodes_done, steps=self.steps, wall_s=wall, updated=_now())
         self.run.write_meta(meta)
 
@@ -271,23 +281,42 @@ class _Run:
             episode = run_episode(self.eval_env, self.agent.policy(), seed=EVAL_SEED)
         m = episode.metrics
         self.evaluations.append([self.episodes_done, wall, episode.objective, *(float(m[k]) for k in EVAL_COLUMNS[3:])])
-        lines = [",".join(EVAL_COLUMNS)] + [",".join(repr(float(v)) if isinstance(v, float) else str(v) for v in row) for row in self.evaluations]
+        lines = [",".join(EVAL_COLUMNS)] + [
+            ",".join(repr(float(v)) if isinstance(v, float) else str(v) for v in row) for row in self.evaluations
+        ]
         atomic_write_text(self.run.evaluations, "\n".join(lines) + "\n")
 
     def save_policy(self) -> None:
         actor = self.agent.actor_module()
-        self.run.save(self.run.policy, {
-            "format": POLICY_FORMAT,
-            "algo": self.algo,
-            "obs_dim": self.obs_dim,
-            "act_dim": self.act_dim,
-            "hp": self.agent.hp_dict(),
-            "actor": actor.state_dict() if actor is not None else None,
-        })
+        self.run.save(
+            self.run.policy,
+            {
+                "format": POLICY_FORMAT,
+                "algo": self.algo,
+                "obs_dim": self.obs_dim,
+                "act_dim": self.act_dim,
+                "hp": self.agent.hp_dict(),
+                "actor": actor.state_dict() if actor is not None else None,
+            },
+        )
 
 
-def _run(algo: str, run: RunDir, meta: dict[str, Any] | None, *, variant: str, episodes: int, seed: int, config: Config,
-         env_id: str, threads: int, progress: bool, hp: Any, checkpoint_every: int, eval_every: int | None = None) -> Path:
+def _run(
+    algo: str,
+    run: RunDir,
+    meta: dict[str, Any] | None,
+    *,
+    variant: str,
+    episodes: int,
+    seed: int,
+    config: Config,
+    env_id: str,
+    threads: int,
+    progress: bool,
+    hp: Any,
+    checkpoint_every: int,
+    eval_every: int | None = None,
+) -> Path:
     eval_every = eval_every or checkpoint_every
     state = _Run(algo, run, variant=variant, seed=seed, config=config, env_id=env_id, hp=hp)
     if meta is not None and run.checkpoint.exists():
@@ -312,11 +341,23 @@ def _run(algo: str, run: RunDir, meta: dict[str, Any] | None, *, variant: str, e
         "hp": state.agent.hp_dict(),
         "started": started,
         "updated": _now(),
-        "versions": {"uavma": uavma.__version__, "torch": torch.__version__, "numpy": np.__version__, "python": platform.python_version()},
+        "versions": {
+            "uavma": uavma.__version__,
+            "torch": torch.__version__,
+            "numpy": np.__version__,
+            "python": platform.python_version(),
+        },
         "machine": platform.machine(),
     }
     run.write_meta(meta)
-    logger = EpisodeLogger(run.progress, state.columns, state.rows, episodes, f"{algo} {variant if env_id == uavma.ENV_ID else env_id} seed {seed}", progress)
+    logger = EpisodeLogger(
+        run.progress,
+        state.columns,
+        state.rows,
+        episodes,
+        f"{algo} {variant if env_id == uavma.ENV_ID else env_id} seed {seed}",
+        progress,
+    )
     t0 = time.perf_counter()
     try:
         while state.episodes_done < episodes:
@@ -325,7 +366,9 @@ def _run(algo: str, run: RunDir, meta: dict[str, Any] | None, *, variant: str, e
             row["wall_s"] = wall
             state.episodes_done += 1
             logger.log(row)
-            if state.eval_env is not None and (state.episodes_done % eval_every == 0 or state.episodes_done == episodes):
+            if state.eval_env is not None and (
+                state.episodes_done % eval_every == 0 or state.episodes_done == episodes
+            ):
                 state.evaluate(wall)
             if state.episodes_done % checkpoint_every == 0 or state.episodes_done == episodes:
                 state.save(wall, meta)

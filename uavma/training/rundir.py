@@ -48,7 +48,9 @@ class RunDir:
         try:
             return json.loads(self.meta.read_text(encoding="utf-8"))
         except FileNotFoundError:
-            raise RunError(f"run directory {str(self.path)!r}: no run.json (not a training run, or never started)") from None
+            raise RunError(
+                f"run directory {str(self.path)!r}: no run.json (not a training run, or never started)"
+            ) from None
         except (OSError, json.JSONDecodeError) as exc:
             raise RunError(f"run directory {str(self.path)!r}: cannot read run.json ({exc})") from None
 
