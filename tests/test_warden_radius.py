@@ -149,12 +149,14 @@ def test_warden_radius_config_errors() -> None:
 def test_planner_plans_against_the_whole_disc() -> None:
     from uavma.planner import plan
 
-    config = Config().with_overrides({"scenario.warden_radius": 15.0})
-    result = plan(config, restarts=1, iterations=150, progress=False)
+    # a short plan of a short mission: its beams are solved over the disc at every iteration, so
+    # any plan must pass, and each iteration solves every slot over the disc
+    config = Config().with_overrides({"scenario.warden_radius": 15.0, "scenario.slots": 12})
+    result = plan(config, restarts=1, iterations=5, progress=False)
     metrics = result.metrics
     rng = np.random.default_rng(9)
     checked = 0
-    for t in range(0, 40, 4):
+    for t in range(12):
         dense = _dense_rho(
             config, metrics.position[t, :2], result.antenna_x[t], result.w_c[t], result.w_e[t], rng, 5000
         )

@@ -65,8 +65,14 @@ _GAP = 1e-7
 #: The dual search: a grid of _DUAL_GRID^2 multiplier pairs, then zooms of 5 x 5 that halve the step.
 _DUAL_GRID = 12
 _DUAL_ROUNDS = 24
-#: Zooms of the two-direction search (a 9 x 9 grid, then 5 x 5 that halve the step).
-_PAIR_ROUNDS = 14
+#: The search over J Warden directions at once: (grid ticks per multiplier, zoom points per
+#: multiplier, zooms that halve the step).  J = 2: a 9 x 9 grid, then 14 zooms of 5 x 5.
+_MULTI_SEARCH = {2: (9, 5, 14), 3: (5, 5, 8), 4: (5, 5, 10), 5: (3, 3, 8)}
+#: Where a disc's solution stays this far below its bound, J = 3..5 directions spread evenly over
+#: the disc are tried as well (the optimum then has several active Warden directions).
+_DISC_GAP = 5e-3
+#: Exchanges of one of the J spread directions for the worst one.
+_SPREAD_EXCHANGES = 2
 #: Exchanges of the Warden direction (warden_radius > 0) before the last scaling.
 _EXCHANGES = 4
 
@@ -270,7 +276,7 @@ class BeamSolver:
         """Covert over the Warden's disc.  The problem for one Warden direction (gain ``g_max``; a
         relaxation: its bound holds, and a solution covert over the disc is optimal), moving to the
         worst direction of the current beams while they are not covert over the disc; where that
-        does not settle, two directions at once (:meth:`_pair_solve`), replacing the one with more
+        does not settle, two directions at once (:meth:`_multi_solve`), replacing the one with more
         room by the new worst.  Every candidate is made covert over the disc (:meth:`_on_disc`) and
         the best is kept."""
         from uavma.model.physics import geometry
@@ -295,7 +301,7 @@ class BeamSolver:
             sub = uav_xy[rows], antenna_x[rows]
             pair = np.stack([previous[rows], cosine[rows]], -1)  # (K', 2)
             for _ in range(_EXCHANGES):
-                raw = self._pair_solve(
+                raw = self._multi_solve(
                     system, h[rows], _warden_channel(system, sub[1][:, None, :], gain[rows, None], pair)
                 )
                 fixed = self._on_disc(system, *sub, h[rows], raw, gain[rows], lo[rows], hi[rows])
@@ -310,7 +316,32 @@ class BeamSolver:
                 rho_pair, _ = _ratios(system, sub[1], gain[rows], pair, raw.w_c, raw.w_e)
                 slack = np.argmin(rho_pair, axis=-1)
                 pair = np.where(still[:, None] & (np.arange(2) == slack[:, None]), worst[:, None], pair)
+        best, bound = self._spread(system, uav_xy, antenna_x, h, best, bound, gain, lo, hi)
         return best._replace(bound=np.maximum(bound, best.value))
+
+    def _spread(self, system: SystemModel, uav_xy: np.ndarray, antenna_x: np.ndarray, h: np.ndarray, best: BeamSolution,
+                bound: np.ndarray, gain: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[BeamSolution, np.ndarray]:
+        """Where ``best`` stays more than :data:`_DISC_GAP` below ``bound``, the optimum has several
+        active Warden directions: try J = 3..5 (at most N - 1) directions spread evenly over the disc
+        at once, keeping the better beams and the lower bound."""
+        for j in range(3, min(5, system.num_antennas - 1) + 1):
+            rows = np.flatnonzero(best.value < (1.0 - _DISC_GAP) * bound)
+            if not len(rows):
+                break
+            spread = lo[rows, None] + (hi - lo)[rows, None] * np.linspace(0.0, 1.0, j)  # (K', J)
+            sub = uav_xy[rows], antenna_x[rows]
+            for _ in range(_SPREAD_EXCHANGES + 1):
+                wardens = _warden_channel(system, sub[1][:, None, :], gain[rows, None], spread)
+                raw = self._multi_solve(system, h[rows], wardens)
+                fixed = self._on_disc(system, *sub, h[rows], raw, gain[rows], lo[rows], hi[rows])
+                better = _put(np.zeros(len(h), dtype=bool), rows, fixed.value > best.value[rows])
+                best = _where(better, _scatter(best, rows, fixed), best)
+                bound = _put(bound, rows, np.minimum(bound[rows], raw.bound))
+                # as with two directions: the worst direction replaces the one with the most room
+                _, worst = worst_warden(system, *sub, raw.w_c, raw.w_e, xp=np)
+                ratios, _ = _ratios(system, sub[1], gain[rows], spread, raw.w_c, raw.w_e)
+                spread = np.where(np.arange(j) == np.argmin(ratios, axis=-1)[:, None], worst[:, None], spread)
+        return best, bound
 
     def _on_disc(
         self,
@@ -361,11 +392,11 @@ class BeamSolver:
         )
         return self._covert(system, uav_xy, antenna_x, h, w, exact_value=True)
 
-    def _pair_solve(self, system: SystemModel, h: np.ndarray, h_w: np.ndarray) -> BeamSolution:
-        """Beams covert for two Warden channels ``h_w`` (K, 2, N) at once: the masking family of two
+    def _multi_solve(self, system: SystemModel, h: np.ndarray, h_w: np.ndarray) -> BeamSolution:
+        """Beams covert for J Warden channels ``h_w`` (K, J, N) at once: the masking family of J
         multipliers, whose dual bound (minimized over the SNR multiplier) is convex in them, searched
-        on a grid in their logarithms with zooms; then its member.  The covert share is capped by
-        both constraints; the caller's last scaling covers the rest of the disc."""
+        on a grid in their logarithms with zooms (:data:`_MULTI_SEARCH`); then its member.  The covert
+        share is capped by all J constraints; the caller's last scaling covers the rest of the disc."""
         p_max, noise = system.max_power_w, system.noise_w
         nodes = h[:, : system.num_iot]
         gram = np.swapaxes(nodes, -1, -2) @ nodes.conj()
@@ -384,16 +415,18 @@ class BeamSolver:
         scale = np.maximum(lam[:, -1], 1e-9)
         ww = _abs2(w).sum(-1)  # (K, 2)
         lo, hi = np.log(1e-8 * scale[:, None] / ww), np.log(1e6 * scale[:, None] / ww)
-        ticks = np.linspace(0.0, 1.0, 9)
-        u = lo[:, None] + (hi - lo)[:, None] * np.stack(np.meshgrid(ticks, ticks, indexing="ij"), -1).reshape(-1, 2)
-        step = (hi - lo) / 8.0
-        offsets = np.stack(np.meshgrid(*[np.linspace(-1.0, 1.0, 5)] * 2, indexing="ij"), -1).reshape(-1, 2)
+        j = h_w.shape[1]
+        n_ticks, n_zoom, rounds = _MULTI_SEARCH[j]
+        ticks = np.linspace(0.0, 1.0, n_ticks)
+        u = lo[:, None] + (hi - lo)[:, None] * np.stack(np.meshgrid(*[ticks] * j, indexing="ij"), -1).reshape(-1, j)
+        step = (hi - lo) / (n_ticks - 1.0)
+        offsets = np.stack(np.meshgrid(*[np.linspace(-1.0, 1.0, n_zoom)] * j, indexing="ij"), -1).reshape(-1, j)
         # the primal value of the family's member is what is searched: with two covert constraints and
         # one share to set, the member is only as good as its multipliers are exact
         member = lambda v: _pair_member(lam, c, w, lam_e, z, np.exp(v), self.rho)  # noqa: E731
         rows = np.arange(len(h))
         best = u[rows, np.argmax(member(u)[0], axis=-1)]
-        for _ in range(_PAIR_ROUNDS):
+        for _ in range(rounds):
             u = np.clip(best[:, None] + step[:, None] * offsets, lo[:, None], hi[:, None])
             best = u[rows, np.argmax(member(u)[0], axis=-1)]
             step = step / 2.0
