@@ -182,7 +182,7 @@ def _bench_env(steps: int, batch: int, seed: int, num_envs: int) -> dict[str, An
     split = {k: 1e6 / v for k, v in parts.items()}
 
     batched = _batched_rates(env, batch, rng)
-    vector = _vector_rates(num_envs, max(10, 20_000 // num_envs), seed)
+    vector = _vector_rates(num_envs, max(10, steps // num_envs), seed)  # about `steps` env-steps per layer
     beams = _beam_times(num_envs, seed)
     return {
         "num_envs": num_envs,
