@@ -172,4 +172,5 @@ def test_a_broken_checkpoint_is_one_line(tmp_path, capsys, content) -> None:
     capsys.readouterr()
     assert main(["train", "--resume", str(out), "--episodes", "40"]) == 2
     err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and "last.pt" in err, err
+    assert len(err.splitlines()) == 1 and "last.pt" in err and "corrupt" in err, err
+    assert "weights_only" not in err  # torch's advice on its own loader is not about the file

@@ -68,8 +68,10 @@ class RunDir:
         except FileNotFoundError:
             raise RunError(f"{path}: not found") from None
         except Exception as exc:  # a truncated or foreign file: say which one, in one line (torch's hints run to many)
-            first = (str(exc).strip().splitlines() or [""])[0]
-            raise RunError(f"{path}: not a readable uavma checkpoint ({type(exc).__name__}: {first})") from None
+            # torch's own message is advice about weights_only, not about the file: only its first sentence
+            first = (str(exc).strip().splitlines() or [""])[0].split(". ")[0].rstrip(".")
+            raise RunError(f"{path}: not a readable uavma checkpoint, corrupt or not written by uavma "
+                           f"({type(exc).__name__}: {first})") from None
         if not isinstance(obj, dict) or obj.get("format") != expected_format:
             raise RunError(f"{path}: not a {expected_format} file")
         return obj
