@@ -6,8 +6,6 @@ The paper's qualitative claims are checked one by one against the measured numbe
 
 from __future__ import annotations
 
-import csv
-import io
 import json
 import math
 from dataclasses import dataclass
@@ -29,6 +27,7 @@ from uavma.experiments.results import (
     summarize,
     summarize_layers,
 )
+from uavma.experiments.tables import write_csv
 from uavma.model.config import Config
 
 __all__ = ["write_outputs", "results_markdown", "check_claims", "Claim", "optimality_gap", "optimality_gap_layers"]
@@ -38,15 +37,6 @@ def _fmt(m: float, s: float) -> str:
     if not math.isfinite(m):
         return "–"
     return f"{m:.4g} ± {s:.2g}" if math.isfinite(s) else f"{m:.4g}"
-
-
-def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
-    buf = io.StringIO()
-    if rows:
-        writer = csv.DictWriter(buf, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
-    atomic_write_text(path, buf.getvalue())
 
 
 def results_markdown(rows: list[dict[str, Any]]) -> str:
@@ -257,11 +247,11 @@ def write_outputs(out_dir: str | Path, config: Config, record: dict[str, Any] | 
         record = json.loads((out / "reproduce.json").read_text())
     layers = collect_layers([out])
     rows = summarize_layers(layers)
-    _write_csv(out / "results.csv", rows)
+    write_csv(out / "results.csv", rows)
     atomic_write_text(out / "results.md", results_markdown(rows))
     gap = optimality_gap_layers(layers)
     if gap:
-        _write_csv(out / "optimality_gap.csv", gap)
+        write_csv(out / "optimality_gap.csv", gap)
         atomic_write_text(out / "optimality_gap.md", _gap_markdown(gap))
     figures: list[Path] = []
     claims: dict[str, list[Claim]] = {}

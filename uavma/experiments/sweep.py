@@ -16,8 +16,6 @@ Finished grid points are reused: re-running the same command only runs what is m
 
 from __future__ import annotations
 
-import csv
-import io
 import itertools
 import json
 import math
@@ -27,11 +25,12 @@ from typing import Any
 
 import numpy as np
 
-from uavma._io import atomic_write_json, atomic_write_text, folder_lock
+from uavma._io import atomic_write_json, folder_lock
 from uavma.errors import ConfigError
 from uavma.experiments.jobs import Job, available_cores, execute, threads_per_job
 from uavma.experiments.methods import method_by_name
 from uavma.experiments.results import TABLE_METRICS, load_run, mean_std
+from uavma.experiments.tables import write_csv
 from uavma.model.config import Config, split_assignment
 
 __all__ = ["parse_grid", "grid_points", "sweep_jobs", "sweep", "summarize_sweep"]
@@ -308,12 +307,7 @@ def sweep(
         spec["backend"] = backend
         atomic_write_json(out / "sweep.json", spec)
         rows = summarize_sweep(out)
-        buf = io.StringIO()
-        if rows:
-            writer = csv.DictWriter(buf, fieldnames=list(rows[0]))
-            writer.writeheader()
-            writer.writerows(rows)
-        atomic_write_text(out / "sweep.csv", buf.getvalue())
+        write_csv(out / "sweep.csv", rows)
         _plot_sweep(rows, grid, out)
         _plot_pareto(rows, out)
         _plot_tradeoff(rows, grid, out)

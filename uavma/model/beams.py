@@ -11,21 +11,8 @@ with ``R = sum_m h_m h_m^H`` (linear EH model), ``a_E = w_energy eta delta / E_r
 with the energy beam in the orthogonal complement of ``h_c`` (no interference at the covert user,
 as at every optimum measured on the preset; docs/beams.md says what this costs elsewhere).
 
-The method (derived and measured in docs/beams.md).  The semidefinite relaxation of the problem is
-convex and tight (rank one), and its Lagrange dual says that at the optimum, with multipliers
-``nu`` (power) and ``lambda`` (covertness),
-
-- the energy beam is the top eigenvector of ``B = P R P + rho lambda P h_w h_w^H P`` (``P`` the
-  projector onto the complement of ``h_c``), and ``nu`` its eigenvalue;
-- the covert beam is ``(nu I - R + lambda h_w h_w^H)^-1 h_c``;
-- the covert share of the power is a closed-form function of the two directions.
-
-In the eigenbasis of ``P R P`` both ``lambda`` and the energy beam are explicit functions of ``nu``
-(a secular equation read backwards), so the optimum lies on a one-parameter family that costs
-O(N) per member: a grid over ``log(nu - lambda_max)`` and a few zooms find it.  A second family
-covers optima whose energy beam is off (the covert beam carries all the power and the Warden gets
-at most ``rho sigma^2``).  The returned point is always feasible: the covert share is capped by the
-covert constraint, a last scaling absorbs rounding, and the power is exactly ``p_max``.
+The method lives in :mod:`uavma.model._beam_families` (the dual's families of candidate optima)
+and :mod:`uavma.model._beam_search` (their searches); docs/beams.md derives and measures it.
 
 With ``scenario.warden_radius > 0`` the covert constraint must hold for every Warden position in
 the disc (:func:`uavma.model.physics.worst_warden`): the problem is solved for one Warden direction
@@ -42,29 +29,29 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from uavma.errors import ConfigError
+from uavma.model._beam_families import (
+    _abs2,
+    _complement,
+    _pair_member,
+    _prepare,
+    _put,
+    _ratios,
+    _safe,
+    _scatter,
+    _warden_channel,
+    _where,
+    power_split,
+)
+from uavma.model._beam_search import _best
 from uavma.model.config import Config, Reward
 from uavma.model.layer import COVERT_MARGIN
-from uavma.model.physics import SystemModel, channels, max_covert_ratio, steering_vector, warden_disc, worst_warden
+from uavma.model.physics import SystemModel, channels, max_covert_ratio, warden_disc, worst_warden
 from uavma.model.reward import RewardModel
 
 __all__ = ["solve_beams", "BeamSolver", "BeamSolution", "power_split"]
 
 Array = Any
 
-#: Grid points over a family's parameter, then zoom rounds of ``2 * _ZOOM + 1`` points, each
-#: shrinking the step by ``_ZOOM``, and a last parabolic step through the best three.
-_GRID = 32
-_ROUNDS = 5
-_ZOOM = 4
-#: Points of the masking family's search grid and of each of its zooms (which shrink the step
-#: by (_POINTS - 1) / 2): the same for every batch, so that a slot's beams never depend on its batch.
-_POINTS = 17
-_TICKS = np.linspace(0.0, 1.0, _POINTS)
-#: Relative duality gap below which a slot counts as solved; above it the next method runs.
-_GAP = 1e-7
-#: The dual search: a grid of _DUAL_GRID^2 multiplier pairs, then zooms of 5 x 5 that halve the step.
-_DUAL_GRID = 12
-_DUAL_ROUNDS = 24
 #: The search over J Warden directions at once: (grid ticks per multiplier, zoom points per
 #: multiplier, zooms that halve the step).  J = 2: a 9 x 9 grid, then 14 zooms of 5 x 5.
 _MULTI_SEARCH = {2: (9, 5, 14), 3: (5, 5, 8), 4: (5, 5, 10), 5: (3, 3, 8)}
@@ -87,59 +74,6 @@ class BeamSolution(NamedTuple):
     # (...,) multiplier of the covert constraint written as rho <= target (objective per unit rho)
     warden_price: np.ndarray
     interference_price: np.ndarray  # (...,) complex multiplier of h_c^H w_e = 0 (objective per sqrt(W))
-
-
-def power_split(e_c: Array, e_e: Array, snr: Array, leak: Array, masking: Array, rho: float,
-                p_max: Array | None = None) -> tuple[Array, Array]:
-    """The best covert share ``p`` of the power for fixed beam directions, and the value it gives.
-
-    In units where the rate's weight is 1 (nats) and the power is 1: the covert beam's direction
-    harvests ``e_c`` and gives the user the SNR ``snr`` per unit power and the Warden ``leak``; the
-    energy beam's harvests ``e_e`` and gives the Warden ``masking``.  With the whole power used
-    (more of the energy beam only adds energy and masking), the value
-    ``p e_c + (1 - p) e_e + ln(1 + p snr)`` is concave in ``p``, and the covert constraint
-    ``p leak <= rho ((1 - p) masking + 1)`` is ``p <= p_max``: the maximizer is the stationary point
-    ``1 / (e_e - e_c) - 1 / snr`` clipped to ``[0, p_max]``.  A given ``p_max`` replaces the cap
-    of the one constraint (the Warden's disc has many).
-    """
-    if p_max is None:
-        p_max = np.minimum(1.0, rho * (masking + 1.0) / np.maximum(leak + rho * masking, 1e-300))
-    gap = e_e - e_c
-    with np.errstate(divide="ignore", invalid="ignore"):
-        stationary = np.where(gap > 0, 1.0 / np.where(gap > 0, gap, 1.0) - 1.0 / snr, np.inf)
-    p = np.clip(stationary, 0.0, p_max)
-    return p, p * e_c + (1.0 - p) * e_e + np.log1p(p * snr)
-
-
-class _Slots(NamedTuple):
-    """One slot per row, in units where sigma^2 = p_max = 1 and the rate's weight is 1 (nats)."""
-
-    lam: np.ndarray  # (K, N) eigenvalues of R (ascending)
-    basis: np.ndarray  # (K, N, N) their eigenvectors
-    c: np.ndarray  # (K, N) the covert user's channel in that basis
-    w: np.ndarray  # (K, N) the Warden's
-    w2: np.ndarray  # (K, N) |w_k|^2
-    products: np.ndarray  # (K, N, 4) |c_k|^2, |w_k|^2, Re and Im of conj(w_k) c_k
-    lam_e: np.ndarray  # (K, N-1) eigenvalues of R restricted to the complement of h_c
-    basis_e: np.ndarray  # (K, N, N-1) their eigenvectors, in antenna coordinates
-    z: np.ndarray  # (K, N-1) the Warden's channel in that basis
-    z2: np.ndarray  # (K, N-1) |z|^2
-    scale: np.ndarray  # (K,) the eigenvalue scale of R (>= 1e-9)
-
-
-class _Member(NamedTuple):
-    """Candidate optima per slot (K, G).  The covert direction is ``x = (c - beta w) / (mu - Lambda)``
-    in R's eigenbasis (``M^-1 c`` with ``M = mu - Lambda + price w w^H``), the energy direction
-    ``y = z / (nu_e - Lambda_e)`` in the complement's (its top eigenvector when ``nu_e`` is its top
-    eigenvalue)."""
-
-    value: np.ndarray
-    share: np.ndarray  # covert share p of the power
-    mu: np.ndarray  # the power multiplier, the covert direction's eigenvalue
-    beta: np.ndarray  # complex
-    nu_e: np.ndarray
-    price: np.ndarray  # multiplier of the covert constraint (normalized units)
-    lam1: np.ndarray  # multiplier of the SNR, 1 / c^H M^-1 c
 
 
 @dataclass(frozen=True)
@@ -304,10 +238,7 @@ class BeamSolver:
                 raw = self._multi_solve(
                     system, h[rows], _warden_channel(system, sub[1][:, None, :], gain[rows, None], pair)
                 )
-                fixed = self._on_disc(system, *sub, h[rows], raw, gain[rows], lo[rows], hi[rows])
-                better = _put(np.zeros(len(h), dtype=bool), rows, fixed.value > best.value[rows])
-                best = _where(better, _scatter(best, rows, fixed), best)
-                bound = _put(bound, rows, np.minimum(bound[rows], raw.bound))
+                best, bound = self._keep(system, sub, h, rows, raw, best, bound, (gain, lo, hi))
                 rho, worst = worst_warden(system, *sub, raw.w_c, raw.w_e, xp=np)
                 still = rho > self.rho * (1.0 + 1e-9)
                 if not still.any():
@@ -333,15 +264,22 @@ class BeamSolver:
             for _ in range(_SPREAD_EXCHANGES + 1):
                 wardens = _warden_channel(system, sub[1][:, None, :], gain[rows, None], spread)
                 raw = self._multi_solve(system, h[rows], wardens)
-                fixed = self._on_disc(system, *sub, h[rows], raw, gain[rows], lo[rows], hi[rows])
-                better = _put(np.zeros(len(h), dtype=bool), rows, fixed.value > best.value[rows])
-                best = _where(better, _scatter(best, rows, fixed), best)
-                bound = _put(bound, rows, np.minimum(bound[rows], raw.bound))
+                best, bound = self._keep(system, sub, h, rows, raw, best, bound, (gain, lo, hi))
                 # as with two directions: the worst direction replaces the one with the most room
                 _, worst = worst_warden(system, *sub, raw.w_c, raw.w_e, xp=np)
                 ratios, _ = _ratios(system, sub[1], gain[rows], spread, raw.w_c, raw.w_e)
                 spread = np.where(np.arange(j) == np.argmin(ratios, axis=-1)[:, None], worst[:, None], spread)
         return best, bound
+
+    def _keep(self, system: SystemModel, sub: tuple[np.ndarray, np.ndarray], h: np.ndarray, rows: np.ndarray,
+              raw: BeamSolution, best: BeamSolution, bound: np.ndarray, disc: tuple[np.ndarray, ...]
+              ) -> tuple[BeamSolution, np.ndarray]:
+        """``raw`` (for the slots ``rows``, at ``sub = (uav_xy, antenna_x)`` of them) made covert over the
+        disc; it replaces ``best`` where better, and its bound lowers ``bound``."""
+        gain, lo, hi = (a[rows] for a in disc)
+        fixed = self._on_disc(system, *sub, h[rows], raw, gain, lo, hi)
+        better = _put(np.zeros(len(h), dtype=bool), rows, fixed.value > best.value[rows])
+        return _where(better, _scatter(best, rows, fixed), best), _put(bound, rows, np.minimum(bound[rows], raw.bound))
 
     def _on_disc(
         self,
@@ -441,420 +379,6 @@ class BeamSolver:
         return BeamSolution(
             w_c, w_e, value * back, np.maximum(bound, value) * back, np.zeros(len(h)), np.zeros(len(h), complex)
         )
-
-
-def _warden_channel(system: SystemModel, antenna_x: np.ndarray, gain: np.ndarray, cosine: np.ndarray) -> np.ndarray:
-    """The Warden's channel (..., N) at direction cosines ``cosine`` (...) with path gain ``gain``."""
-    return (
-        np.sqrt(gain)[..., None]
-        * np.asarray(steering_vector(antenna_x, cosine[..., None], system.wavelength, xp=np))[..., 0, :]
-    )
-
-
-def _ratios(
-    system: SystemModel, antenna_x: np.ndarray, gain: np.ndarray, cosine: np.ndarray, w_c: np.ndarray, w_e: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """The Warden's ``rho`` at each of the directions ``cosine`` (K, J), and its masking power."""
-    h_w = _warden_channel(system, antenna_x[:, None, :], gain[:, None], cosine)  # (K, J, N)
-    leak = _abs2((h_w.conj() * w_c[:, None, :]).sum(-1))
-    masking = _abs2((h_w.conj() * w_e[:, None, :]).sum(-1)) + system.noise_w
-    return leak / masking, masking
-
-
-def _pair_member(
-    lam: np.ndarray, c: np.ndarray, w: np.ndarray, lam_e: np.ndarray, z: np.ndarray, price: np.ndarray, rho: float
-) -> tuple[np.ndarray, ...]:
-    """The two-direction masking family's member at multipliers ``price`` (K, G, 2): its value
-    (covert share capped by both constraints), the share, the covert direction ``M^-1 c`` (K, G, N)
-    and energy direction (K, G, N-1), and its dual bound (+inf where it is not a dual point)."""
-    zz = np.einsum("kja,kjb->kjab", z, z.conj())  # (K, 2, N-1, N-1)
-    eig_b, vec_b = np.linalg.eigh(_diag(lam_e)[:, None] + rho * np.einsum("kgj,kjab->kgab", price, zz))
-    nu, y = eig_b[..., -1], vec_b[..., -1]
-    m = _diag(nu[..., None] - lam[:, None, :]) + np.einsum(
-        "kgj,kjab->kgab", price, np.einsum("kja,kjb->kjab", w, w.conj())
-    )
-    definite = np.linalg.eigvalsh(m)[..., 0] > 0
-    x = np.linalg.solve(m, np.broadcast_to(c[:, None, :, None], (*m.shape[:-1], 1)))[..., 0]
-    quad = (c.conj()[:, None, :] * x).sum(-1).real
-    bound = nu + rho * price.sum(-1) + _rate_dual(1.0 / quad)
-    xx = _abs2(x).sum(-1)
-    e_c, snr = (lam[:, None, :] * _abs2(x)).sum(-1) / xx, _abs2((c.conj()[:, None, :] * x).sum(-1)) / xx
-    leak = _abs2(np.einsum("kja,kga->kgj", w.conj(), x)) / xx[..., None]  # (K, G, 2)
-    e_e, masking = (lam_e[:, None, :] * _abs2(y)).sum(-1), _abs2(np.einsum("kja,kga->kgj", z.conj(), y))
-    cap = rho * (masking + 1.0) / np.maximum(leak + rho * masking, 1e-300)
-    j = np.argmin(cap, axis=-1)[..., None]  # the binding one of the two covert constraints caps the share
-    share, value = power_split(
-        e_c, e_e, snr, np.take_along_axis(leak, j, -1)[..., 0], np.take_along_axis(masking, j, -1)[..., 0], rho
-    )
-    return (
-        np.nan_to_num(value, nan=-np.inf),
-        share,
-        x,
-        y,
-        np.where(definite & (quad > 0) & (bound == bound), bound, np.inf),
-    )
-
-
-def _where(mask: np.ndarray, a: BeamSolution, b: BeamSolution) -> BeamSolution:
-    """Per slot, ``a`` where ``mask`` else ``b``."""
-    return BeamSolution(*(np.where(mask.reshape(-1, *[1] * (u.ndim - 1)), u, v) for u, v in zip(a, b, strict=True)))
-
-
-def _scatter(full: BeamSolution, rows: np.ndarray, part: BeamSolution) -> BeamSolution:
-    """``full`` with its ``rows`` replaced by ``part``."""
-    return BeamSolution(*(_put(u, rows, v) for u, v in zip(full, part, strict=True)))
-
-
-def _best(slots: _Slots, rho: float, n: int, step: float) -> tuple[_Member, np.ndarray]:
-    """The best member per slot (shapes (K, 1)) and an upper bound on the optimum (K,): the masking
-    family, then, where its own multipliers leave a duality gap, the null family, then the dual search."""
-    s = slots.scale
-    zz, ww = slots.z2.sum(-1), slots.w2.sum(-1)
-    best, bound = None, np.full(len(s), np.inf)
-    if n > 1:
-        # lambda ~ delta / (rho |z_top|^2) for small delta = nu - max eig: the range starts where
-        # lambda |h_w|^2 is 1e-6 of R's scale, however weak the masking direction is
-        lo = np.log(s * np.minimum(1e-10, 1e-6 * rho * zz / np.maximum(ww, 1e-300)) + 1e-300)
-        hi = np.log(1e6 * s)
-        # the family's own dual bound is the dual minimized over the SNR multiplier, a convex
-        # function of the masking multiplier, which grows with u: unimodal in u
-        u = _search(lambda v: -_masking_bound(slots, v, rho), lo, hi, step)
-        best = _masking_member(slots, u[:, None], rho)
-        bound = _masking_bound(slots, u[:, None], rho)[:, 0]
-
-        def fallback(sub: _Slots) -> _Member:
-            return _maximize(lambda v: _masking_member(sub, v, rho), lo_of(sub), np.log(1e6 * sub.scale))
-
-    def lo_of(sub: _Slots) -> np.ndarray:
-        return np.log(sub.scale * np.minimum(1e-10, 1e-6 * rho * sub.z2.sum(-1) / np.maximum(sub.w2.sum(-1), 1e-300))
-                      + 1e-300)
-
-    searches = [
-        lambda sub: _maximize(
-            lambda v: _null_member(sub, v, rho, n), np.log(1e-10 * sub.scale), np.log(1e6 * sub.scale)
-        ),
-        lambda sub: _dual_search(sub, rho),
-    ]
-    if n > 1:
-        searches.insert(0, fallback)
-    for search in searches:
-        value = best.value[:, 0] if best is not None else np.full(len(s), -np.inf)
-        rows = np.flatnonzero(~(np.isfinite(value) & (bound - value <= _GAP * np.maximum(np.abs(value), 1e-300))))
-        if not len(rows):
-            break
-        sub = _Slots(*(a[rows] for a in slots))
-        found = search(sub)
-        found_bound = _dual_bound(sub, found, rho)
-        if best is not None:
-            found = _better(found, _Member(*(a[rows] for a in best)))
-            best = _Member(*(_put(a, rows, b) for a, b in zip(best, found, strict=True)))
-        else:
-            best = found
-        bound = _put(bound, rows, np.minimum(bound[rows], found_bound))
-    return best, np.maximum(bound, best.value[:, 0])
-
-
-def _prepare(gram: np.ndarray, g_c: np.ndarray, g_w: np.ndarray) -> _Slots:
-    """Eigenbases of ``R`` and of ``R`` on the complement of ``g_c`` (a Householder basis)."""
-    n = g_c.shape[-1]
-    lam, basis = np.linalg.eigh(gram)
-    adjoint = np.swapaxes(basis.conj(), -1, -2)
-    c, w = (adjoint @ g_c[..., None])[..., 0], (adjoint @ g_w[..., None])[..., 0]
-    if n > 1:
-        complement = _complement(g_c)  # (K, N, N-1)
-        lam_e, vec_e = np.linalg.eigh(np.swapaxes(complement.conj(), -1, -2) @ gram @ complement)
-        basis_e = complement @ vec_e
-        z = (np.swapaxes(basis_e.conj(), -1, -2) @ g_w[..., None])[..., 0]
-        # a Warden channel along the covert user's leaves nothing to mask with: a tiny component on the
-        # top direction keeps the family's formulas finite (it changes the problem by ~1e-24)
-        tiny = 1e-12 * np.sqrt(_abs2(g_w).sum(-1))
-        z[:, -1] = np.where(np.abs(z[:, -1]) < tiny, tiny, z[:, -1])
-    else:
-        lam_e, basis_e, z = np.zeros((len(c), 0)), np.zeros((len(c), 1, 0), complex), np.zeros((len(c), 0), complex)
-    wc = w.conj() * c
-    products = np.stack([_abs2(c), _abs2(w), wc.real, wc.imag], axis=-1)
-    return _Slots(lam, basis, c, w, _abs2(w), products, lam_e, basis_e, z, _abs2(z), np.maximum(lam[:, -1], 1e-9))
-
-
-def _complement(v: np.ndarray) -> np.ndarray:
-    """An orthonormal basis (K, N, N-1) of the orthogonal complement of each ``v`` (K, N): the last
-    N-1 columns of the Householder reflection that maps ``v`` onto the first axis."""
-    n = v.shape[-1]
-    u = v / np.sqrt(_abs2(v).sum(-1))[:, None]
-    first = u[:, 0].copy()
-    u[:, 0] += first / np.maximum(np.abs(first), 1e-300) + (first == 0)  # adding the phase of v_0: no cancellation
-    u /= np.sqrt(_abs2(u).sum(-1))[:, None]
-    reflection = np.eye(n) - 2.0 * u[:, :, None] * u.conj()[:, None, :]
-    return reflection[:, :, 1:]
-
-
-def _abs2(v: np.ndarray) -> np.ndarray:
-    return v.real * v.real + v.imag * v.imag
-
-
-def _safe(d: np.ndarray, scale: np.ndarray) -> np.ndarray:
-    """``d`` away from 0 by at least 1e-14 of the scale (a pole of the covert direction)."""
-    tiny = 1e-14 * scale
-    return np.where(np.abs(d) < tiny, tiny, d)
-
-
-def _poles(slots: _Slots, mu: np.ndarray) -> np.ndarray:
-    """``1 / (mu - Lambda)`` (K, G, N), kept finite at the poles."""
-    return 1.0 / _safe(mu[..., None] - slots.lam[:, None, :], slots.scale[:, None, None])
-
-
-def _covert_terms(slots: _Slots, inv: np.ndarray, beta: np.ndarray) -> tuple[np.ndarray, ...]:
-    """Energy, SNR and Warden leak per unit power of ``x = (c - beta w) / D`` (``inv = 1/D``), and
-    ``lam1 = 1 / Re c^H x``.  Component by component: expanded into sums over ``1/D^2`` the terms
-    cancel near a pole, where the optimum often is."""
-    x = (slots.c[:, None, :] - beta[..., None] * slots.w[:, None, :]) * inv
-    x2 = _abs2(x)
-    norm2 = x2.sum(-1)
-    along_c = (slots.c.conj()[:, None, :] * x).sum(-1)  # c^H x
-    along_w = (slots.w.conj()[:, None, :] * x).sum(-1)  # w^H x
-    energy = (x2 @ slots.lam[:, :, None])[..., 0]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return energy / norm2, _abs2(along_c) / norm2, _abs2(along_w) / norm2, 1.0 / along_c.real
-
-
-def _masking_bound(slots: _Slots, log_delta: np.ndarray, rho: float) -> np.ndarray:
-    """The dual bound of the masking family's member at ``nu = max eig + e^log_delta`` (K, G), +inf
-    where its multipliers are not a dual point: ``nu + rho price + rate part(1 / c^H M^-1 c)``, with
-    ``c^H M^-1 c`` by Sherman-Morrison from real sums (no beam is formed)."""
-    nu = slots.lam_e[:, -1:] + np.exp(log_delta)
-    price = 1.0 / (rho * (slots.z2[:, None, :] / (nu[..., None] - slots.lam_e[:, None, :])).sum(-1))
-    d = nu[..., None] - slots.lam[:, None, :]
-    sums = (1.0 / d) @ slots.products  # (K, G, 4)
-    secular = 1.0 + price * sums[..., 1]
-    quad = sums[..., 0] - price * (sums[..., 2] * sums[..., 2] + sums[..., 3] * sums[..., 3]) / secular  # c^H M^-1 c
-    # M = D + price w w^H is positive definite iff D is, or D has one negative entry and secular < 0
-    negative = (d <= 0).sum(-1)
-    bound = nu + rho * price + _rate_dual(1.0 / quad)
-    ok = (quad > 0) & ((negative == 0) | ((negative == 1) & (secular < 0)))
-    return np.where(ok & (bound == bound), bound, np.inf)
-
-
-def _masking_member(slots: _Slots, log_delta: np.ndarray, rho: float) -> _Member:
-    """Both beams on: ``nu = max eig + e^log_delta`` gives the energy direction ``(nu - Lambda_e)^-1 z``,
-    the masking multiplier ``1 / (rho z^H (nu - Lambda_e)^-1 z)`` and the covert direction ``M^-1 c``."""
-    nu = slots.lam_e[:, -1:] + np.exp(log_delta)
-    inv = 1.0 / (nu[..., None] - slots.lam_e[:, None, :])  # (K, G, N-1)
-    t1 = (inv * slots.z2[:, None, :]).sum(-1)  # z^H y, y = inv z
-    t2 = (inv * inv * slots.z2[:, None, :]).sum(-1)  # ||y||^2
-    tl = (inv * inv * (slots.lam_e * slots.z2)[:, None, :]).sum(-1)
-    price = 1.0 / (rho * t1)
-    inv_d = _poles(slots, nu)
-    s = (slots.w.conj()[:, None, :] * slots.c[:, None, :] * inv_d).sum(-1)  # w^H D^-1 c
-    k = (inv_d @ slots.w2[:, :, None])[..., 0]  # w^H D^-1 w
-    beta = price * s / (1.0 + price * k)  # Sherman-Morrison
-    e_c, snr, leak, lam1 = _covert_terms(slots, inv_d, beta)
-    share, value = power_split(e_c, tl / t2, snr, leak, t1 * t1 / t2, rho)
-    return _Member(np.nan_to_num(value, nan=-np.inf), share, nu, beta, nu, price, lam1)
-
-
-def _null_member(slots: _Slots, log_delta: np.ndarray, rho: float, n: int) -> _Member:
-    """No masking: the covert beam ``x = (c - tau s w) / D`` with ``D = mu - Lambda``, ``s = w^H D^-1 c``
-    and ``tau`` where the Warden gets exactly ``rho`` of the noise at full power (a root of a
-    quadratic; or 0 if it already gets less; or the exact null ``1/k``); the energy beam, if any, on
-    the complement's top eigenvector."""
-    mu = (slots.lam[:, -2:-1] if n > 1 else slots.lam[:, -1:]) + np.exp(log_delta)
-    inv_d = _poles(slots, mu)
-    p, q = slots.c[:, None, :] * inv_d, slots.w[:, None, :] * inv_d
-    s = (slots.w.conj()[:, None, :] * p).sum(-1)  # w^H D^-1 c
-    k = (inv_d @ slots.w2[:, :, None])[..., 0]  # w^H D^-1 w
-    ss = _abs2(s)
-    # |s|^2 (1 - tau k)^2 = rho ||p - tau s q||^2, a quadratic in tau
-    a2 = ss * (k * k - rho * _abs2(q).sum(-1))
-    a1 = 2.0 * (rho * (s * (p.conj() * q).sum(-1)).real - ss * k)
-    a0 = ss - rho * _abs2(p).sum(-1)
-    disc = np.sqrt(np.maximum(a1 * a1 - 4.0 * a2 * a0, 0.0))
-    if n > 1:
-        nu_e, e_e, masking = slots.lam_e[:, -1:] + 0.0 * mu, slots.lam_e[:, -1:], slots.z2[:, -1:]
-    else:
-        nu_e, e_e, masking = 0.0 * mu, 0.0 * mu, 0.0 * mu
-    with np.errstate(divide="ignore", invalid="ignore"):
-        root = -0.5 * (a1 + np.copysign(disc, a1))  # the stable pair: root / a2 and a0 / root
-        taus = (np.zeros_like(k), root / a2, a0 / root, 1.0 / k)
-    best = None
-    for tau in taus:
-        tau = np.nan_to_num(tau, nan=0.0, posinf=0.0, neginf=0.0)
-        e_c, snr, leak, lam1 = _covert_terms(slots, inv_d, tau * s)
-        share, value = power_split(e_c, e_e, snr, leak, masking, rho)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            price = tau / (1.0 - tau * k)
-        member = _Member(np.nan_to_num(value, nan=-np.inf), share, mu, tau * s, nu_e, price, lam1)
-        best = member if best is None else _better(member, best)
-    return best
-
-
-def _better(a: _Member, b: _Member) -> _Member:
-    """Per slot and candidate, the member of larger value."""
-    pick = a.value >= b.value
-    return _Member(*(np.where(pick, u, v) for u, v in zip(a, b, strict=True)))
-
-
-def _put(a: np.ndarray, rows: np.ndarray, b: np.ndarray) -> np.ndarray:
-    out = a.copy()
-    out[rows] = b
-    return out
-
-
-def _rate_dual(lam1: np.ndarray) -> np.ndarray:
-    """``max_g ln(1 + g) - lam1 g`` over g >= 0: the rate's part of the dual function."""
-    g = np.maximum(1.0 / lam1 - 1.0, 0.0)
-    return np.log1p(g) - lam1 * g
-
-
-def _dual_bound(slots: _Slots, m: _Member, rho: float) -> np.ndarray:
-    """An upper bound (K,) on each slot's optimum from the member's own multipliers (+inf where they
-    do not form a dual point): the dual function ``max(lmax(A), lmax(B)) + rho price + rate part``,
-    ``A = Lambda + lam1 c c^H - price w w^H``, ``B = Lambda_e + rho price z z^H`` (docs/beams.md).
-    ``lam1 = 1 / c^H M^-1 c`` makes ``mu`` an eigenvalue of ``A``; it is the top one when ``M`` is
-    positive definite (the signs of ``D = mu - Lambda`` and the secular term tell), and
-    ``lmax(B) <= mu`` when the secular function of ``B`` at ``mu`` is >= 0."""
-    mu, price, lam1 = m.mu[:, 0], m.price[:, 0], m.lam1[:, 0]
-    d = mu[:, None] - slots.lam
-    negative = (d <= 0).sum(-1)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        secular = 1.0 + price * (slots.w2 / d).sum(-1)
-        definite = (negative == 0) | ((negative == 1) & (secular < 0))
-        if slots.lam_e.shape[-1]:
-            gap = mu[:, None] - slots.lam_e
-            below = (gap > 0).all(-1) & (1.0 - rho * price * (slots.z2 / np.where(gap > 0, gap, 1.0)).sum(-1) >= -1e-9)
-        else:
-            below = np.ones_like(definite)
-        valid = definite & below & (price >= 0) & (lam1 > 0) & np.isfinite(lam1)
-        bound = np.maximum(mu, 0.0) + rho * price + _rate_dual(lam1)
-    return np.where(valid, bound, np.inf)
-
-
-def _dual_search(slots: _Slots, rho: float) -> _Member:
-    """For the slots whose gap the families left open: minimize the convex dual function over
-    ``(log lam1, log price)`` by a grid and zooms, and take the top eigenvectors of ``A`` and ``B``
-    there as the beam directions (shapes (K, 1))."""
-    cc, ww = _abs2(slots.c).sum(-1), np.maximum(slots.w2.sum(-1), 1e-300)
-    lo = np.stack([-np.log1p(cc), np.log(1e-10 * slots.scale / ww)], -1)  # (K, 2); lam1 = 1 / (1 + SNR)
-    hi = np.stack([np.zeros_like(cc), np.log(1e6 * slots.scale / ww)], -1)
-    ticks = np.linspace(0.0, 1.0, _DUAL_GRID)
-    u = lo[:, None] + (hi - lo)[:, None] * np.stack(np.meshgrid(ticks, ticks, indexing="ij"), -1).reshape(-1, 2)
-    step = (hi - lo) / (_DUAL_GRID - 1)
-    best = _dual_pick(slots, u, rho)
-    offsets = np.stack(np.meshgrid(*[np.linspace(-1.0, 1.0, 5)] * 2, indexing="ij"), -1).reshape(-1, 2)
-    for _ in range(_DUAL_ROUNDS):
-        best = _dual_pick(slots, np.clip(best[:, None] + step[:, None] * offsets, lo[:, None], hi[:, None]), rho)
-        step = step / 2.0
-    lam1, price = np.exp(best[:, 0]), np.exp(best[:, 1])
-    mu = np.linalg.eigvalsh(
-        _diag(slots.lam) + lam1[:, None, None] * _outer(slots.c) - price[:, None, None] * _outer(slots.w)
-    )[:, -1:]
-    nu_e = (
-        np.linalg.eigvalsh(_diag(slots.lam_e) + (rho * price)[:, None, None] * _outer(slots.z))[:, -1:]
-        if slots.lam_e.shape[-1]
-        else 0.0 * mu
-    )
-    inv_d = _poles(slots, mu)
-    s = (slots.w.conj()[:, None, :] * slots.c[:, None, :] * inv_d).sum(-1)
-    k = (inv_d @ slots.w2[:, :, None])[..., 0]
-    beta = price[:, None] * s / (1.0 + price[:, None] * k)
-    e_c, snr, leak, lam1_x = _covert_terms(slots, inv_d, beta)
-    if slots.lam_e.shape[-1]:
-        gap = np.maximum(nu_e - slots.lam_e, 1e-12 * slots.scale[:, None])
-        t1, t2 = (slots.z2 / gap).sum(-1, keepdims=True), (slots.z2 / gap**2).sum(-1, keepdims=True)
-        e_e, masking = (slots.lam_e * slots.z2 / gap**2).sum(-1, keepdims=True) / t2, t1 * t1 / t2
-    else:
-        e_e = masking = 0.0 * mu
-    share, value = power_split(e_c, e_e, snr, leak, masking, rho)
-    return _Member(np.nan_to_num(value, nan=-np.inf), share, mu, beta, nu_e, price[:, None], lam1_x)
-
-
-def _dual_pick(slots: _Slots, u: np.ndarray, rho: float) -> np.ndarray:
-    """The candidate ``u`` (K, G, 2) of least dual value, per slot (K, 2)."""
-    lam1, price = np.exp(u[..., 0]), np.exp(u[..., 1])
-    a = (
-        _diag(slots.lam)[:, None]
-        + lam1[..., None, None] * _outer(slots.c)[:, None]
-        - price[..., None, None] * _outer(slots.w)[:, None]
-    )
-    top = np.linalg.eigvalsh(a)[..., -1]
-    if slots.lam_e.shape[-1]:
-        b = _diag(slots.lam_e)[:, None] + (rho * price)[..., None, None] * _outer(slots.z)[:, None]
-        top = np.maximum(top, np.linalg.eigvalsh(b)[..., -1])
-    value = np.maximum(top, 0.0) + rho * price + _rate_dual(lam1)
-    return np.take_along_axis(u, np.argmin(value, axis=-1)[:, None, None], axis=1)[:, 0]
-
-
-def _diag(v: np.ndarray) -> np.ndarray:
-    return v[..., :, None] * np.eye(v.shape[-1])
-
-
-def _outer(v: np.ndarray) -> np.ndarray:
-    return v[..., :, None] * v[..., None, :].conj()
-
-
-def _maximize(evaluate: Any, lo: np.ndarray, hi: np.ndarray) -> _Member:
-    """The best member over ``u`` in ``[lo, hi]`` (K,) per slot: a grid, zooms around its best, and
-    a parabolic step through the last three (kept only where it is better)."""
-    u = lo[:, None] + (hi - lo)[:, None] * np.linspace(0.0, 1.0, _GRID)
-    step = (hi - lo) / (_GRID - 1)
-    best, value = _pick(u, evaluate(u))
-    offsets = np.linspace(-1.0, 1.0, 2 * _ZOOM + 1)
-    for _ in range(_ROUNDS):
-        u = np.clip(best[:, None] + step[:, None] * offsets, lo[:, None], hi[:, None])
-        best, value = _pick(u, evaluate(u))
-        step = step / _ZOOM
-    u = np.clip(best[:, None] + step[:, None] * np.array([-1.0, 0.0, 1.0]), lo[:, None], hi[:, None])
-    three = evaluate(u).value
-    curve = three[:, 0] - 2.0 * three[:, 1] + three[:, 2]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        vertex = best + 0.5 * step * (three[:, 0] - three[:, 2]) / curve
-    vertex = np.where((curve < 0) & np.isfinite(vertex), np.clip(vertex, best - step, best + step), best)
-    final = evaluate(np.stack([best, vertex], -1))
-    pick = np.argmax(final.value, axis=-1)[:, None]
-    return _Member(*(np.take_along_axis(a, pick, axis=-1) for a in final))
-
-
-def _search(score: Any, lo: np.ndarray, hi: np.ndarray, min_step: float) -> np.ndarray:
-    """The maximizer (K,) of a unimodal ``score(u)`` (K, G) over ``[lo, hi]`` per slot: a grid of
-    :data:`_POINTS`, then zooms of as many points around the best (for a unimodal score the
-    maximizer lies within one step of it) until the slot's step is below ``min_step``, then the
-    vertex of the parabola through the best point and its two neighbours where that scores higher.
-    A slot's result does not depend on the other rows of the batch."""
-    rows = np.arange(len(lo))
-    ticks = _TICKS
-    u, step = lo[:, None] + (hi - lo)[:, None] * ticks, (hi - lo) / (_POINTS - 1)
-    values = score(u)
-    grid, best_i = u, np.argmax(values, axis=-1)
-    active = step > min_step
-    while bool(active.any()):
-        best = grid[rows, best_i]
-        step = np.where(active, step * (2.0 / (_POINTS - 1)), step)
-        u = np.minimum(
-            np.maximum(best[:, None] + (step * (_POINTS - 1) / 2.0)[:, None] * (2.0 * ticks - 1.0), lo[:, None]),
-            hi[:, None],
-        )
-        new = score(u)
-        # a finished slot keeps its last grid and values: the same as if it had been alone
-        grid, values = np.where(active[:, None], u, grid), np.where(active[:, None], new, values)
-        best_i = np.argmax(values, axis=-1)
-        active = active & (step > min_step)
-    best = grid[rows, best_i]
-    inner = np.clip(best_i, 1, _POINTS - 2)
-    left, mid, right = values[rows, inner - 1], values[rows, inner], values[rows, inner + 1]
-    h = grid[rows, inner + 1] - grid[rows, inner]
-    curve = left - 2.0 * mid + right
-    vertex = grid[rows, inner] + 0.5 * h * (left - right) / curve
-    vertex = np.where(
-        (curve < 0) & (vertex == vertex),
-        np.minimum(np.maximum(vertex, grid[rows, inner - 1]), grid[rows, inner + 1]),
-        best,
-    )
-    both = np.stack([best, vertex], -1)
-    return both[rows, np.argmax(score(both), axis=-1)]
-
-
-def _pick(u: np.ndarray, member: _Member) -> tuple[np.ndarray, np.ndarray]:
-    i = np.argmax(member.value, axis=-1)[:, None]
-    return np.take_along_axis(u, i, axis=-1)[:, 0], np.take_along_axis(member.value, i, axis=-1)[:, 0]
 
 
 def solve_beams(config: Config, uav_xy: Array, antenna_x: Array) -> tuple[np.ndarray, np.ndarray]:

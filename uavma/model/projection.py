@@ -31,7 +31,8 @@ import numpy as np
 from uavma.errors import ConfigError
 from uavma.model._array import component, const, namespace
 from uavma.model.config import Config
-from uavma.model.physics import SystemModel, onto_speed_disc, steering_vector
+from uavma.model.physics import SystemModel, steering_vector
+from uavma.model.propulsion import onto_speed_disc
 
 __all__ = ["VARIANTS", "SPACING_TEMPERATURE", "PhysicalAction", "ActionProjection", "ula_positions",
            "straight_line_velocity", "check_variant"]
