@@ -174,35 +174,16 @@ class MissionModel:
             covert_ok, reached = np.asarray(covert_ok, dtype=bool), np.asarray(reached, dtype=bool)
             terminal = np.where(terminated, self.reward.terminal(reached), 0.0)
         reward, terms = self.reward.slot_reward(
-            energy=energy,
-            covert_rate=rate,
-            propulsion_energy=propulsion,
-            left_area=left_area,
-            covert_violation=not covert_ok if uav_xy.ndim == 1 else ~covert_ok,
-            distance_before=distance,
-            distance_after=after,
-            terminal=terminal,
-            layer_moved=None if moves is None else (moves.arrival, moves.covert + moves.interference),
-        )
+            energy=energy, covert_rate=rate, propulsion_energy=propulsion, left_area=left_area,
+            covert_violation=not covert_ok if uav_xy.ndim == 1 else ~covert_ok, distance_before=distance,
+            distance_after=after, terminal=terminal,
+            layer_moved=None if moves is None else (moves.arrival, moves.covert + moves.interference))
         if moves is None:
             zero = 0.0 if uav_xy.ndim == 1 else np.zeros(len(uav_xy))
             moves = LayerMoves(zero, zero, zero)
         slot = slot._replace(covert_ok=covert_ok)
-        return Transition(
-            velocity,
-            act.w_c,
-            act.w_e,
-            act.antenna_x,
-            q_next,
-            left_area,
-            slot,
-            after,
-            terminated,
-            reached,
-            reward,
-            terms,
-            moves,
-        )
+        return Transition(velocity, act.w_c, act.w_e, act.antenna_x, q_next, left_area, slot, after, terminated,
+                          reached, reward, terms, moves)
 
 
 def _numpy() -> Any:

@@ -122,11 +122,30 @@ def bench_env(steps: int = 20000, batch: int = 100_000, seed: int = 0, num_envs:
         return _bench_env(steps, batch, seed, num_envs)
 
 
+def _step_split(env: Any, actions: np.ndarray) -> dict[str, float]:
+    """Where a step's time goes (us): the same calls ``step()`` makes, timed one by one."""
+    from uavma.model._array import NUMPY as np_ns
+    from uavma.model.physics import channels, slot_metrics
+
+    y = np.clip(actions[:2000].astype(np.float64), -1, 1)
+    proj = env.projection
+    acts = [proj(a, xp=np_ns) for a in y]
+    q = np.asarray(env.config.scenario.start, dtype=np.float64) + 50.0
+    parts = {
+        "projection": _rate(lambda: [proj(a, xp=np_ns) for a in y], len(y)),
+        "slot physics": _rate(
+            lambda: [slot_metrics(env.system, q, a.antenna_x, a.w_c, a.w_e, a.velocity, xp=np_ns) for a in acts], len(y)
+        ),
+        "observation": _rate(lambda: [env._observation() for _ in y], len(y)),
+        "channels only": _rate(lambda: [channels(env.system, q, a.antenna_x, xp=np_ns) for a in acts], len(y)),
+    }
+    return {k: 1e6 / v for k, v in parts.items()}
+
+
 def _bench_env(steps: int, batch: int, seed: int, num_envs: int) -> dict[str, Any]:
     import gymnasium as gym
 
     import uavma
-    from uavma.model.physics import slot_metrics
 
     cores = pin_to_cores(1)
     try:
@@ -161,44 +180,14 @@ def _bench_env(steps: int, batch: int, seed: int, num_envs: int) -> dict[str, An
 
     raw_solved = _rate(run_solved, len(solved_actions))
 
-    # where does a step's time go?  (the same calls step() makes, timed one by one)
-    from uavma.model.physics import channels
-
-    y = np.clip(actions[:2000].astype(np.float64), -1, 1)
-    from uavma.model._array import NUMPY as np_ns
-
-    proj = env.projection
-    acts = [proj(a, xp=np_ns) for a in y]
-    q = np.asarray(env.config.scenario.start, dtype=np.float64) + 50.0
-    parts = {
-        "projection": _rate(lambda: [proj(a, xp=np_ns) for a in y], len(y)),
-        "slot physics": _rate(
-            lambda: [slot_metrics(env.system, q, a.antenna_x, a.w_c, a.w_e, a.velocity, xp=np_ns) for a in acts], len(y)
-        ),
-        "observation": _rate(lambda: [env._observation() for _ in y], len(y)),
-        "channels only": _rate(lambda: [channels(env.system, q, a.antenna_x, xp=np_ns) for a in acts], len(y)),
-    }
-    step_us = 1e6 / raw
-    split = {k: 1e6 / v for k, v in parts.items()}
-
+    split = _step_split(env, actions)
     batched = _batched_rates(env, batch, rng)
     vector = _vector_rates(num_envs, max(10, steps // num_envs), seed)  # about `steps` env-steps per layer
     beams = _beam_times(num_envs, seed)
-    return {
-        "num_envs": num_envs,
-        "vector_env_steps_per_s": vector,
-        "machine": machine_line(),
-        "cores": cores,
-        "threads": 1,
-        "env_steps_per_s": raw,
-        "env_steps_per_s_solved": raw_solved,
-        "env_steps_per_s_gym_make": wrapped,
-        **beams,
-        "step_us": step_us,
-        "split_us": split,
-        "batch": batch,
-        **batched,
-    }
+    return {"num_envs": num_envs, "vector_env_steps_per_s": vector, "machine": machine_line(), "cores": cores,
+            "threads": 1, "env_steps_per_s": raw, "env_steps_per_s_solved": raw_solved,
+            "env_steps_per_s_gym_make": wrapped, **beams, "step_us": 1e6 / raw, "split_us": split, "batch": batch,
+            **batched}
 
 
 def report(result: dict[str, Any]) -> str:

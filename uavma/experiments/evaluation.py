@@ -13,7 +13,7 @@ from uavma.env import CovertWPTEnv
 from uavma.model.config import Config
 from uavma.rollout import METRIC_COLUMNS, Episode, run_episode, save_episode
 
-__all__ = ["evaluate_run", "evaluate_random", "RANDOM_EVAL_EPISODES"]
+__all__ = ["evaluate_run", "evaluate_random", "random_episodes", "RANDOM_EVAL_EPISODES"]
 
 #: Random has no deterministic policy: its "final policy" metrics are the mean over this many episodes.
 RANDOM_EVAL_EPISODES = 20
@@ -44,12 +44,20 @@ def evaluate_random(
     """Mean metrics of ``episodes`` uniform-random episodes (seeded); the first episode's plan and
     trajectory are saved."""
     env = CovertWPTEnv(config=config, variant="full")
-    policy = RandomPolicy(env.action_space, seed=10_000 + seed)
-    runs = [run_episode(env, policy, seed=seed) for _ in range(episodes)]
-    mean: dict[str, Any] = {k: float(np.mean([r.metrics[k] for r in runs])) for k in METRIC_COLUMNS}
-    mean["objective"] = float(np.mean([r.objective for r in runs]))
+    runs, mean = random_episodes(env, 10_000 + seed, episodes, seed=seed)
     mean["feasible_fraction"] = float(np.mean([r.plan.feasible for r in runs]))
     # METRIC_COLUMNS and objective are the means; plan.npz, trajectory.csv and the plan totals
     # (total_harvested_energy, ...) describe the first of the episodes
     save_episode(runs[0], out_dir, {"policy": "random", "seed": seed, "averaged_over_episodes": episodes, **mean})
     return mean
+
+
+def random_episodes(env: CovertWPTEnv, policy_seed: int, episodes: int, seed: int | None = None,
+                    options: dict[str, Any] | None = None) -> tuple[list[Episode], dict[str, Any]]:
+    """``episodes`` uniform-random episodes of ``env`` (one seeded policy; ``seed`` and ``options``
+    go to each reset) and their mean metrics (SPEC §8 columns and the objective)."""
+    policy = RandomPolicy(env.action_space, seed=policy_seed)
+    runs = [run_episode(env, policy, seed=seed, options=options) for _ in range(episodes)]
+    mean: dict[str, Any] = {k: float(np.mean([r.metrics[k] for r in runs])) for k in METRIC_COLUMNS}
+    mean["objective"] = float(np.mean([r.objective for r in runs]))
+    return runs, mean

@@ -148,9 +148,7 @@ def _evaluate(out: Path, budget: GeneralizeBudget, config: Config, progress: boo
     from tqdm.auto import tqdm
 
     from uavma._procs import torch_threads
-    from uavma.agents.random_agent import RandomPolicy
     from uavma.env import CovertWPTEnv
-    from uavma.rollout import run_episode, save_episode
     from uavma.training import load_policy
 
     randomized, _ = _configs(config)
@@ -160,87 +158,67 @@ def _evaluate(out: Path, budget: GeneralizeBudget, config: Config, progress: boo
     ]
     cases = [(p, s) for p in POLICIES for s in range(budget.seeds)]
     rows: list[dict[str, Any]] = []
-    with torch_threads(1):  # decision times are for one core
-        with tqdm(
-            total=len(cases) * len(layouts), desc="evaluate", unit="mission", disable=not progress, dynamic_ncols=True
-        ) as bar:
-            for policy, seed in cases:
-                if policy.method == "Random":
-                    variant, act = "full", None
-                else:
-                    _, variant, act = load_policy(out / "runs" / policy.slug / f"seed{seed}")
-                env = CovertWPTEnv(randomized, variant)
-                for i, layout in enumerate(layouts):
-                    where = out / "evaluations" / policy.slug / f"seed{seed}" / f"layout{i:02d}"
-                    if (where / "metrics.json").exists():
-                        metrics = json.loads((where / "metrics.json").read_text())
-                    else:
-                        options = {"layout": layout}
-                        if act is None:
-                            rand = RandomPolicy(env.action_space, seed=1000 * seed + i)
-                            episodes = [run_episode(env, rand, options=options) for _ in range(RANDOM_EPISODES)]
-                            episode, decision = episodes[0], math.nan
-                            mean = {k: float(np.mean([e.metrics[k] for e in episodes])) for k in episodes[0].metrics}
-                            mean["objective"] = float(np.mean([e.objective for e in episodes]))
-                        else:
-                            observations: list[np.ndarray] = []
-                            recording = lambda obs: (observations.append(obs), act(obs))[1]  # noqa: E731
-                            episode = run_episode(env, recording, options=options)
-                            solve = None
-                            if env.model.beams is not None:  # the mission's own beam solves, one slot at a time
-                                xy, x = episode.trajectory[:-1, :2], episode.antenna_x
-                                solve = lambda t, system=env.system: env.model.beams(system, xy[t], x[t])  # noqa: E731
-                            decision = _decision_ms(act, observations, solve)
-                            mean = {**episode.metrics, "objective": episode.objective}
-                        extra = {
-                            "policy": policy.name,
-                            "seed": seed,
-                            "layout": i,
-                            "layout_set": HELDOUT_NAME,
-                            "layout_positions": layout.to_dict(),
-                            "decision_ms": decision,
-                            **mean,
-                        }
-                        save_episode(episode, where, extra)
-                        metrics = json.loads((where / "metrics.json").read_text())
-                    ref = float(planner[i]["objective"])
-                    rows.append(
-                        {
-                            "layout": i,
-                            "policy": policy.name,
-                            "seed": seed,
-                            "objective": float(metrics["objective"]),
-                            "planner_objective": ref,
-                            "fraction_of_planner": float(metrics["objective"]) / ref if ref > 0 else math.nan,
-                            "reward": float(metrics["reward"]),
-                            "harvested_energy_uJ": 1e6 * float(metrics["harvested_energy_J"]),
-                            "covert_sum_rate": float(metrics["covert_sum_rate"]),
-                            "propulsion_energy_kJ": 1e-3 * float(metrics["propulsion_energy_J"]),
-                            "covert_violations": float(metrics["covert_violations"]),
-                            "reached": float(metrics["reached"]),
-                            "decision_ms": float(metrics.get("decision_ms", math.nan)),
-                        }
-                    )
-                    bar.update(1)
-    for i, p in enumerate(planner):
-        rows.append(
-            {
-                "layout": i,
-                "policy": "Planner",
-                "seed": 0,
-                "objective": float(p["objective"]),
-                "planner_objective": float(p["objective"]),
-                "fraction_of_planner": 1.0 if float(p["objective"]) > 0 else math.nan,
-                "reward": float(p["reward"]),
-                "harvested_energy_uJ": 1e6 * float(p["harvested_energy_J"]),
-                "covert_sum_rate": float(p["covert_sum_rate"]),
-                "propulsion_energy_kJ": 1e-3 * float(p["propulsion_energy_J"]),
-                "covert_violations": float(p["covert_violations"]),
-                "reached": float(p["reached"]),
-                "decision_ms": 1e3 * float(p["wall_s"]),
-            }
-        )
+    with torch_threads(1), tqdm(total=len(cases) * len(layouts), desc="evaluate", unit="mission",
+                                disable=not progress, dynamic_ncols=True) as bar:  # decision times: one core
+        for policy, seed in cases:
+            variant, act = ("full", None) if policy.method == "Random" else load_policy(out / "runs" / policy.slug /
+                                                                                         f"seed{seed}")[1:]
+            env = CovertWPTEnv(randomized, variant)
+            for i, layout in enumerate(layouts):
+                where = out / "evaluations" / policy.slug / f"seed{seed}" / f"layout{i:02d}"
+                if not (where / "metrics.json").exists():
+                    _evaluate_mission(env, act, policy, seed, i, layout, where)
+                metrics = json.loads((where / "metrics.json").read_text())
+                ref = float(planner[i]["objective"])
+                rows.append(_row(i, policy.name, seed, metrics, ref, float(metrics.get("decision_ms", math.nan))))
+                bar.update(1)
+    rows += [_row(i, "Planner", 0, p, float(p["objective"]), 1e3 * float(p["wall_s"])) for i, p in enumerate(planner)]
     return rows
+
+
+def _evaluate_mission(env: Any, act: Any, policy: Policy, seed: int, i: int, layout: Any, where: Path) -> None:
+    """One policy's mission on held-out layout ``i`` (Random: the mean of its missions, the first
+    saved), with the decision time of the deterministic policy, saved to ``where``."""
+    from uavma.experiments.evaluation import random_episodes
+    from uavma.rollout import run_episode, save_episode
+
+    options = {"layout": layout}
+    if act is None:
+        episodes, mean = random_episodes(env, 1000 * seed + i, RANDOM_EPISODES, options=options)
+        episode, decision = episodes[0], math.nan
+    else:
+        observations: list[np.ndarray] = []
+        episode = run_episode(env, lambda obs: (observations.append(obs), act(obs))[1], options=options)
+        solve = None
+        if env.model.beams is not None:  # the mission's own beam solves, one slot at a time
+            xy, x = episode.trajectory[:-1, :2], episode.antenna_x
+            solve = lambda t, system=env.system: env.model.beams(system, xy[t], x[t])  # noqa: E731
+        decision = _decision_ms(act, observations, solve)
+        mean = {**episode.metrics, "objective": episode.objective}
+    extra = {"policy": policy.name, "seed": seed, "layout": i, "layout_set": HELDOUT_NAME,
+             "layout_positions": layout.to_dict(), "decision_ms": decision, **mean}
+    save_episode(episode, where, extra)
+
+
+def _row(layout: int, policy: str, seed: int, metrics: dict[str, Any], planner_objective: float,
+         decision_ms: float) -> dict[str, Any]:
+    """One row of layouts.csv from a mission's saved metrics."""
+    objective = float(metrics["objective"])
+    return {
+        "layout": layout,
+        "policy": policy,
+        "seed": seed,
+        "objective": objective,
+        "planner_objective": planner_objective,
+        "fraction_of_planner": objective / planner_objective if planner_objective > 0 else math.nan,
+        "reward": float(metrics["reward"]),
+        "harvested_energy_uJ": 1e6 * float(metrics["harvested_energy_J"]),
+        "covert_sum_rate": float(metrics["covert_sum_rate"]),
+        "propulsion_energy_kJ": 1e-3 * float(metrics["propulsion_energy_J"]),
+        "covert_violations": float(metrics["covert_violations"]),
+        "reached": float(metrics["reached"]),
+        "decision_ms": decision_ms,
+    }
 
 
 def generalize(
@@ -260,7 +238,7 @@ def generalize(
     """Train, plan, evaluate on the held-out layouts and write tables, figures and the report."""
     import platform
 
-    from uavma.experiments.jobs import SessionClock, available_cores, execute, threads_per_job
+    from uavma.experiments.jobs import available_cores, run_experiment, threads_per_job
 
     base = {"quick": QUICK, "full": FULL}[mode]
     budget = GeneralizeBudget(
@@ -279,32 +257,16 @@ def generalize(
     out = Path(out_dir)
     with folder_lock(out):  # one writer per experiment folder: a second command into it is refused
         record: dict[str, Any] = {"budget": budget.__dict__, "config": config.to_dict(), "layout_set": HELDOUT_NAME}
-        path = out / "generalize.json"
-        if path.exists():
-            old = json.loads(path.read_text())
-            if old.get("budget") != record["budget"] or old.get("config") != record["config"]:
-                raise ConfigError(
-                    f"--out: {out} holds a generalization run with another budget or config; use a new --out"
-                )
-            record["sessions"] = old.get("sessions", [])
+        def ready(old: dict[str, Any]) -> None:
+            if old and (old.get("budget") != record["budget"] or old.get("config") != record["config"]):
+                raise ConfigError(f"--out: {out} holds a generalization run with another budget or config; "
+                                  "use a new --out")
+
         cores = available_cores()
         n_jobs = jobs or cores
         record["machine"] = f"{platform.processor() or platform.machine()}, {cores} cores"
-        clock = SessionClock(record, path)
-        try:
-            threads = threads_per_job(n_jobs, backend)
-            execute(
-                _jobs(out, budget, config),
-                n_jobs,
-                threads,
-                backend=backend,
-                address=address,
-                progress=progress,
-                desc=f"generalize --{mode}",
-                on_refresh=clock.refresh,
-            )
-            rows = _evaluate(out, budget, config, progress)
-        finally:
-            clock.refresh(final=True)
+        rows = run_experiment(out / "generalize.json", record, ready, _jobs(out, budget, config), n_jobs,
+                              threads_per_job(n_jobs, backend), backend=backend, address=address, progress=progress,
+                              desc=f"generalize --{mode}", then=lambda: _evaluate(out, budget, config, progress))
         write_outputs(out, config, budget, record, rows, layer=layer_of(config), random_episodes=RANDOM_EPISODES)
         return out

@@ -9,6 +9,7 @@ writer per run folder.
 
 from __future__ import annotations
 
+import json
 import os
 import time
 from dataclasses import asdict, dataclass, field
@@ -20,7 +21,7 @@ from uavma.experiments.methods import method_by_name
 from uavma.model.config import Config
 
 __all__ = ["Job", "job_status", "folder_finished", "episodes_done", "run_job", "execute", "available_cores",
-           "threads_per_job", "SessionClock", "sessions_wall_time"]
+           "threads_per_job", "SessionClock", "sessions_wall_time", "run_experiment"]
 
 
 @dataclass(frozen=True)
@@ -191,17 +192,7 @@ def execute(
 
     try:
         if backend == "local":
-            # leaving the block early (Ctrl-C, a worker's error) terminates the workers at once; their
-            # checkpoints stay.  (concurrent.futures would first run every queued job to its end.)
-            with process_context().Pool(n_jobs, initializer=init_worker, initargs=(threads,)) as pool:
-                pending = [(pool.apply_async(run_job, (j, threads)), j) for j in todo]
-                while pending:
-                    pending[0][0].wait(2.0)
-                    for result, job in [p for p in pending if p[0].ready()]:
-                        result.get()  # re-raise a worker's error here
-                        finished.add(job.run_dir)
-                        pending.remove((result, job))
-                    refresh()
+            _execute_local(todo, n_jobs, threads, finished, refresh)
         elif backend == "ray":
             _execute_ray(todo, n_jobs, threads, address, finished, refresh)
         else:
@@ -209,6 +200,20 @@ def execute(
         refresh()
     finally:
         bar.close()
+
+
+def _execute_local(todo: list[Job], n_jobs: int, threads: int, finished: set[str], refresh: Any) -> None:
+    # leaving the block early (Ctrl-C, a worker's error) terminates the workers at once; their
+    # checkpoints stay.  (concurrent.futures would first run every queued job to its end.)
+    with process_context().Pool(n_jobs, initializer=init_worker, initargs=(threads,)) as pool:
+        pending = [(pool.apply_async(run_job, (j, threads)), j) for j in todo]
+        while pending:
+            pending[0][0].wait(2.0)
+            for result, job in [p for p in pending if p[0].ready()]:
+                result.get()  # re-raise a worker's error here
+                finished.add(job.run_dir)
+                pending.remove((result, job))
+            refresh()
 
 
 def _execute_ray(todo: list[Job], n_jobs: int, threads: int, address: str | None, finished: set[str],
@@ -267,3 +272,22 @@ def sessions_wall_time(record: dict[str, Any]) -> str:
     minutes = [s.get("wall_s", 0.0) / 60 for s in record.get("sessions", [])]
     text = f"{sum(minutes):.1f} min over {len(minutes)} session(s)"
     return text + f" ({' + '.join(f'{m:.1f}' for m in minutes)} min)" if len(minutes) > 1 else text
+
+
+def run_experiment(path: Path, record: dict[str, Any], ready: Callable[[dict[str, Any]], None], jobs: Iterable[Job],
+                   n_jobs: int, threads: int, *, backend: str, address: str | None, progress: bool, desc: str,
+                   then: Callable[[], Any] = lambda: None) -> Any:
+    """What every experiment command (reproduce, generalize) does with its folder, whose lock the
+    caller holds: ``ready(previous)`` checks the record stored at ``path`` (``{}`` if none) against
+    this one and raises on a mismatch; the earlier sessions carry over; the unfinished jobs run
+    under a clock of this session's wall time, and ``then()`` too; its result is returned."""
+    previous = json.loads(path.read_text()) if path.exists() else {}
+    ready(previous)
+    record["sessions"] = previous.get("sessions", [])
+    clock = SessionClock(record, path)
+    try:
+        execute(jobs, n_jobs, threads, backend=backend, address=address, progress=progress, desc=desc,
+                on_refresh=clock.refresh)
+        return then()
+    finally:
+        clock.refresh(final=True)

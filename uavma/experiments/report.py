@@ -165,40 +165,23 @@ def check_claims(rows: list[dict[str, Any]], groups: dict[str, list[RunRecord]])
 
     if "MoE-SAC" in by and len(drl) > 1:
         for text, high, values in (
-            (
-                "MoE-SAC attains the highest episode reward of the DRL algorithms (final deterministic policy)",
-                True,
-                {n: val(n, "reward") for n in drl},
-            ),
-            (
-                "MoE-SAC attains the highest training reward of the DRL algorithms (mean over the "
-                "last 10% of episodes)",
-                True,
-                {n: _last_fraction(groups[n], "reward") for n in drl},
-            ),
-            (
-                "MoE-SAC has the fewest covert violations of the DRL algorithms (final policy)",
-                False,
-                {n: val(n, "covert_violations") for n in drl},
-            ),
-            (
-                "MoE-SAC has the fewest covert violations during training (mean over the last 10% of episodes)",
-                False,
-                {n: _last_fraction(groups[n], "covert_violations") for n in drl},
-            ),
+            ("MoE-SAC attains the highest episode reward of the DRL algorithms (final deterministic policy)", True,
+             {n: val(n, "reward") for n in drl}),
+            ("MoE-SAC attains the highest training reward of the DRL algorithms (mean over the last 10% of "
+             "episodes)", True, {n: _last_fraction(groups[n], "reward") for n in drl}),
+            ("MoE-SAC has the fewest covert violations of the DRL algorithms (final policy)", False,
+             {n: val(n, "covert_violations") for n in drl}),
+            ("MoE-SAC has the fewest covert violations during training (mean over the last 10% of episodes)", False,
+             {n: _last_fraction(groups[n], "covert_violations") for n in drl}),
         ):
             ok, evidence = strictly(high, values)
             claims.append(Claim(text, ok, evidence))
         arrival_last = _last_fraction(groups["MoE-SAC"], "reached")
         final_arrival = val("MoE-SAC", "arrival")
-        claims.append(
-            Claim(
-                "MoE-SAC reaches the destination almost always (final policy on every seed, and ≥ 95% of "
-                "the last 10% of training episodes)",
-                bool(final_arrival == 1.0 and arrival_last >= 0.95),
-                f"final policy arrival {final_arrival:.3g}; training arrival ratio (last 10%) {arrival_last:.3g}",
-            )
-        )
+        claims.append(Claim("MoE-SAC reaches the destination almost always (final policy on every seed, and ≥ 95% of "
+                            "the last 10% of training episodes)", bool(final_arrival == 1.0 and arrival_last >= 0.95),
+                            f"final policy arrival {final_arrival:.3g}; training arrival ratio (last 10%) "
+                            f"{arrival_last:.3g}"))
     for key, what in (("harvested_energy_uJ", "total harvested energy"), ("sum_rate", "sum rate")):
         names = [n for n in ("MoE-SAC", "FAP", "FT") if n in by]
         if {"MoE-SAC", "FAP", "FT"} <= set(names):
@@ -207,21 +190,11 @@ def check_claims(rows: list[dict[str, Any]], groups: dict[str, list[RunRecord]])
     if "Random" in by and len(by) > 1:
         others = [n for n in by if n != "Random"]
         worst = min(by, key=lambda n: val(n, "reward"))
-        claims.append(
-            Claim(
-                "Random is the worst method in episode reward",
-                worst == "Random",
-                listing(["Random", *others], "reward"),
-            )
-        )
+        claims.append(Claim("Random is the worst method in episode reward", worst == "Random",
+                            listing(["Random", *others], "reward")))
     if "Random" in by and "FAP" in by:
-        claims.append(
-            Claim(
-                "Random achieves a (slightly) higher sum rate than FAP, as the paper observes",
-                val("Random", "sum_rate") > val("FAP", "sum_rate"),
-                listing(["Random", "FAP"], "sum_rate"),
-            )
-        )
+        claims.append(Claim("Random achieves a (slightly) higher sum rate than FAP, as the paper observes",
+                            val("Random", "sum_rate") > val("FAP", "sum_rate"), listing(["Random", "FAP"], "sum_rate")))
     return claims
 
 
@@ -264,13 +237,20 @@ def write_outputs(out_dir: str | Path, config: Config, record: dict[str, Any] | 
     return {"results": out / "results.csv", "report": out / "report.md", **{p.name: p for p in figures}}
 
 
-def _report(
-    config: Config,
-    record: dict[str, Any],
-    rows: list[dict[str, Any]],
-    gap: list[dict[str, Any]],
-    claims: dict[str, list[Claim]],
-) -> str:
+def _figure_lines(layer: str) -> list[str]:
+    """The report's three figures of one layer, with their captions."""
+    title = f" (`{layer}` layer)" if layer != PLANNER_LAYER else ""
+    return [f"![approaches](figures/approaches_{layer}.png)", "",
+            f"*Total harvested energy and sum rate of MoE-SAC vs FAP vs FT vs Random{title} (paper Fig. "
+            "performance comparison).*", "",
+            f"![training](figures/training_{layer}.png)", "",
+            f"*Training curves{title} (paper Fig. training performance comparison).*", "",
+            f"![trajectory](figures/trajectory_{layer}.png)", "",
+            f"*Deterministic trajectories{title} (paper Fig. trajectory).*", ""]
+
+
+def _report(config: Config, record: dict[str, Any], rows: list[dict[str, Any]], gap: list[dict[str, Any]],
+            claims: dict[str, list[Claim]]) -> str:
     layers = list(claims) or [PLANNER_LAYER]
     lines = [
         "# Reproduction report",
@@ -314,32 +294,10 @@ def _report(
     lines += ["## The paper's claims, checked", ""]
     for layer, checked in claims.items():
         held = sum(c.held is True for c in checked)
-        lines += [
-            f"### Under the `{layer}` layer",
-            "",
-            f"{held} of {len(checked)} held.",
-            "",
-            "| claim | verdict | measured |",
-            "|---|---|---|",
-            *[f"| {c.text} | {c.verdict} | {c.evidence} |" for c in checked],
-            "",
-        ]
+        lines += [f"### Under the `{layer}` layer", "", f"{held} of {len(checked)} held.", "",
+                  "| claim | verdict | measured |", "|---|---|---|",
+                  *[f"| {c.text} | {c.verdict} | {c.evidence} |" for c in checked], ""]
     lines += ["## Figures", ""]
     for layer in layers:
-        title = f" (`{layer}` layer)" if layer != PLANNER_LAYER else ""
-        lines += [
-            f"![approaches](figures/approaches_{layer}.png)",
-            "",
-            f"*Total harvested energy and sum rate of MoE-SAC vs FAP vs FT vs Random{title} (paper Fig. "
-            "performance comparison).*",
-            "",
-            f"![training](figures/training_{layer}.png)",
-            "",
-            f"*Training curves{title} (paper Fig. training performance comparison).*",
-            "",
-            f"![trajectory](figures/trajectory_{layer}.png)",
-            "",
-            f"*Deterministic trajectories{title} (paper Fig. trajectory).*",
-            "",
-        ]
+        lines += _figure_lines(layer)
     return "\n".join(lines)

@@ -18,7 +18,6 @@ the same command after a crash or Ctrl-C loses no finished work.
 
 from __future__ import annotations
 
-import json
 import platform
 import sys
 from dataclasses import dataclass
@@ -27,7 +26,7 @@ from typing import Any
 
 from uavma._io import folder_lock
 from uavma.errors import ConfigError
-from uavma.experiments.jobs import Job, SessionClock, available_cores, execute, threads_per_job
+from uavma.experiments.jobs import Job, available_cores, run_experiment, threads_per_job
 from uavma.experiments.methods import METHODS, method_by_name
 from uavma.model.config import ACTION_LAYERS, Config
 
@@ -69,12 +68,10 @@ def reproduction_jobs(out_dir: Path, budget: Budget, config: Config, methods: tu
     return jobs
 
 
-def _check_budget(out_dir: Path, record: dict[str, Any]) -> None:
+def _check_budget(out_dir: Path, old: dict[str, Any], record: dict[str, Any]) -> None:
     """Runs are reused only under the budget and config they were made with (more seeds are fine)."""
-    path = out_dir / "reproduce.json"
-    if not path.exists():
+    if not old:
         return
-    old = json.loads(path.read_text())
     if old.get("episodes") != record["episodes"]:
         raise ConfigError(f"--episodes: {out_dir} holds runs of {old.get('episodes')} episodes; use --episodes "
                           f"{old.get('episodes')} or a new --out")
@@ -133,15 +130,12 @@ def reproduce(
                                   "machine": f"{platform.processor() or platform.machine()}, {cores} cores, Python "
                                   f"{platform.python_version()}", "command": "uavma " + " ".join(sys.argv[1:])
                                   if Path(sys.argv[0]).name == "uavma" else None,}
-        _check_budget(out, record)
-        config.save(out / "config.yaml")
-        previous = json.loads((out / "reproduce.json").read_text()) if (out / "reproduce.json").exists() else {}
-        record["sessions"] = previous.get("sessions", [])
-        clock = SessionClock(record, out / "reproduce.json")
-        try:
-            execute(reproduction_jobs(out, budget, config, methods, layers), n_jobs, threads, backend=backend,
-                    address=address, progress=progress, desc=f"reproduce --{mode}", on_refresh=clock.refresh)
-        finally:
-            clock.refresh(final=True)
+        def ready(previous: dict[str, Any]) -> None:
+            _check_budget(out, previous, record)
+            config.save(out / "config.yaml")
+
+        run_experiment(out / "reproduce.json", record, ready, reproduction_jobs(out, budget, config, methods, layers),
+                       n_jobs, threads, backend=backend, address=address, progress=progress,
+                       desc=f"reproduce --{mode}")
         write_outputs(out, config, record)
         return out

@@ -14,12 +14,14 @@ from __future__ import annotations
 
 import json
 import time
+from contextlib import nullcontext
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Iterator, NamedTuple
 
 import numpy as np
 
+from uavma._io import folder_lock
 from uavma._procs import torch_threads
 from uavma.model.config import Config
 from uavma.model.metrics import EpisodeTotals, PlanMetrics, evaluate_plan, plan_objective
@@ -275,7 +277,6 @@ def plan(
         The best restart's plan, re-checked with :func:`uavma.evaluate_plan`; ``feasible`` tells
         whether every constraint holds, ``violated_constraints`` which fail otherwise.
     """
-    from tqdm.auto import tqdm
 
     config = planning_config(Config.coerce(config))
     for name, value in (("restarts", restarts), ("threads", threads), ("workers", workers)):
@@ -285,16 +286,10 @@ def plan(
     if iterations is not None:
         settings = PlannerSettings(**{**asdict(settings), "iterations": int(iterations)})
     problem = PlanProblem(config, variant, settings)
-    from contextlib import nullcontext
-
-    from uavma._io import folder_lock
-
-    # one writer per plan folder
-    with folder_lock(out_dir) if out_dir is not None else nullcontext(), torch_threads(threads):
-        ckpt = _checkpoint_dir(Path(out_dir), _fingerprint(config, variant, seed,
-                                                           settings)) if out_dir is not None else None
-        results: list[RestartResult | None] = [(_load_restart(ckpt, k) if ckpt is not None else None)
-                                               for k in range(restarts)]
+    with folder_lock(out_dir) if out_dir is not None else nullcontext(), torch_threads(threads):  # one writer
+        fingerprint = _fingerprint(config, variant, seed, settings)
+        ckpt = None if out_dir is None else _checkpoint_dir(Path(out_dir), fingerprint)
+        results: list[RestartResult | None] = [ckpt and _load_restart(ckpt, k) for k in range(restarts)]
         reused = sum(r is not None for r in results)
         missing = [k for k in range(restarts) if results[k] is None]
 
@@ -304,21 +299,30 @@ def plan(
             results[r.restart] = r
 
         t_optimize = time.perf_counter()
-        with tqdm(total=restarts * settings.iterations, initial=reused * settings.iterations, desc="plan", unit="it",
-                  disable=not progress, dynamic_ncols=True) as bar:
-            # the missing restarts in batches of settings.batch, each batch one batched problem
-            batches = [missing[first : first + settings.batch] for first in range(0, len(missing), settings.batch)]
-            if workers == 1 or len(batches) <= 1:
-                for batch in batches:
-                    for r in optimize_restarts(problem, batch, seed, bar):
-                        keep(r)
-            else:
-                for r in _optimize_in_workers(problem, batches, seed, threads, workers, bar):
-                    keep(r)
+        _optimize_missing(problem, missing, keep, seed, threads, workers, progress, total=restarts, reused=reused)
         t_check = time.perf_counter()
         optimize_s = (t_check - t_optimize) + sum(r.wall_s for r in results if r is not None and r.reused)
         return _finish(problem, [r for r in results if r is not None], seed, threads, workers, optimize_s, t_check)
 
+
+
+def _optimize_missing(problem: PlanProblem, missing: list[int], keep: Any, seed: int, threads: int, workers: int,
+                      progress: bool, *, total: int, reused: int) -> None:
+    """The ``missing`` restarts in batches of ``settings.batch``, each batch one batched problem (in
+    worker processes when ``workers > 1``); ``keep`` takes each finished restart."""
+    from tqdm.auto import tqdm
+
+    settings = problem.settings
+    with tqdm(total=total * settings.iterations, initial=reused * settings.iterations, desc="plan", unit="it",
+              disable=not progress, dynamic_ncols=True) as bar:
+        batches = [missing[first : first + settings.batch] for first in range(0, len(missing), settings.batch)]
+        if workers == 1 or len(batches) <= 1:
+            for batch in batches:
+                for r in optimize_restarts(problem, batch, seed, bar):
+                    keep(r)
+        else:
+            for r in _optimize_in_workers(problem, batches, seed, threads, workers, bar):
+                keep(r)
 
 # ---------------------------------------------------------------------------------------------
 # batches of restarts in worker processes

@@ -324,40 +324,11 @@ def _run(
     started = meta["started"] if meta else _now()
     run.path.mkdir(parents=True, exist_ok=True)
     config.save(run.config)
-    meta = {
-        "algo": algo,
-        "variant": variant,
-        "env_id": env_id,
-        "seed": seed,
-        "episodes": episodes,
-        "episodes_done": state.episodes_done,
-        "steps": state.steps,
-        "status": "running",
-        "wall_s": state.wall_offset,
-        "threads": threads,
-        "checkpoint_every": checkpoint_every,
-        "obs_dim": state.obs_dim,
-        "act_dim": state.act_dim,
-        "hp": state.agent.hp_dict(),
-        "started": started,
-        "updated": _now(),
-        "versions": {
-            "uavma": uavma.__version__,
-            "torch": torch.__version__,
-            "numpy": np.__version__,
-            "python": platform.python_version(),
-        },
-        "machine": platform.machine(),
-    }
+    meta = _run_meta(state, algo=algo, variant=variant, env_id=env_id, seed=seed, episodes=episodes, threads=threads,
+                     checkpoint_every=checkpoint_every, started=started)
     run.write_meta(meta)
-    logger = EpisodeLogger(
-        run.progress,
-        state.columns,
-        state.rows,
-        episodes,
-        f"{algo} {variant if env_id == uavma.ENV_ID else env_id} seed {seed}",
-        progress,
-    )
+    logger = EpisodeLogger(run.progress, state.columns, state.rows, episodes,
+                           f"{algo} {variant if env_id == uavma.ENV_ID else env_id} seed {seed}", progress)
     t0 = time.perf_counter()
     try:
         while state.episodes_done < episodes:
@@ -366,11 +337,10 @@ def _run(
             row["wall_s"] = wall
             state.episodes_done += 1
             logger.log(row)
-            if state.eval_env is not None and (
-                state.episodes_done % eval_every == 0 or state.episodes_done == episodes
-            ):
+            last = state.episodes_done == episodes
+            if state.eval_env is not None and (state.episodes_done % eval_every == 0 or last):
                 state.evaluate(wall)
-            if state.episodes_done % checkpoint_every == 0 or state.episodes_done == episodes:
+            if state.episodes_done % checkpoint_every == 0 or last:
                 state.save(wall, meta)
     finally:
         logger.close()
@@ -381,3 +351,17 @@ def _run(
     meta.update(status="finished", updated=_now())
     run.write_meta(meta)
     return run.path
+
+
+def _run_meta(state: _Run, *, algo: str, variant: str, env_id: str, seed: int, episodes: int, threads: int,
+              checkpoint_every: int, started: str) -> dict[str, Any]:
+    """The run's ``run.json`` while it runs: what it is, how far it got, with what versions."""
+    return {
+        "algo": algo, "variant": variant, "env_id": env_id, "seed": seed, "episodes": episodes,
+        "episodes_done": state.episodes_done, "steps": state.steps, "status": "running", "wall_s": state.wall_offset,
+        "threads": threads, "checkpoint_every": checkpoint_every, "obs_dim": state.obs_dim, "act_dim": state.act_dim,
+        "hp": state.agent.hp_dict(), "started": started, "updated": _now(),
+        "versions": {"uavma": uavma.__version__, "torch": torch.__version__, "numpy": np.__version__,
+                     "python": platform.python_version()},
+        "machine": platform.machine(),
+    }
