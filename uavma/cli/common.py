@@ -56,3 +56,16 @@ def print_metrics(metrics: dict[str, Any]) -> None:
     for key, value in metrics.items():
         text = f"{value:.6g}" if isinstance(value, float) else str(value)
         click.echo(f"{key:<{width}}  {text}")
+
+
+def parse_methods(text: str) -> tuple[str, ...]:
+    """``--methods M,...`` as the methods' names (SPEC's spelling, case-insensitive); an unknown
+    name is a UserError that lists the allowed ones."""
+    from uavma.cli import UserError
+    from uavma.experiments.methods import METHODS, method_by_name
+
+    try:
+        return tuple(method_by_name(m.strip()).name for m in text.split(",") if m.strip())
+    except KeyError as exc:
+        allowed = ", ".join(m.name for m in METHODS)
+        raise UserError(f"--methods: unknown method {exc.args[0]!r}; allowed: {allowed}") from None

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from uavma.cli.common import config_option, load_config, set_option, with_backend
+from uavma.cli.common import config_option, load_config, parse_methods, set_option, with_backend
 
 __all__ = ["COMMANDS"]
 
@@ -32,34 +32,13 @@ def reproduce(mode: str, seeds: int | None, episodes: int | None, jobs: int | No
               backend: str, address: str | None, config_path: Path | None, overrides: tuple[str, ...],
               out: Path) -> None:
     """Train every method, evaluate the final policies, and write figures, tables and report.md into --out."""
-    from uavma.cli import UserError
-    from uavma.experiments.methods import method_by_name
     from uavma.experiments.reproduce import reproduce as run
 
     config = load_config(config_path, overrides)
-    chosen = None
-    if methods:
-        try:
-            chosen = tuple(method_by_name(m.strip()).name for m in methods.split(",") if m.strip())
-        except KeyError as exc:
-            from uavma.experiments.methods import METHODS
-
-            raise UserError(
-                f"--methods: unknown method {exc.args[0]!r}; allowed: {', '.join(m.name for m in METHODS)}"
-            ) from None
+    chosen = parse_methods(methods) if methods else None
     chosen_layers = tuple(layer.strip() for layer in layers.split(",") if layer.strip())
-    path = run(
-        out,
-        mode=mode,
-        seeds=seeds,
-        episodes=episodes,
-        jobs=jobs,
-        config=config,
-        methods=chosen,
-        layers=chosen_layers,
-        backend=backend,
-        address=address,
-    )
+    path = run(out, mode=mode, seeds=seeds, episodes=episodes, jobs=jobs, config=config, methods=chosen,
+               layers=chosen_layers, backend=backend, address=address)
     click.echo(f"report: {path / 'report.md'}")
     click.echo((path / "results.md").read_text().rstrip())
 

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from uavma.cli.common import config_option, load_config, set_option, with_backend
+from uavma.cli.common import config_option, load_config, parse_methods, set_option, with_backend
 
 __all__ = ["COMMANDS"]
 
@@ -49,19 +49,12 @@ def sweep(
     out: Path,
 ) -> None:
     """Run every grid point × method × seed (reusing finished ones) and plot each metric against the swept keys."""
-    from uavma.cli import UserError
-    from uavma.experiments.methods import METHODS, method_by_name
     from uavma.experiments.sweep import parse_grid
     from uavma.experiments.sweep import sweep as run
 
     base = load_config(config_path, overrides)
     grid = parse_grid(grid_items)
-    try:
-        chosen = tuple(method_by_name(m.strip()).name for m in methods.split(",") if m.strip())
-    except KeyError as exc:
-        raise UserError(
-            f"--methods: unknown method {exc.args[0]!r}; allowed: {', '.join(m.name for m in METHODS)}"
-        ) from None
+    chosen = parse_methods(methods)
     path = run(
         out,
         grid,

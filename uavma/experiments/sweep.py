@@ -141,17 +141,7 @@ def _plot_sweep(rows: list[dict[str, Any]], grid: dict[str, list[Any]], out_dir:
                             if not others
                             else " (" + ", ".join(f"{o}={v}" for o, v in zip(others, combo, strict=True)) + ")"
                         )
-                        ax.errorbar(
-                            x,
-                            y,
-                            yerr=e,
-                            color=method.color,
-                            marker=method.marker,
-                            markersize=3,
-                            capsize=2,
-                            linestyle=["-", "--", ":", "-."][ci % 4],
-                            label=label,
-                        )
+                        _errorbar(ax, x, y, e, method, ci, label)
                 ax.set_title(title)
                 ax.set_xlabel(key)
             axes.flat[0].legend(loc="best", fontsize=5)
@@ -252,17 +242,8 @@ def _plot_tradeoff(rows: list[dict[str, Any]], grid: dict[str, list[Any]], out_d
                         + ", ".join(f"{o.split('.')[-1]}={v}" for o, v in zip(others, combo, strict=True))
                         + ")"
                     )
-                    ax.errorbar(
-                        [r[key] for r in sel],
-                        [r[f"{metric}_mean"] for r in sel],
-                        yerr=[r[f"{metric}_std"] for r in sel],
-                        color=method.color,
-                        marker=method.marker,
-                        markersize=3,
-                        capsize=2,
-                        linestyle=["-", "--", ":", "-."][ci % 4],
-                        label=label,
-                    )
+                    _errorbar(ax, [r[key] for r in sel], [r[f"{metric}_mean"] for r in sel],
+                              [r[f"{metric}_std"] for r in sel], method, ci, label)
             ax.set_xlabel("Warden position uncertainty: radius (m)")
             ax.set_ylabel(title)
         axes[0].legend(loc="best", fontsize=5)
@@ -312,3 +293,10 @@ def sweep(
         _plot_pareto(rows, out)
         _plot_tradeoff(rows, grid, out)
         return out
+
+
+def _errorbar(ax: Any, x: Any, y: Any, err: Any, method: Any, combo: int, label: str) -> None:
+    """One method's curve over the swept key, in the method's colour and marker; the line style
+    tells the other keys' combinations apart."""
+    ax.errorbar(x, y, yerr=err, color=method.color, marker=method.marker, markersize=3, capsize=2,
+                linestyle=["-", "--", ":", "-."][combo % 4], label=label)

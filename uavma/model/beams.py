@@ -172,15 +172,8 @@ class BeamSolver:
         return BeamSolution(w_c, w_e, best.value[:, 0] * back, bound * back, price * (masking_w + noise), xi)
 
     # -- feasibility and the Warden's disc ----------------------------------------------------
-    def _covert(
-        self,
-        system: SystemModel,
-        uav_xy: np.ndarray,
-        antenna_x: np.ndarray,
-        h: np.ndarray,
-        sol: BeamSolution,
-        exact_value: bool,
-    ) -> BeamSolution:
+    def _covert(self, system: SystemModel, uav_xy: np.ndarray, antenna_x: np.ndarray, h: np.ndarray, sol: BeamSolution,
+                exact_value: bool) -> BeamSolution:
         """Scale ``w_c`` down where ``rho`` exceeds the target (rounding, or what the exchanges left;
         over the disc by the physics' own worst case) and give the freed power to ``w_e``, which
         only adds masking; with ``exact_value``, the value is re-evaluated by the physics."""
@@ -281,17 +274,8 @@ class BeamSolver:
         better = _put(np.zeros(len(h), dtype=bool), rows, fixed.value > best.value[rows])
         return _where(better, _scatter(best, rows, fixed), best), _put(bound, rows, np.minimum(bound[rows], raw.bound))
 
-    def _on_disc(
-        self,
-        system: SystemModel,
-        uav_xy: np.ndarray,
-        antenna_x: np.ndarray,
-        h: np.ndarray,
-        sol: BeamSolution,
-        gain: np.ndarray,
-        lo: np.ndarray,
-        hi: np.ndarray,
-    ) -> BeamSolution:
+    def _on_disc(self, system: SystemModel, uav_xy: np.ndarray, antenna_x: np.ndarray, h: np.ndarray,
+                 sol: BeamSolution, gain: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> BeamSolution:
         """``sol``'s beam directions with the best covert share that is covert for every Warden
         direction of the disc: the share's cap over :data:`~uavma.model.physics.WARDEN_GRID`
         directions, then :meth:`_covert` for the exact worst case; the value by the physics."""
