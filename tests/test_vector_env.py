@@ -20,6 +20,8 @@ CASES = [
     ({"action.layer": "feasible", "scenario.randomize_layout": True}, "full"),
     ({"action.layer": "feasible", "action.beam_frame": "channel"}, "fixed_antenna"),
     ({}, "fixed_trajectory"),
+    ({"action.layer": "solved"}, "full"),
+    ({"action.layer": "solved", "scenario.randomize_layout": True}, "fixed_trajectory"),
 ]
 
 
