@@ -34,6 +34,7 @@ import numpy as np
 from uavma._io import folder_lock
 from uavma.errors import ConfigError
 from uavma.experiments.generalize_report import write_outputs
+from uavma.experiments.methods import method_by_name, slug
 from uavma.model.config import Config
 from uavma.model.layout import HELDOUT_NAME, heldout_layouts, with_layout
 
@@ -62,9 +63,14 @@ class Policy:
 
     @property
     def slug(self) -> str:
-        from uavma.experiments.plots import _policy_slug
+        return slug(self.name)
 
-        return _policy_slug(self.name)
+    @property
+    def style(self) -> tuple[str, str, str]:
+        """Colour, marker and line style in the figures: its method's, the preset-trained one dashed
+        with diamonds."""
+        m = method_by_name(self.method)
+        return (m.color, m.marker, "-") if self.randomized else (m.color, "D", "--")
 
 
 POLICIES: tuple[Policy, ...] = (
@@ -76,6 +82,18 @@ POLICIES: tuple[Policy, ...] = (
 )
 #: Random episodes per held-out layout (Random has no deterministic policy).
 RANDOM_EPISODES = 5
+
+
+def run_dir(out: Path, policy: str, seed: int) -> Path:
+    """A generalization folder's training run of ``policy`` (its name in the tables)."""
+    return Path(out) / "runs" / slug(policy) / f"seed{seed}"
+
+
+def mission_dir(out: Path, policy: str, seed: int, layout: int) -> Path:
+    """Where ``policy``'s mission on held-out layout ``layout`` is saved (the Planner's plan too)."""
+    if policy == "Planner":
+        return Path(out) / "planner" / f"layout{layout:02d}"
+    return Path(out) / "evaluations" / slug(policy) / f"seed{seed}" / f"layout{layout:02d}"
 
 
 def layer_of(config: Config) -> str:
@@ -107,7 +125,7 @@ def _jobs(out: Path, budget: GeneralizeBudget, config: Config) -> list[Any]:
                     policy.method,
                     seed,
                     budget.episodes,
-                    str(out / "runs" / policy.slug / f"seed{seed}"),
+                    str(run_dir(out, policy.name, seed)),
                     cfg.to_dict(),
                     tag="" if policy.randomized else "preset",
                 )
@@ -119,7 +137,7 @@ def _jobs(out: Path, budget: GeneralizeBudget, config: Config) -> list[Any]:
                 "Planner",
                 0,
                 0,
-                str(out / "planner" / f"layout{i:02d}"),
+                str(mission_dir(out, "Planner", 0, i)),
                 cfg.to_dict(),
                 budget.planner_restarts,
                 budget.planner_iterations,
@@ -154,18 +172,18 @@ def _evaluate(out: Path, budget: GeneralizeBudget, config: Config, progress: boo
     randomized, _ = _configs(config)
     layouts = heldout_layouts(randomized, budget.layouts)
     planner = [
-        json.loads((out / "planner" / f"layout{i:02d}" / "metrics.json").read_text()) for i in range(len(layouts))
+        json.loads((mission_dir(out, "Planner", 0, i) / "metrics.json").read_text()) for i in range(len(layouts))
     ]
     cases = [(p, s) for p in POLICIES for s in range(budget.seeds)]
     rows: list[dict[str, Any]] = []
     with torch_threads(1), tqdm(total=len(cases) * len(layouts), desc="evaluate", unit="mission",
                                 disable=not progress, dynamic_ncols=True) as bar:  # decision times: one core
         for policy, seed in cases:
-            variant, act = ("full", None) if policy.method == "Random" else load_policy(out / "runs" / policy.slug /
-                                                                                         f"seed{seed}")[1:]
+            variant, act = ("full", None) if policy.method == "Random" else load_policy(run_dir(out, policy.name,
+                                                                                                        seed))[1:]
             env = CovertWPTEnv(randomized, variant)
             for i, layout in enumerate(layouts):
-                where = out / "evaluations" / policy.slug / f"seed{seed}" / f"layout{i:02d}"
+                where = mission_dir(out, policy.name, seed, i)
                 if not (where / "metrics.json").exists():
                     _evaluate_mission(env, act, policy, seed, i, layout, where)
                 metrics = json.loads((where / "metrics.json").read_text())

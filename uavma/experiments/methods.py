@@ -18,7 +18,12 @@ class Method:
     @property
     def slug(self) -> str:
         """Folder name of the method's runs."""
-        return self.name.lower().replace("-", "_").replace(" ", "_")
+        return slug(self.name)
+
+
+def slug(name: str) -> str:
+    """The folder name of a method or policy: ``MoE-SAC (preset)`` -> ``moe_sac_preset``."""
+    return name.lower().replace("-", "_").replace(" ", "_").replace("(", "").replace(")", "")
 
 
 

@@ -212,14 +212,6 @@ def plot_all(groups: dict[str, list[RunRecord]], out_dir: str | Path, config: Co
 
 
 #: Colours of the generalization policies (the methods' own where they are one).
-_POLICY_STYLE = {
-    "MoE-SAC": ("#D55E00", "o"),
-    "SAC": ("#0072B2", "s"),
-    "MoE-SAC (preset)": ("#E69F00", "D"),
-    "FT": ("#56B4E9", "P"),
-    "Random": ("#7F7F7F", "x"),
-    "Planner": ("#000000", "*"),
-}
 
 
 def _draw_layout(ax: Any, config: Config, layout: Any) -> None:
@@ -247,8 +239,11 @@ def _draw_layout(ax: Any, config: Config, layout: Any) -> None:
 def plot_generalization(out_dir: Path, rows: list[dict[str, Any]], config: Config, layouts: int) -> list[Path]:
     """``objective_vs_planner`` (each policy's objective against the Planner's, per held-out layout)
     and ``trajectories`` (four held-out layouts with every policy's path) into ``out_dir/figures``."""
+    from uavma.experiments.generalize import POLICIES, layer_of, mission_dir
     from uavma.model.layout import heldout_layouts
 
+    planner = method_by_name("Planner")
+    styles = {p.name: p.style for p in POLICIES} | {"Planner": (planner.color, planner.marker, "-")}
     figures = Path(out_dir) / "figures"
     figures.mkdir(parents=True, exist_ok=True)
     written = []
@@ -262,13 +257,13 @@ def plot_generalization(out_dir: Path, rows: list[dict[str, Any]], config: Confi
         for name in dict.fromkeys(r["policy"] for r in rows):
             if name == "Planner":
                 continue
-            color, marker = _POLICY_STYLE.get(name, ("#333333", "."))
+            color, marker, _ = styles.get(name, ("#333333", ".", "-"))
             sel = [r for r in rows if r["policy"] == name]
             ax.scatter([r["planner_objective"] for r in sel], [r["objective"] for r in sel], color=color, marker=marker,
                        s=16, label=name, alpha=0.85)
         ax.set_xlabel("Planner's objective on the layout")
         ax.set_ylabel("policy's objective")
-        ax.set_title(f"{layouts} held-out layouts (feasible layer)")
+        ax.set_title(f"{layouts} held-out layouts ({layer_of(config)} layer)")
         ax.legend(loc="best", fontsize=6)
         written += _save(fig, figures, "objective_vs_planner")
 
@@ -276,27 +271,16 @@ def plot_generalization(out_dir: Path, rows: list[dict[str, Any]], config: Confi
         fig, axes = plt.subplots(2, 2, figsize=(6.4, 6.0))
         for i, (ax, layout) in enumerate(zip(axes.flat, shown, strict=False)):
             _draw_layout(ax, config, layout)
-            for name, (color, _) in _POLICY_STYLE.items():
-                folder = (
-                    Path(out_dir)
-                    / ("planner" if name == "Planner" else "evaluations")
-                    / ("" if name == "Planner" else f"{_policy_slug(name)}/seed0")
-                    / f"layout{i:02d}"
-                )
-                path = folder / "trajectory.csv"
+            for name, (color, _, linestyle) in styles.items():
+                path = mission_dir(Path(out_dir), name, 0, i) / "trajectory.csv"
                 if not path.exists():
                     continue
                 xy = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)[:, 1:3]
-                ax.plot(
-                    xy[:, 0], xy[:, 1], color=color, linewidth=1.0 if name != "Random" else 0.6, alpha=0.9, label=name
-                )
+                ax.plot(xy[:, 0], xy[:, 1], color=color, linestyle=linestyle,
+                        linewidth=1.0 if name != "Random" else 0.6, alpha=0.9, label=name)
             ax.set_title(f"held-out layout {i}")
         handles, labels = axes.flat[0].get_legend_handles_labels()
         fig.legend(handles, labels, loc="lower center", ncol=6, frameon=False, fontsize=6, bbox_to_anchor=(0.5, -0.02))
         fig.tight_layout(rect=(0, 0.04, 1, 1))
         written += _save(fig, figures, "trajectories")
     return written
-
-
-def _policy_slug(name: str) -> str:
-    return name.lower().replace("-", "_").replace(" ", "_").replace("(", "").replace(")", "")
