@@ -17,6 +17,7 @@ from uavma.agents.moe_sac import MoESAC, MoESACHP
 from uavma.agents.random_agent import RandomAgent, RandomHP
 from uavma.agents.sac import SAC, SACHP
 from uavma.agents.td3 import TD3, TD3HP
+from uavma.algorithms import ALGORITHMS
 from uavma.errors import ConfigError
 
 __all__ = [
@@ -40,8 +41,7 @@ __all__ = [
 ]
 
 _AGENTS: dict[str, type[Agent]] = {"moe-sac": MoESAC, "sac": SAC, "td3": TD3, "ddpg": DDPG, "random": RandomAgent}
-#: names accepted by :func:`make_agent` and ``uavma train --algo``
-ALGORITHMS = tuple(_AGENTS)
+assert tuple(_AGENTS) == ALGORITHMS  # the names the command line lists without importing the agents
 
 
 def _agent_class(name: str) -> type[Agent]:

@@ -7,16 +7,16 @@ from typing import Any
 
 import click
 
+from uavma.algorithms import ALGORITHMS
 from uavma.cli import UserError
 from uavma.cli.common import config_option, load_config, set_option, variant_option
 
 __all__ = ["COMMANDS"]
 
-_ALGOS = ("moe-sac", "sac", "td3", "ddpg", "random")  # = uavma.agents.ALGORITHMS (not imported: keeps --help fast)
 
 
 @click.command()
-@click.option("--algo", type=click.Choice(_ALGOS), default=None, help="Agent to train (required unless --resume).")
+@click.option("--algo", type=click.Choice(ALGORITHMS), default=None, help="Agent to train (required unless --resume).")
 @variant_option
 @click.option("--episodes", type=click.IntRange(min=1), default=None,
               help="Episodes of the run [default: 1000; on --resume: the run's].")
@@ -44,7 +44,7 @@ def train(algo: str | None, variant: str, episodes: int | None, seed: int, confi
 
     Ctrl-C (or kill) stops a run; --resume continues it from its last checkpoint.
     """
-    from uavma.training import DEFAULT_EPISODES, RunDir, run_status
+    from uavma.training import DEFAULT_EPISODES, RunDir, TrainArgs, run_status
     from uavma.training import train as train_run
 
     ctx = click.get_current_context()
@@ -57,11 +57,12 @@ def train(algo: str | None, variant: str, episodes: int | None, seed: int, confi
             raise UserError(f"--resume: {str(out)!r} holds no run (no run.json); start one with --algo ... --out DIR")
         meta = RunDir(out).read_meta()
         given = {"algo": algo, "variant": variant, "seed": seed, "env_id": env_id}
-        for name, value in given.items():
-            explicit = name == "algo" or ctx.get_parameter_source(name) == click.core.ParameterSource.COMMANDLINE
-            if explicit and value is not None and meta.get(name) != value:
-                raise UserError(f"--{name.replace('_', '-')}: the run in {str(out)!r} has {meta.get(name)!r}, got "
-                                f"{value!r}")
+        explicit = {name: value for name, value in given.items() if value is not None and (
+            name == "algo" or ctx.get_parameter_source(name) == click.core.ParameterSource.COMMANDLINE)}
+        asked = TrainArgs(**{**{k: meta[k] for k in given}, **explicit})  # the run's arguments, as given here
+        if (differs := asked.mismatch(meta, tuple(explicit))) is not None:
+            name, stored, value = differs
+            raise UserError(f"--{name.replace('_', '-')}: the run in {str(out)!r} has {stored!r}, got {value!r}")
         if config_path is not None or overrides:
             raise UserError("--config/--set: a resumed run keeps its own config.yaml")
         algo, variant, seed, env_id = meta["algo"], meta["variant"], meta["seed"], meta["env_id"]

@@ -9,6 +9,7 @@
 
 from __future__ import annotations
 
+from uavma.training.args import TrainArgs
 from uavma.training.logger import LOOP_COLUMNS
 from uavma.training.loop import DEFAULT_CHECKPOINT_EVERY, DEFAULT_EPISODES, make_training_env, train
 from uavma.training.policy import load_agent, load_policy
@@ -16,6 +17,7 @@ from uavma.training.rundir import RunDir, RunError, run_status
 
 __all__ = [
     "train",
+    "TrainArgs",
     "run_status",
     "load_policy",
     "load_agent",

@@ -43,15 +43,13 @@ from uavma.agents import ReplayBuffer, hp_class, make_agent
 from uavma.agents.base import coerce_hp
 from uavma.agents.random_agent import RandomPolicy
 from uavma.model.config import Config
-from uavma.model.projection import check_variant
 from uavma.training._malloc import keep_freed_memory
+from uavma.training.args import DEFAULT_CHECKPOINT_EVERY, DEFAULT_EPISODES, TrainArgs
 from uavma.training.logger import LOOP_COLUMNS, EpisodeLogger
 from uavma.training.rundir import CHECKPOINT_FORMAT, POLICY_FORMAT, RunDir, RunError, run_status
 
 __all__ = ["train", "make_training_env", "DEFAULT_EPISODES", "DEFAULT_CHECKPOINT_EVERY", "EVAL_COLUMNS", "EVAL_SEED"]
 
-DEFAULT_EPISODES = 1000
-DEFAULT_CHECKPOINT_EVERY = 25
 #: Columns of ``evaluations.csv``: training episodes done, training wall time, then the
 #: deterministic policy's episode (``objective`` is :func:`uavma.model.metrics.plan_objective`).
 EVAL_COLUMNS = ("episode", "wall_s", "objective", "reward", "harvested_energy_J", "covert_sum_rate",
@@ -134,37 +132,28 @@ def train(
     Raises:
         RunError (a ConfigError): an unusable run directory or arguments that contradict it.
     """
-    if not isinstance(episodes, int) or isinstance(episodes, bool) or episodes < 1:
-        raise RunError(f"episodes: must be an integer >= 1, got {episodes!r}")
-    if not isinstance(checkpoint_every, int) or checkpoint_every < 1:
-        raise RunError(f"checkpoint_every: must be an integer >= 1, got {checkpoint_every!r}")
-    if threads is not None and (not isinstance(threads, int) or threads < 1):
-        raise RunError(f"threads: must be an integer >= 1, got {threads!r}")
-    check_variant(variant)
-    hp_cls = hp_class(algo)  # rejects an unknown algo
+    args = TrainArgs(algo, variant, episodes, seed, env_id, 1 if threads is None else threads, checkpoint_every)
+    hp_cls = hp_class(algo)
     if hp is not None:
         coerce_hp(hp_cls, hp)  # bad input is refused before the lock creates the folder
     if config is not None:
         Config.coerce(config)
     run = RunDir(out_dir)
     with folder_lock(run.path):  # one writer per run folder: a second train or resume is refused
-        return _train_locked(run, algo, hp_cls, variant=variant, episodes=episodes, seed=seed, config=config,
-                             env_id=env_id, resume=resume, threads=threads, progress=progress, hp=hp,
-                             checkpoint_every=checkpoint_every)
+        return _train_locked(run, args, hp_cls, config=config, resume=resume, progress=progress, hp=hp)
 
 
-def _train_locked(run: RunDir, algo: str, hp_cls: Any, *, variant: str, episodes: int, seed: int, config: Config | None,
-                  env_id: str, resume: bool, threads: int | None, progress: bool, hp: Any,
-                  checkpoint_every: int) -> Path:
+def _train_locked(run: RunDir, args: TrainArgs, hp_cls: Any, *, config: Config | None, resume: bool, progress: bool,
+                  hp: Any) -> Path:
     status = run_status(run.path)
     if status != "missing":
         if not resume:
             raise RunError(f"{str(run.path)!r} already holds a {status} run; resume it (uavma train --resume DIR) or "
                            "choose another --out")
         meta = run.read_meta()
-        for key, value in (("algo", algo), ("variant", variant), ("env_id", env_id), ("seed", seed)):
-            if meta.get(key) != value:
-                raise RunError(f"{key}: the run in {str(run.path)!r} has {meta.get(key)!r}, got {value!r}")
+        if (differs := args.mismatch(meta)) is not None:
+            key, stored, given = differs
+            raise RunError(f"{key}: the run in {str(run.path)!r} has {stored!r}, got {given!r}")
         stored_config = Config.from_file(run.config)
         if config is not None and Config.coerce(config) != stored_config:
             raise RunError(f"config: differs from the run's own {run.config}; pass config=None to resume with it")
@@ -173,26 +162,24 @@ def _train_locked(run: RunDir, algo: str, hp_cls: Any, *, variant: str, episodes
         if hp is not None and coerce_hp(hp_cls, hp) != stored_hp:
             raise RunError(f"hp: differs from the run's hyperparameters {meta['hp']}; pass hp=None to resume with them")
         hp = stored_hp
-        if status == "finished" and meta["episodes_done"] >= episodes:
+        if status == "finished" and meta["episodes_done"] >= args.episodes:
             return run.path  # nothing to do
     else:
         config = Config.coerce(config)
         hp = coerce_hp(hp_cls, hp)
         meta = None
 
-    threads = 1 if threads is None else threads
     keep_freed_memory()
-    with torch_threads(threads):
-        return _run(algo, run, meta, variant=variant, episodes=episodes, seed=seed, config=config, env_id=env_id,
-                    threads=threads, progress=progress, hp=hp, checkpoint_every=checkpoint_every)
+    with torch_threads(args.threads):
+        return _run(run, args, meta, config=config, progress=progress, hp=hp)
 
 
 class _Run:
     """One training run: its environment, agent, buffer, generators and counters, and the three
     things done with them -- restore from the last checkpoint, play an episode, save a checkpoint."""
 
-    def __init__(self, algo: str, run: RunDir, *, variant: str, seed: int, config: Config, env_id: str,
-                 hp: Any) -> None:
+    def __init__(self, run: RunDir, args: TrainArgs, *, config: Config, hp: Any) -> None:
+        algo, variant, seed, env_id = args.algo, args.variant, args.seed, args.env_id
         self.algo, self.run, self.seed = algo, run, seed
         self.env = make_training_env(env_id, config, variant)
         obs_dim = int(np.prod(self.env.observation_space.shape))
@@ -301,31 +288,18 @@ class _Run:
         )
 
 
-def _run(
-    algo: str,
-    run: RunDir,
-    meta: dict[str, Any] | None,
-    *,
-    variant: str,
-    episodes: int,
-    seed: int,
-    config: Config,
-    env_id: str,
-    threads: int,
-    progress: bool,
-    hp: Any,
-    checkpoint_every: int,
-    eval_every: int | None = None,
-) -> Path:
+def _run(run: RunDir, args: TrainArgs, meta: dict[str, Any] | None, *, config: Config, progress: bool, hp: Any,
+         eval_every: int | None = None) -> Path:
+    algo, variant, episodes, seed, env_id = args.algo, args.variant, args.episodes, args.seed, args.env_id
+    checkpoint_every = args.checkpoint_every
     eval_every = eval_every or checkpoint_every
-    state = _Run(algo, run, variant=variant, seed=seed, config=config, env_id=env_id, hp=hp)
+    state = _Run(run, args, config=config, hp=hp)
     if meta is not None and run.checkpoint.exists():
         state.restore()
     started = meta["started"] if meta else _now()
     run.path.mkdir(parents=True, exist_ok=True)
     config.save(run.config)
-    meta = _run_meta(state, algo=algo, variant=variant, env_id=env_id, seed=seed, episodes=episodes, threads=threads,
-                     checkpoint_every=checkpoint_every, started=started)
+    meta = _run_meta(state, args, started)
     run.write_meta(meta)
     logger = EpisodeLogger(run.progress, state.columns, state.rows, episodes,
                            f"{algo} {variant if env_id == uavma.ENV_ID else env_id} seed {seed}", progress)
@@ -353,14 +327,14 @@ def _run(
     return run.path
 
 
-def _run_meta(state: _Run, *, algo: str, variant: str, env_id: str, seed: int, episodes: int, threads: int,
-              checkpoint_every: int, started: str) -> dict[str, Any]:
-    """The run's ``run.json`` while it runs: what it is, how far it got, with what versions."""
+def _run_meta(state: _Run, args: TrainArgs, started: str) -> dict[str, Any]:
+    """The run's ``run.json`` while it runs: its arguments, how far it got, with what versions."""
     return {
-        "algo": algo, "variant": variant, "env_id": env_id, "seed": seed, "episodes": episodes,
-        "episodes_done": state.episodes_done, "steps": state.steps, "status": "running", "wall_s": state.wall_offset,
-        "threads": threads, "checkpoint_every": checkpoint_every, "obs_dim": state.obs_dim, "act_dim": state.act_dim,
-        "hp": state.agent.hp_dict(), "started": started, "updated": _now(),
+        "algo": args.algo, "variant": args.variant, "env_id": args.env_id, "seed": args.seed,
+        "episodes": args.episodes, "episodes_done": state.episodes_done, "steps": state.steps, "status": "running",
+        "wall_s": state.wall_offset, "threads": args.threads, "checkpoint_every": args.checkpoint_every,
+        "obs_dim": state.obs_dim, "act_dim": state.act_dim, "hp": state.agent.hp_dict(), "started": started,
+        "updated": _now(),
         "versions": {"uavma": uavma.__version__, "torch": torch.__version__, "numpy": np.__version__,
                      "python": platform.python_version()},
         "machine": platform.machine(),
