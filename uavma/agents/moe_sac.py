@@ -36,7 +36,7 @@ import torch
 
 from uavma.agents.base import SoftHP, _check, numpy_policy, to_tensor
 from uavma.agents.networks import MoEActor, Routing, dense_weights, load_balancing_loss
-from uavma.agents.sac import SAC
+from uavma.agents.sac import SAC, ActorStep
 
 __all__ = ["MoESAC", "MoESACHP", "mixture_actor_loss", "ActorLoss"]
 
@@ -123,9 +123,7 @@ class MoESAC(SAC):
         return action, log_prob
 
     # -- learning -------------------------------------------------------------------------------
-    def actor_loss(
-        self, obs: torch.Tensor, q_data: torch.Tensor, alpha: torch.Tensor
-    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, dict[str, torch.Tensor]]:
+    def actor_loss(self, obs: torch.Tensor, q_data: torch.Tensor, alpha: torch.Tensor) -> ActorStep:
         """:func:`mixture_actor_loss`; the temperature loss and the Adam step are SAC's."""
         hp = self.hp
         critic = lambda o, a: self.critic(o, a, detach=True).min(0).values  # noqa: E731
@@ -133,7 +131,7 @@ class MoESAC(SAC):
         loss = mixture_actor_loss(
             self.actor, obs, critic, alpha, baseline, hp.aux_coef, hp.router_score_coef, self.generator
         )
-        return loss.total, loss.sac.detach(), loss.log_prob, {"aux_loss": loss.aux.detach()}
+        return ActorStep(loss.total, loss.sac.detach(), loss.log_prob, {"aux_loss": loss.aux.detach()})
 
     def pop_stats(self) -> dict[str, float]:
         stats = self.log.pop(self.stat_names)

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Callable, Mapping
+from typing import Any, Callable, Mapping, NamedTuple
 
 import numpy as np
 import torch
@@ -28,7 +28,16 @@ import torch
 from uavma.agents.base import Agent, Batch, SoftHP, fit_critic, make_adam, numpy_policy, soft_update, to_tensor
 from uavma.agents.networks import Critic, GaussianActor
 
-__all__ = ["SAC", "SACHP"]
+__all__ = ["SAC", "SACHP", "ActorStep"]
+
+
+class ActorStep(NamedTuple):
+    """What an actor loss gives :meth:`SAC.update`."""
+
+    loss: torch.Tensor  # to minimize (with the temperature's)
+    reported: torch.Tensor  # logged as actor_loss
+    log_prob: torch.Tensor  # log pi(a|s) of the sampled actions (B,), for the temperature and the entropy
+    logged: dict[str, torch.Tensor]  # anything else to log
 
 
 @dataclass(frozen=True)
@@ -73,42 +82,37 @@ class SAC(Agent):
 
     # -- learning -------------------------------------------------------------------------------
     def update(self, batch: Batch) -> None:
+        """One SAC update: the critics on the soft Bellman residual, then the actor and the
+        temperature in one backward pass, then the target critics (the order of the module doc)."""
         obs, act, reward, next_obs, terminated = batch
         alpha = self.log_alpha.detach().exp()
-        q = self.critic_step(obs, act, reward, next_obs, terminated, alpha)
-        self.actor_step(obs, q.detach(), alpha)
-        soft_update(self.critic_target, self.critic, self.hp.tau)
-
-    def critic_step(self, obs, act, reward, next_obs, terminated, alpha) -> torch.Tensor:
-        """One Adam step on the soft Bellman residual; returns ``Q_i(s, a)`` ``(2, B)``."""
+        # critics: y = r + gamma (1 - terminated) (min_i Qbar_i(s', a') - alpha log pi(a'|s'))
         with torch.no_grad():
             next_act, next_log_prob = self.sample_action(next_obs)
             next_q = self.critic_target(next_obs, next_act).min(0).values - alpha * next_log_prob
             target = reward + self.hp.gamma * (1.0 - terminated) * next_q
-        return fit_critic(self, obs, act, target)
-
-    def actor_step(self, obs: torch.Tensor, q_data: torch.Tensor, alpha: torch.Tensor) -> None:
-        """One Adam step on the actor loss (:meth:`actor_loss`) and the temperature loss."""
-        loss, reported, log_prob, extra = self.actor_loss(obs, q_data, alpha)
-        alpha_loss = -(self.log_alpha.exp() * (log_prob.detach() + self.target_entropy)).mean()
+        q = fit_critic(self, obs, act, target)
+        # actor (SAC's loss, or a subclass's) and temperature: disjoint parameters, one Adam step
+        actor = self.actor_loss(obs, q.detach(), alpha)
+        alpha_loss = -(self.log_alpha.exp() * (actor.log_prob.detach() + self.target_entropy)).mean()
         self.actor_opt.zero_grad(set_to_none=True)
-        (loss + alpha_loss).backward()
+        (actor.loss + alpha_loss).backward()
         self.actor_opt.step()
-        self.log.add("actor_loss", reported)
+        soft_update(self.critic_target, self.critic, self.hp.tau)
+        self.log.add("actor_loss", actor.reported)
         self.log.add("alpha", alpha)
-        self.log.add("entropy", -log_prob.detach().mean())
-        for name, value in extra.items():
+        self.log.add("entropy", -actor.log_prob.detach().mean())
+        for name, value in actor.logged.items():
             self.log.add(name, value)
 
-    def actor_loss(
-        self, obs: torch.Tensor, q_data: torch.Tensor, alpha: torch.Tensor
-    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, dict[str, torch.Tensor]]:
-        """``(loss to minimize, loss to report, log pi(a|s) of the sampled actions, other logged
-        values)``; SAC's is ``E[alpha log pi(a|s) - min_i Q_i(s,a)]`` (``q_data`` unused)."""
+    def actor_loss(self, obs: torch.Tensor, q_data: torch.Tensor, alpha: torch.Tensor) -> ActorStep:
+        """SAC's ``E[alpha log pi(a|s) - min_i Q_i(s,a)]``, ``a ~ pi(.|s)`` reparameterized.
+        ``q_data``, the critics' ``Q_i(s, a)`` of the batch's own actions ``(2, B)``, is for
+        subclasses (MoE-SAC's baseline); SAC does not need it."""
         pi_act, log_prob = self.sample_action(obs)
         q_pi = self.critic(obs, pi_act, detach=True).min(0).values
-        actor_loss = (alpha * log_prob - q_pi).mean()
-        return actor_loss, actor_loss, log_prob, {}
+        loss = (alpha * log_prob - q_pi).mean()
+        return ActorStep(loss, loss, log_prob, {})
 
     # -- persistence ----------------------------------------------------------------------------
     def modules(self) -> dict[str, torch.nn.Module]:
