@@ -124,14 +124,8 @@ class FeasibleLayer:
     booleans ``covert``, ``interference`` and ``arrival`` switch steps off for ablations.
     """
 
+    system: SystemModel  # the constants (noise, wavelength, entities, speed, slot, destination)
     rho_target: float  # rho_max (1 - COVERT_MARGIN)
-    noise_w: float
-    wavelength: float
-    covert_index: int
-    warden_index: int
-    max_speed: float
-    slot_duration: float
-    destination: np.ndarray  # (2,) m
     final_radius: float  # arrival_radius (1 - ARRIVAL_MARGIN), m
     lo: np.ndarray  # (2,) the area shrunk by AREA_MARGIN
     hi: np.ndarray
@@ -164,14 +158,8 @@ class FeasibleLayer:
         x0, x1, y0, y1 = system.area
         margin = AREA_MARGIN * max(x1 - x0, y1 - y0)
         return cls(
+            system=system,
             rho_target=max_covert_ratio(system.covertness) * (1.0 - COVERT_MARGIN),
-            noise_w=system.noise_w,
-            wavelength=system.wavelength,
-            covert_index=system.covert_index,
-            warden_index=system.warden_index,
-            max_speed=system.max_speed,
-            slot_duration=system.slot_duration,
-            destination=np.asarray(system.destination, dtype=np.float64),
             final_radius=system.arrival_radius * (1.0 - ARRIVAL_MARGIN),
             lo=np.array([x0 + margin, y0 + margin]),
             hi=np.array([x1 - margin, y1 - margin]),
@@ -200,39 +188,32 @@ class FeasibleLayer:
             if bool(xp.all(rho <= self.rho_target * (1.0 + 1e-9))):
                 return out
             found.append(worst)
-            views = steering_vector(antenna_x, xp.stack(found, axis=-1), self.wavelength, xp)  # (..., J, N)
+            views = steering_vector(antenna_x, xp.stack(found, axis=-1), self.system.wavelength, xp)  # (..., J, N)
             masking = xp.abs((xp.conj(views) * w_e[..., None, :]).sum(-1)) ** 2
-            bound = xp.sqrt(self.rho_target * (masking + (self.noise_w / g_max)[..., None]))
+            bound = xp.sqrt(self.rho_target * (masking + (self.system.noise_w / g_max)[..., None]))
             out = project_onto_slabs(w_c, views, bound, xp)
         rho, _ = worst_warden(system, uav_xy, antenna_x, out, w_e, xp)
         return out * xp.sqrt(xp.minimum(self.rho_target / xp.maximum(rho, 1e-300), 1.0))[..., None]
 
     def reach_radius(self, slots_after: Array) -> Array:
         """How far from the destination the next way-point may be with ``slots_after`` slots left after it (m)."""
-        return slots_after * (self.max_speed * self.slot_duration) + self.final_radius
+        return slots_after * (self.system.max_speed * self.system.slot_duration) + self.final_radius
 
-    def __call__(
-        self,
-        act: PhysicalAction,
-        uav_xy: Array,
-        slots_after: Array,
-        gain: Array,
-        cosine: Array,
-        xp: Any = None,
-        system: Any = None,
-    ) -> tuple[PhysicalAction, LayerMoves]:
+    def __call__(self, act: PhysicalAction, uav_xy: Array, slots_after: Array, gain: Array, cosine: Array,
+                 xp: Any = None, system: Any = None) -> tuple[PhysicalAction, LayerMoves]:
         """Apply the layer to ``act`` taken at ``uav_xy`` (..., 2) with ``slots_after`` (...,) slots
         left after this one; ``gain, cosine = physics.geometry(system, uav_xy)`` (..., E).
 
-        With ``system`` (the :class:`~uavma.model.physics.SystemModel`) and ``scenario.warden_radius >
-        0``, ``w_c`` is projected onto the precoders covert for every Warden position of the disc
-        (:meth:`robust_covert`) instead of onto the nominal Warden's slab.
+        With ``system`` (the :class:`~uavma.model.physics.SystemModel` of this call's layout, e.g. a
+        vector environment's K layouts) and ``scenario.warden_radius > 0``, ``w_c`` is projected onto
+        the precoders covert for every Warden position of the disc (:meth:`robust_covert`) instead of
+        onto the nominal Warden's slab; the layer's own constants come from ``self.system``.
         """
         xp = namespace(xp, uav_xy)
-        c, w = self.covert_index, self.warden_index
+        c, w = self.system.covert_index, self.system.warden_index
         # unit-modulus steering vectors of the covert user and the Warden: (..., 2, N)
         if self.interference or self.covert:
-            a = steering_vector(act.antenna_x, cosine[..., c : w + 1], self.wavelength, xp)
+            a = steering_vector(act.antenna_x, cosine[..., c : w + 1], self.system.wavelength, xp)
             a_c, a_w = a[..., 0, :], a[..., 1, :]
         w_c, w_e, v = act.w_c, act.w_e, act.velocity
         zero = xp.zeros_like(gain[..., 0])
@@ -246,21 +227,13 @@ class FeasibleLayer:
         elif self.covert:
             # |h_w^H w|^2 = g_w |a_w^H w|^2: the slab in the unit-modulus a_w with bound / sqrt(g_w)
             leak_e = xp.abs((xp.conj(a_w) * w_e).sum(-1)) ** 2
-            bound = xp.sqrt(self.rho_target * (leak_e + self.noise_w / gain[..., w]))
+            bound = xp.sqrt(self.rho_target * (leak_e + self.system.noise_w / gain[..., w]))
             w_c = project_onto_slab(act.w_c, a_w, bound, xp)
             moved_c = _norm_c(w_c - act.w_c, xp)
         if self.arrival:
-            v = project_velocity_reachable(
-                act.velocity,
-                uav_xy,
-                self.destination,
-                self.reach_radius(slots_after),
-                self.max_speed,
-                self.slot_duration,
-                self.lo,
-                self.hi,
-                xp,
-            )
+            s = self.system
+            v = project_velocity_reachable(act.velocity, uav_xy, s.destination, self.reach_radius(slots_after),
+                                           s.max_speed, s.slot_duration, self.lo, self.hi, xp)
             moved_v = xp.sqrt(speed_squared(v - act.velocity))
         return PhysicalAction(velocity=v, w_c=w_c, w_e=w_e, antenna_x=act.antenna_x), LayerMoves(
             moved_c, moved_e, moved_v
