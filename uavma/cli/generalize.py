@@ -37,7 +37,7 @@ def generalize(mode: str, seeds: int | None, episodes: int | None, layouts: int 
 
     config = load_config(config_path, overrides)
     path = run(out, mode=mode, config=config, seeds=seeds, episodes=episodes, layouts=layouts, jobs=jobs,
-               planner_restarts=planner_restarts if planner_restarts is not None else -1, backend=backend,
+               planner_restarts=planner_restarts, backend=backend,
                address=address)
     click.echo(f"report: {path / 'report.md'}")
     click.echo((path / "summary.md").read_text().rstrip())

@@ -34,25 +34,16 @@ import numpy as np
 from uavma._io import folder_lock
 from uavma.errors import ConfigError
 from uavma.experiments.generalize_report import write_outputs
+from uavma.experiments.jobs import Budget
 from uavma.experiments.methods import method_by_name, slug
 from uavma.model.config import Config
 from uavma.model.layout import HELDOUT_NAME, heldout_layouts, with_layout
 
-__all__ = ["GeneralizeBudget", "QUICK", "FULL", "POLICIES", "generalize", "Policy"]
+__all__ = ["QUICK", "FULL", "POLICIES", "generalize", "Policy"]
 
 
-@dataclass(frozen=True)
-class GeneralizeBudget:
-    mode: str
-    seeds: int
-    episodes: int
-    layouts: int
-    planner_restarts: int | None  # None: the Planner's default
-    planner_iterations: int | None = None
-
-
-QUICK = GeneralizeBudget("quick", seeds=1, episodes=150, layouts=20, planner_restarts=1, planner_iterations=500)
-FULL = GeneralizeBudget("full", seeds=1, episodes=1000, layouts=20, planner_restarts=4)
+QUICK = Budget("quick", seeds=1, episodes=150, layouts=20, planner_restarts=1, planner_iterations=500)
+FULL = Budget("full", seeds=1, episodes=1000, layouts=20, planner_restarts=4)
 
 
 @dataclass(frozen=True)
@@ -110,7 +101,7 @@ def _configs(config: Config) -> tuple[Config, Config]:
     )
 
 
-def _jobs(out: Path, budget: GeneralizeBudget, config: Config) -> list[Any]:
+def _jobs(out: Path, budget: Budget, config: Config) -> list[Any]:
     from uavma.experiments.jobs import Job
 
     randomized, preset = _configs(config)
@@ -161,7 +152,7 @@ def _decision_ms(policy: Any, observations: list[np.ndarray], beams: Any = None,
     return 1e3 * best
 
 
-def _evaluate(out: Path, budget: GeneralizeBudget, config: Config, progress: bool) -> list[dict[str, Any]]:
+def _evaluate(out: Path, budget: Budget, config: Config, progress: bool) -> list[dict[str, Any]]:
     """Every policy on every held-out layout (reusing saved evaluations); one row each."""
     from tqdm.auto import tqdm
 
@@ -246,8 +237,8 @@ def generalize(
     seeds: int | None = None,
     episodes: int | None = None,
     layouts: int | None = None,
-    planner_restarts: int | None = -1,
-    planner_iterations: int | None = -1,
+    planner_restarts: int | None = None,
+    planner_iterations: int | None = None,
     jobs: int | None = None,
     progress: bool = True,
     backend: str = "local",
@@ -258,18 +249,9 @@ def generalize(
 
     from uavma.experiments.jobs import available_cores, run_experiment, threads_per_job
 
-    base = {"quick": QUICK, "full": FULL}[mode]
-    budget = GeneralizeBudget(
-        mode,
-        seeds or base.seeds,
-        episodes or base.episodes,
-        layouts or base.layouts,
-        base.planner_restarts if planner_restarts == -1 else planner_restarts,
-        base.planner_iterations if planner_iterations == -1 else planner_iterations,
-    )
-    for key, value in (("--seeds", budget.seeds), ("--episodes", budget.episodes), ("--layouts", budget.layouts)):
-        if value < 1:
-            raise ConfigError(f"{key}: must be >= 1, got {value}")
+    budget = {"quick": QUICK, "full": FULL}[mode].given(seeds=seeds, episodes=episodes, layouts=layouts,
+                                                        planner_restarts=planner_restarts,
+                                                        planner_iterations=planner_iterations)
     config = config or Config()
     _configs(config)  # the layer must be valid for this config (e.g. arrival_radius > 0)
     out = Path(out_dir)

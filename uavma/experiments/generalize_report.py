@@ -16,7 +16,7 @@ from uavma.model.config import Config
 from uavma.model.layout import HELDOUT_NAME
 
 if TYPE_CHECKING:
-    from uavma.experiments.generalize import GeneralizeBudget
+    from uavma.experiments.jobs import Budget
 
 __all__ = ["summarize", "write_outputs"]
 
@@ -118,7 +118,7 @@ def _targets(summary: list[dict[str, Any]], layouts: int) -> list[tuple[str, boo
     return checks
 
 
-def write_outputs(out: Path, config: Config, budget: GeneralizeBudget, record: dict[str, Any],
+def write_outputs(out: Path, config: Config, budget: Budget, record: dict[str, Any],
                   rows: list[dict[str, Any]], *, layer: str, random_episodes: int) -> None:
     """layouts.csv, summary.{csv,md}, the figures and report.md of a generalization folder."""
     from uavma.experiments.plots import plot_generalization

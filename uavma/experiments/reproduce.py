@@ -20,13 +20,12 @@ from __future__ import annotations
 
 import platform
 import sys
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from uavma._io import folder_lock
 from uavma.errors import ConfigError
-from uavma.experiments.jobs import Job, available_cores, run_experiment, threads_per_job
+from uavma.experiments.jobs import Budget, Job, available_cores, run_experiment, threads_per_job
 from uavma.experiments.methods import METHODS, method_by_name
 from uavma.model.config import ACTION_LAYERS, Config
 
@@ -36,15 +35,6 @@ __all__ = ["Budget", "QUICK", "FULL", "reproduction_jobs", "reproduce", "LAYERS"
 LAYERS = ACTION_LAYERS
 #: The default: the paper's design beside the best one (SPEC §11).
 DEFAULT_LAYERS = ("paper", "solved")
-
-
-@dataclass(frozen=True)
-class Budget:
-    mode: str
-    seeds: int
-    episodes: int
-    planner_restarts: int | None = None  # None: the planner's default
-    planner_iterations: int | None = None
 
 
 QUICK = Budget("quick", seeds=1, episodes=150, planner_restarts=2)
@@ -87,7 +77,7 @@ def reproduce(
     jobs: int | None = None,
     config: Config | None = None,
     methods: tuple[str, ...] | None = None,
-    planner_restarts: int | None = -1,
+    planner_restarts: int | None = None,
     planner_iterations: int | None = None,
     progress: bool = True,
     layers: tuple[str, ...] = DEFAULT_LAYERS,
@@ -96,20 +86,16 @@ def reproduce(
 ) -> Path:
     """Run (or resume) the whole evaluation into ``out_dir`` and write figures, tables and the report.
 
-    ``planner_restarts=-1`` keeps the mode's default; ``planner_iterations=None`` the planner's.
+    ``seeds``, ``episodes``, ``planner_restarts``, ``planner_iterations``: None keeps the mode's.
     ``layers``: the action layers every method (but the Planner) is trained and evaluated under.
     ``backend``/``address``: local processes, or Ray tasks on the cluster at ``address`` (a local
     Ray instance when None); every node must see ``out_dir``.
     """
     from uavma.experiments.report import write_outputs
 
-    base = {"quick": QUICK, "full": FULL}[mode]
-    budget = Budget(mode, seeds or base.seeds, episodes or base.episodes,
-                    base.planner_restarts if planner_restarts == -1 else planner_restarts, planner_iterations)
-    if budget.seeds < 1:
-        raise ConfigError(f"--seeds: must be >= 1, got {budget.seeds}")
-    if budget.episodes < 1:
-        raise ConfigError(f"--episodes: must be >= 1, got {budget.episodes}")
+    budget = {"quick": QUICK, "full": FULL}[mode].given(seeds=seeds, episodes=episodes,
+                                                        planner_restarts=planner_restarts,
+                                                        planner_iterations=planner_iterations)
     layers = tuple(dict.fromkeys(layers))
     if not layers or any(layer not in LAYERS for layer in layers):
         raise ConfigError(f"--layers: must be a non-empty subset of {', '.join(LAYERS)}, got "
