@@ -25,7 +25,7 @@ from uavma.errors import ConfigError
 __all__ = ["OffPolicyHP", "SoftHP", "Agent", "Batch", "StatsLog", "soft_update", "coerce_hp"]
 
 
-def _check(ok: bool, key: str, rule: str, value: Any) -> None:
+def check_hp_value(ok: bool, key: str, rule: str, value: Any) -> None:
     if not ok:
         raise ConfigError(f"hp.{key}: {rule}, got {value!r}")
 
@@ -43,14 +43,14 @@ class OffPolicyHP:
     critic_hidden: tuple[int, ...] = (256, 256)
 
     def __post_init__(self) -> None:
-        _check(0.0 < self.gamma <= 1.0, "gamma", "must be in (0, 1]", self.gamma)
-        _check(0.0 < self.tau <= 1.0, "tau", "must be in (0, 1]", self.tau)
-        _check(self.batch_size >= 1, "batch_size", "must be an integer >= 1", self.batch_size)
-        _check(self.buffer_size >= 1, "buffer_size", "must be an integer >= 1", self.buffer_size)
-        _check(self.learning_starts >= 1, "learning_starts",
+        check_hp_value(0.0 < self.gamma <= 1.0, "gamma", "must be in (0, 1]", self.gamma)
+        check_hp_value(0.0 < self.tau <= 1.0, "tau", "must be in (0, 1]", self.tau)
+        check_hp_value(self.batch_size >= 1, "batch_size", "must be an integer >= 1", self.batch_size)
+        check_hp_value(self.buffer_size >= 1, "buffer_size", "must be an integer >= 1", self.buffer_size)
+        check_hp_value(self.learning_starts >= 1, "learning_starts",
                "must be an integer >= 1 (the buffer must hold a transition)", self.learning_starts)
-        _check(self.lr > 0, "lr", "must be > 0", self.lr)
-        _check(len(self.critic_hidden) >= 1 and all(h >= 1 for h in self.critic_hidden), "critic_hidden",
+        check_hp_value(self.lr > 0, "lr", "must be > 0", self.lr)
+        check_hp_value(len(self.critic_hidden) >= 1 and all(h >= 1 for h in self.critic_hidden), "critic_hidden",
                "must be a non-empty list of layer widths >= 1", self.critic_hidden)
 
 
@@ -63,7 +63,7 @@ class SoftHP(OffPolicyHP):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        _check(self.init_alpha > 0, "init_alpha", "must be > 0", self.init_alpha)
+        check_hp_value(self.init_alpha > 0, "init_alpha", "must be > 0", self.init_alpha)
 
 
 def coerce_hp(cls: type, hp: Any) -> Any:

@@ -34,7 +34,7 @@ from typing import Any, Callable, Mapping, NamedTuple
 import numpy as np
 import torch
 
-from uavma.agents.base import SoftHP, _check, numpy_policy, to_tensor
+from uavma.agents.base import SoftHP, check_hp_value, numpy_policy, to_tensor
 from uavma.agents.networks import MoEActor, Routing, dense_weights, load_balancing_loss
 from uavma.agents.sac import SAC, ActorStep
 
@@ -53,12 +53,12 @@ class MoESACHP(SoftHP):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        _check(self.num_experts >= 1, "num_experts", "must be an integer >= 1", self.num_experts)
-        _check(1 <= self.top_k <= self.num_experts, "top_k", f"must be in [1, num_experts={self.num_experts}]",
+        check_hp_value(self.num_experts >= 1, "num_experts", "must be an integer >= 1", self.num_experts)
+        check_hp_value(1 <= self.top_k <= self.num_experts, "top_k", f"must be in [1, num_experts={self.num_experts}]",
                self.top_k)
-        _check(self.expert_hidden >= 1, "expert_hidden", "must be an integer >= 1", self.expert_hidden)
-        _check(self.aux_coef >= 0, "aux_coef", "must be >= 0", self.aux_coef)
-        _check(self.router_score_coef >= 0, "router_score_coef", "must be >= 0", self.router_score_coef)
+        check_hp_value(self.expert_hidden >= 1, "expert_hidden", "must be an integer >= 1", self.expert_hidden)
+        check_hp_value(self.aux_coef >= 0, "aux_coef", "must be >= 0", self.aux_coef)
+        check_hp_value(self.router_score_coef >= 0, "router_score_coef", "must be >= 0", self.router_score_coef)
 
 
 class ActorLoss(NamedTuple):

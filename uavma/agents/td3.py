@@ -22,7 +22,7 @@ from uavma.agents.base import (
     Agent,
     Batch,
     OffPolicyHP,
-    _check,
+    check_hp_value,
     fit_critic,
     make_adam,
     numpy_policy,
@@ -45,11 +45,11 @@ class TD3HP(OffPolicyHP):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        _check(self.n_critics >= 1, "n_critics", "must be an integer >= 1", self.n_critics)
-        _check(self.policy_delay >= 1, "policy_delay", "must be an integer >= 1", self.policy_delay)
-        _check(self.target_noise >= 0, "target_noise", "must be >= 0", self.target_noise)
-        _check(self.noise_clip >= 0, "noise_clip", "must be >= 0", self.noise_clip)
-        _check(self.exploration_noise >= 0, "exploration_noise", "must be >= 0", self.exploration_noise)
+        check_hp_value(self.n_critics >= 1, "n_critics", "must be an integer >= 1", self.n_critics)
+        check_hp_value(self.policy_delay >= 1, "policy_delay", "must be an integer >= 1", self.policy_delay)
+        check_hp_value(self.target_noise >= 0, "target_noise", "must be >= 0", self.target_noise)
+        check_hp_value(self.noise_clip >= 0, "noise_clip", "must be >= 0", self.noise_clip)
+        check_hp_value(self.exploration_noise >= 0, "exploration_noise", "must be >= 0", self.exploration_noise)
 
 
 class TD3(Agent):

@@ -40,7 +40,7 @@ def machine_line() -> str:
                                  f"Python {platform.python_version()}") if x)
 
 
-def _affinity() -> set[int] | None:
+def affinity() -> set[int] | None:
     """This process's CPUs, where the OS tells."""
     try:
         return os.sched_getaffinity(0)
@@ -48,7 +48,7 @@ def _affinity() -> set[int] | None:
         return None
 
 
-def _set_affinity(cores: set[int] | None) -> None:
+def set_affinity(cores: set[int] | None) -> None:
     if cores is not None:
         try:
             os.sched_setaffinity(0, cores)
@@ -61,9 +61,9 @@ def restored_affinity_and_threads() -> Iterator[None]:
     """Give back the CPUs and torch threads a benchmark pinned, so the next one starts from the same machine."""
     import torch
 
-    cores, threads = _affinity(), torch.get_num_threads()
+    cores, threads = affinity(), torch.get_num_threads()
     try:
         yield
     finally:
-        _set_affinity(cores)
+        set_affinity(cores)
         torch.set_num_threads(threads)

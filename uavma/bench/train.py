@@ -37,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from uavma.bench import _affinity, _set_affinity, machine_line, pin_to_cores, restored_affinity_and_threads
+from uavma.bench import affinity, machine_line, pin_to_cores, restored_affinity_and_threads, set_affinity
 
 __all__ = ["bench_train", "report", "update_flops", "matmul_gflops", "TARGET_RATIO"]
 
@@ -185,14 +185,14 @@ def _measure_together(runs: int, names: tuple[str, ...], algos: tuple[str, ...],
     the ratio compares per-run steps/s with SB3's SAC trained the same way."""
     from uavma._procs import process_context
 
-    cores = sorted(_affinity() or [])
+    cores = sorted(affinity() or [])
     per_run: dict[str, list[float]] = {name: [] for name in names}
     total: dict[str, list[float]] = {name: [] for name in names}
     ctx = process_context()
     for _ in range(repeats):
         for name in names:
             bar.set_postfix_str(f"{name}, {runs} runs at once")
-            with ctx.Pool(runs, initializer=_init_together_worker, initargs=(_affinity(),)) as pool:
+            with ctx.Pool(runs, initializer=_init_together_worker, initargs=(affinity(),)) as pool:
                 rates = pool.starmap(_one_run, [(name, 1, episodes, seed) for seed in range(runs)])
             per_run[name].append(statistics.median(rates))
             total[name].append(sum(rates))
@@ -211,7 +211,7 @@ def _init_together_worker(cores: set[int] | None) -> None:
     from uavma._procs import init_worker
 
     init_worker(1)
-    _set_affinity(cores)  # the forkserver may have been started while a benchmark pinned this process to fewer cores
+    set_affinity(cores)  # the forkserver may have been started while a benchmark pinned this process to fewer cores
 
 
 def _measure(threads: int, names: tuple[str, ...], algos: tuple[str, ...], flops: dict[str, int], episodes: int,

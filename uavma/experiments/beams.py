@@ -155,7 +155,7 @@ def plot_beam_map(path: str | Path, slots: list[int], out_dir: str | Path) -> li
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from uavma.experiments.plots import _STYLE, _save
+    from uavma.experiments.plots import FIGURE_STYLE, save_figure
 
     mission = load_mission(path)
     metrics = _readouts(mission)
@@ -163,13 +163,13 @@ def plot_beam_map(path: str | Path, slots: list[int], out_dir: str | Path) -> li
     if bad:
         raise ConfigError(f"--beam-map-slots: slots must be in [0, {len(mission.velocity) - 1}], got {bad}")
     xs, ys, probe = _ground(mission.config)
-    with plt.rc_context(_STYLE):
+    with plt.rc_context(FIGURE_STYLE):
         fig, axes = plt.subplots(len(slots), 3, figsize=(8.0, 2.7 * len(slots)), squeeze=False,
                                  gridspec_kw={"width_ratios": [1, 1, 0.9]})
         for row, t in zip(axes, slots, strict=False):
             _frame(fig, row, mission, metrics, t, xs, ys, probe)
         fig.tight_layout()
-        return _save(fig, Path(out_dir), "beam_map")
+        return save_figure(fig, Path(out_dir), "beam_map")
 
 
 def animate(path: str | Path, out_file: str | Path, fps: int = 4, progress: bool = True) -> Path:

@@ -27,7 +27,7 @@ __all__ = ["plot_all", "plot_approaches", "plot_training", "plot_trajectory", "s
 
 FIGURES = ("approaches", "training", "trajectory")
 
-_STYLE = {
+FIGURE_STYLE = {
     "font.size": 8,
     "axes.titlesize": 8,
     "axes.labelsize": 8,
@@ -61,7 +61,7 @@ def smooth(y: np.ndarray, window: int) -> np.ndarray:
         return np.where(count > 0, (csum[idx] - csum[lo]) / count, np.nan)
 
 
-def _save(fig: plt.Figure, out_dir: Path, name: str) -> list[Path]:
+def save_figure(fig: plt.Figure, out_dir: Path, name: str) -> list[Path]:
     paths = []
     for ext in ("png", "pdf"):
         target = out_dir / f"{name}.{ext}"
@@ -84,7 +84,7 @@ def plot_approaches(groups: dict[str, list[RunRecord]], out_dir: Path, tag: str 
     names = [n for n in (*SYSTEM_BASELINES, "Planner") if n in groups]
     panels = (("harvested_energy_J", 1e6, "total harvested energy (µJ)", "(a) harvested energy"),
               ("sum_rate", 1.0, "sum rate (bit/s/Hz)", "(b) sum achievable rate"))
-    with plt.rc_context(_STYLE):
+    with plt.rc_context(FIGURE_STYLE):
         fig, axes = plt.subplots(1, 2, figsize=(7.0, 2.5))
         for ax, (key, scale, label, title) in zip(axes, panels, strict=False):
             stats = [mean_std(float(r.evaluation[key]) * scale for r in groups[n] if key in r.evaluation)
@@ -104,7 +104,7 @@ def plot_approaches(groups: dict[str, list[RunRecord]], out_dir: Path, tag: str 
         seeds = max((len(groups[n]) for n in names), default=0)
         fig.suptitle(f"Final deterministic policies; bars: mean, error bars: std over {seeds} "
                      f"seed(s){_layer_title(tag)}", fontsize=7, y=1.02)
-        return _save(fig, out_dir, _tagged("approaches", tag))
+        return save_figure(fig, out_dir, _tagged("approaches", tag))
 
 
 _TRAINING_PANELS = (
@@ -132,7 +132,7 @@ def plot_training(groups: dict[str, list[RunRecord]], out_dir: Path, window: int
     episodes = min(lengths) if lengths else 0
     if window is None:
         window = max(1, episodes // 40)
-    with plt.rc_context(_STYLE):
+    with plt.rc_context(FIGURE_STYLE):
         fig, axes = plt.subplots(2, 3, figsize=(7.2, 4.2), sharex=True)
         for ax, (key, scale, label, title) in zip(axes.flat, _TRAINING_PANELS, strict=False):
             for name in names:
@@ -158,13 +158,13 @@ def plot_training(groups: dict[str, list[RunRecord]], out_dir: Path, window: int
                  f"lines: mean over {seeds} seed(s), moving average over {window} episode(s); bands: min–max over "
                  f"seeds{_layer_title(tag)}", ha="center", fontsize=6)
         fig.tight_layout()
-        return _save(fig, out_dir, _tagged("training", tag))
+        return save_figure(fig, out_dir, _tagged("training", tag))
 
 
 def plot_trajectory(groups: dict[str, list[RunRecord]], out_dir: Path, config: Config,
                     tag: str | None = None) -> list[Path]:
     s = config.scenario
-    with plt.rc_context(_STYLE):
+    with plt.rc_context(FIGURE_STYLE):
         fig, ax = plt.subplots(figsize=(3.6, 3.6))
         x0, x1, y0, y1 = s.area
         ax.set_xlim(x0 - 0.03 * (x1 - x0), x1 + 0.03 * (x1 - x0))
@@ -198,7 +198,7 @@ def plot_trajectory(groups: dict[str, list[RunRecord]], out_dir: Path, config: C
         ax.set_ylabel("y (m)")
         ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), frameon=False)
         ax.set_title(f"UAV trajectories at {s.altitude:g} m altitude{_layer_title(tag)}")
-        return _save(fig, out_dir, _tagged("trajectory", tag))
+        return save_figure(fig, out_dir, _tagged("trajectory", tag))
 
 
 def plot_all(groups: dict[str, list[RunRecord]], out_dir: str | Path, config: Config,
@@ -247,7 +247,7 @@ def plot_generalization(out_dir: Path, rows: list[dict[str, Any]], config: Confi
     figures = Path(out_dir) / "figures"
     figures.mkdir(parents=True, exist_ok=True)
     written = []
-    with plt.rc_context(_STYLE):
+    with plt.rc_context(FIGURE_STYLE):
         fig, ax = plt.subplots(figsize=(3.8, 3.4))
         ref = [r["planner_objective"] for r in rows]
         lo, hi = min(ref + [r["objective"] for r in rows]), max(ref)
@@ -265,7 +265,7 @@ def plot_generalization(out_dir: Path, rows: list[dict[str, Any]], config: Confi
         ax.set_ylabel("policy's objective")
         ax.set_title(f"{layouts} held-out layouts ({layer_of(config)} layer)")
         ax.legend(loc="best", fontsize=6)
-        written += _save(fig, figures, "objective_vs_planner")
+        written += save_figure(fig, figures, "objective_vs_planner")
 
         shown = heldout_layouts(config.with_overrides({"scenario.randomize_layout": True}), layouts)[:4]
         fig, axes = plt.subplots(2, 2, figsize=(6.4, 6.0))
@@ -282,5 +282,5 @@ def plot_generalization(out_dir: Path, rows: list[dict[str, Any]], config: Confi
         handles, labels = axes.flat[0].get_legend_handles_labels()
         fig.legend(handles, labels, loc="lower center", ncol=6, frameon=False, fontsize=6, bbox_to_anchor=(0.5, -0.02))
         fig.tight_layout(rect=(0, 0.04, 1, 1))
-        written += _save(fig, figures, "trajectories")
+        written += save_figure(fig, figures, "trajectories")
     return written

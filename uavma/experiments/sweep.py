@@ -117,14 +117,14 @@ def summarize_sweep(out_dir: Path) -> list[dict[str, Any]]:
 def _plot_sweep(rows: list[dict[str, Any]], grid: dict[str, list[Any]], out_dir: Path) -> list[Path]:
     import matplotlib.pyplot as plt
 
-    from uavma.experiments.plots import _STYLE, _save
+    from uavma.experiments.plots import FIGURE_STYLE, save_figure
 
     written = []
     panels = [(out, title) for _, out, title, _ in TABLE_METRICS]
     methods = list(dict.fromkeys(r["method"] for r in rows))
     for key in grid:
         others = [k for k in grid if k != key]
-        with plt.rc_context(_STYLE):
+        with plt.rc_context(FIGURE_STYLE):
             fig, axes = plt.subplots(2, 4, figsize=(8.0, 3.8))
             for ax, (out, title) in zip(axes.flat, panels, strict=False):
                 for name in methods:
@@ -146,7 +146,7 @@ def _plot_sweep(rows: list[dict[str, Any]], grid: dict[str, list[Any]], out_dir:
                 ax.set_xlabel(key)
             axes.flat[0].legend(loc="best", fontsize=5)
             fig.tight_layout()
-            written += _save(fig, out_dir, f"sweep_{key.replace('.', '_')}")
+            written += save_figure(fig, out_dir, f"sweep_{key.replace('.', '_')}")
     return written
 
 
@@ -163,7 +163,7 @@ def _plot_pareto(rows: list[dict[str, Any]], out_dir: Path) -> list[Path]:
     import matplotlib.pyplot as plt
     from matplotlib.colors import Normalize
 
-    from uavma.experiments.plots import _STYLE, _save
+    from uavma.experiments.plots import FIGURE_STYLE, save_figure
 
     ok = [
         r
@@ -176,7 +176,7 @@ def _plot_pareto(rows: list[dict[str, Any]], out_dir: Path) -> list[Path]:
     front = _pareto_mask(pts)
     # one colour scale for all methods (each scatter would otherwise scale to its own range)
     norm = Normalize(vmin=float(-pts[:, 2].max()), vmax=float(-pts[:, 2].min()))
-    with plt.rc_context(_STYLE):
+    with plt.rc_context(FIGURE_STYLE):
         fig, ax = plt.subplots(figsize=(4.2, 3.2))
         sc = None
         for name in dict.fromkeys(r["method"] for r in ok):
@@ -207,7 +207,7 @@ def _plot_pareto(rows: list[dict[str, Any]], out_dir: Path) -> list[Path]:
         ax.set_ylabel("sum rate (bit/s/Hz)")
         ax.set_title("Grid points; red rings: Pareto-optimal (max energy, max rate, min propulsion)", fontsize=6)
         ax.legend(loc="best")
-        return _save(fig, out_dir, "pareto")
+        return save_figure(fig, out_dir, "pareto")
 
 
 def _plot_tradeoff(rows: list[dict[str, Any]], grid: dict[str, list[Any]], out_dir: Path) -> list[Path]:
@@ -216,13 +216,13 @@ def _plot_tradeoff(rows: list[dict[str, Any]], grid: dict[str, list[Any]], out_d
     where the Warden is."""
     import matplotlib.pyplot as plt
 
-    from uavma.experiments.plots import _STYLE, _save
+    from uavma.experiments.plots import FIGURE_STYLE, save_figure
 
     key = "scenario.warden_radius"
     if key not in grid:
         return []
     others = [k for k in grid if k != key]
-    with plt.rc_context(_STYLE):
+    with plt.rc_context(FIGURE_STYLE):
         fig, axes = plt.subplots(1, 2, figsize=(7.0, 2.8))
         for ax, (metric, title) in zip(
             axes, (("covert_sum_rate", "covert sum rate (bit/s/Hz)"), ("objective", "episode objective")), strict=False
@@ -249,7 +249,7 @@ def _plot_tradeoff(rows: list[dict[str, Any]], grid: dict[str, list[Any]], out_d
         axes[0].legend(loc="best", fontsize=5)
         fig.suptitle("Covertness for every Warden position within the radius (worst case)", fontsize=7)
         fig.tight_layout()
-        return _save(fig, out_dir, "tradeoff_warden_radius")
+        return save_figure(fig, out_dir, "tradeoff_warden_radius")
 
 
 def sweep(
