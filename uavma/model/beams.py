@@ -225,23 +225,34 @@ class BeamSolver:
             previous, cosine = np.where(todo, cosine, previous), np.where(todo, worst, cosine)
         if todo.any() and system.num_antennas > 2:
             rows = np.flatnonzero(todo)
-            sub = uav_xy[rows], antenna_x[rows]
             pair = np.stack([previous[rows], cosine[rows]], -1)  # (K', 2)
-            for _ in range(_EXCHANGES):
-                raw = self._multi_solve(
-                    system, h[rows], _warden_channel(system, sub[1][:, None, :], gain[rows, None], pair)
-                )
-                best, bound = self._keep(system, sub, h, rows, raw, best, bound, (gain, lo, hi))
-                rho, worst = worst_warden(system, *sub, raw.w_c, raw.w_e, xp=np)
-                still = rho > self.rho * (1.0 + 1e-9)
-                if not still.any():
-                    break
-                # the new worst direction replaces the one whose constraint holds with more room
-                rho_pair, _ = _ratios(system, sub[1], gain[rows], pair, raw.w_c, raw.w_e)
-                slack = np.argmin(rho_pair, axis=-1)
-                pair = np.where(still[:, None] & (np.arange(2) == slack[:, None]), worst[:, None], pair)
+            best, bound = self._exchange(system, uav_xy, antenna_x, h, rows, pair, _EXCHANGES, best, bound,
+                                         (gain, lo, hi), until_covert=True)
         best, bound = self._spread(system, uav_xy, antenna_x, h, best, bound, gain, lo, hi)
         return best._replace(bound=np.maximum(bound, best.value))
+
+    def _exchange(self, system: SystemModel, uav_xy: np.ndarray, antenna_x: np.ndarray, h: np.ndarray,
+                  rows: np.ndarray, directions: np.ndarray, rounds: int, best: BeamSolution, bound: np.ndarray,
+                  disc: tuple[np.ndarray, ...], until_covert: bool) -> tuple[BeamSolution, np.ndarray]:
+        """``rounds`` solves of the slots ``rows`` for the J Warden directions ``directions`` (K', J) at
+        once (:meth:`_multi_solve`), each kept where better (:meth:`_keep`); between them the current
+        beams' worst direction replaces the one whose constraint holds with the most room.  With
+        ``until_covert`` only where the beams are not yet covert over the disc, stopping once all are."""
+        sub, gain = (uav_xy[rows], antenna_x[rows]), disc[0][rows]
+        for i in range(rounds):
+            raw = self._multi_solve(system, h[rows], _warden_channel(system, sub[1][:, None, :], gain[:, None],
+                                                                     directions))
+            best, bound = self._keep(system, sub, h, rows, raw, best, bound, disc)
+            if i == rounds - 1:
+                break
+            rho, worst = worst_warden(system, *sub, raw.w_c, raw.w_e, xp=np)
+            move = rho > self.rho * (1.0 + 1e-9) if until_covert else np.ones(len(rows), dtype=bool)
+            if not move.any():
+                break
+            ratios, _ = _ratios(system, sub[1], gain, directions, raw.w_c, raw.w_e)
+            slack = np.arange(directions.shape[-1]) == np.argmin(ratios, axis=-1)[:, None]
+            directions = np.where(move[:, None] & slack, worst[:, None], directions)
+        return best, bound
 
     def _spread(self, system: SystemModel, uav_xy: np.ndarray, antenna_x: np.ndarray, h: np.ndarray, best: BeamSolution,
                 bound: np.ndarray, gain: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[BeamSolution, np.ndarray]:
@@ -253,15 +264,8 @@ class BeamSolver:
             if not len(rows):
                 break
             spread = lo[rows, None] + (hi - lo)[rows, None] * np.linspace(0.0, 1.0, j)  # (K', J)
-            sub = uav_xy[rows], antenna_x[rows]
-            for _ in range(_SPREAD_EXCHANGES + 1):
-                wardens = _warden_channel(system, sub[1][:, None, :], gain[rows, None], spread)
-                raw = self._multi_solve(system, h[rows], wardens)
-                best, bound = self._keep(system, sub, h, rows, raw, best, bound, (gain, lo, hi))
-                # as with two directions: the worst direction replaces the one with the most room
-                _, worst = worst_warden(system, *sub, raw.w_c, raw.w_e, xp=np)
-                ratios, _ = _ratios(system, sub[1], gain[rows], spread, raw.w_c, raw.w_e)
-                spread = np.where(np.arange(j) == np.argmin(ratios, axis=-1)[:, None], worst[:, None], spread)
+            best, bound = self._exchange(system, uav_xy, antenna_x, h, rows, spread, _SPREAD_EXCHANGES + 1, best,
+                                         bound, (gain, lo, hi), until_covert=False)
         return best, bound
 
     def _keep(self, system: SystemModel, sub: tuple[np.ndarray, np.ndarray], h: np.ndarray, rows: np.ndarray,
