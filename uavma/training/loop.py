@@ -134,10 +134,9 @@ def train(
     """
     args = TrainArgs(algo, variant, episodes, seed, env_id, 1 if threads is None else threads, checkpoint_every)
     hp_cls = hp_class(algo)
-    if hp is not None:
-        coerce_hp(hp_cls, hp)  # bad input is refused before the lock creates the folder
-    if config is not None:
-        Config.coerce(config)
+    # bad input is refused before the lock creates the folder
+    hp = None if hp is None else coerce_hp(hp_cls, hp)
+    config = None if config is None else Config.coerce(config)
     run = RunDir(out_dir)
     with folder_lock(run.path):  # one writer per run folder: a second train or resume is refused
         return _train_locked(run, args, hp_cls, config=config, resume=resume, progress=progress, hp=hp)
@@ -155,11 +154,11 @@ def _train_locked(run: RunDir, args: TrainArgs, hp_cls: Any, *, config: Config |
             key, stored, given = differs
             raise RunError(f"{key}: the run in {str(run.path)!r} has {stored!r}, got {given!r}")
         stored_config = Config.from_file(run.config)
-        if config is not None and Config.coerce(config) != stored_config:
+        if config is not None and config != stored_config:
             raise RunError(f"config: differs from the run's own {run.config}; pass config=None to resume with it")
         config = stored_config
         stored_hp = coerce_hp(hp_cls, meta["hp"])
-        if hp is not None and coerce_hp(hp_cls, hp) != stored_hp:
+        if hp is not None and hp != stored_hp:
             raise RunError(f"hp: differs from the run's hyperparameters {meta['hp']}; pass hp=None to resume with them")
         hp = stored_hp
         if status == "finished" and meta["episodes_done"] >= args.episodes:
