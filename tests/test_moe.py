@@ -212,16 +212,12 @@ def test_gradients_reach_the_router_and_every_selected_expert() -> None:
         actor.router.layers[1].bias[0, 0] = torch.tensor([4.0, 4.0, 3.5, -8.0, -8.0, -8.0])
     obs = torch.randn(256, 5, generator=torch.Generator().manual_seed(7))
     w = torch.tensor([0.5, -1.0, 0.3])
-    loss = mixture_actor_loss(
-        actor,
-        obs,
-        lambda o, a: a @ w,
-        0.2,
-        0.0,
-        aux_coef=1.0,
-        score_coef=1.0,
-        generator=torch.Generator().manual_seed(8),
-    )
+
+    def loss_with(score_coef: float):
+        return mixture_actor_loss(actor, obs, lambda o, a: a @ w, 0.2, 0.0, aux_coef=1.0, score_coef=score_coef,
+                                  generator=torch.Generator().manual_seed(8))
+
+    loss = loss_with(score_coef=1.0)
     selected = set(loss.routing.index.unique().tolist())
     assert selected == {0, 1, 2}
     loss.total.backward()
@@ -231,16 +227,7 @@ def test_gradients_reach_the_router_and_every_selected_expert() -> None:
         assert (per_expert[o] > 0) == (o in selected), (o, per_expert)
 
     actor.zero_grad()
-    loss = mixture_actor_loss(
-        actor,
-        obs,
-        lambda o, a: a @ w,
-        0.2,
-        0.0,
-        aux_coef=1.0,
-        score_coef=0.0,
-        generator=torch.Generator().manual_seed(8),
-    )
+    loss = loss_with(score_coef=0.0)
     loss.aux.backward()  # the auxiliary loss alone trains only the router
     per_expert, router = _grad_norms(actor)
     assert router > 0 and float(per_expert.abs().sum()) == 0.0
