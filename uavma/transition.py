@@ -76,8 +76,8 @@ class MissionModel:
     side: np.ndarray  # (2,) width and height of the area, m
 
     @classmethod
-    def from_config(cls, config: Config, variant: str = "full", layer_steps: Collection[str]
-                    | None = None) -> "MissionModel":
+    def from_config(cls, config: Config, variant: str = "full",
+                    layer_steps: Collection[str] | None = None) -> "MissionModel":
         """The model of ``config`` and ``variant``; ``layer_steps`` (ablations only) overrides which
         projections of the feasible layer apply, whatever ``action.layer`` says."""
         check_variant(variant)
