@@ -17,7 +17,7 @@ from uavma.env import CovertWPTEnv
 from uavma.model.metrics import plan_objective
 from uavma.model.physics import SystemModel, channels, max_covert_ratio
 from uavma.model.projection import VARIANTS, straight_line_velocity, ula_positions
-from uavma.planner import CheckpointMismatch, PlannerSettings, PlanProblem, plan, save_plan
+from uavma.planner import CheckpointMismatch, PlannerSettings, PlanProblem, plan, replay_episode, save_plan
 from uavma.planner.problem import planning_config
 from uavma.rollout import METRIC_COLUMNS, run_episode
 
@@ -61,12 +61,12 @@ def preset_result():
 
 def test_planner_feasible_on_preset_and_beats_baselines(preset_result):
     config = Config()
-    result = preset_result
-    assert result.feasible, result.violated_constraints
+    mission = preset_result.mission
+    assert mission.plan.feasible, mission.plan.violated_constraints()
     # the reported metrics are evaluate_plan's of exactly the returned plan
-    again = evaluate_plan(config, result.velocity, result.w_c, result.w_e, result.antenna_x)
+    again = evaluate_plan(config, **mission.plan_arrays())
     assert again.feasible and again.covert_ok.all() and again.in_bounds.all() and again.reached
-    assert result.objective == pytest.approx(plan_objective(config, again), rel=1e-12)
+    assert mission.objective == pytest.approx(plan_objective(config, again), rel=1e-12)
 
     env = CovertWPTEnv(config)
     random_objectives = [run_episode(env, RandomPolicy(env.action_space, seed=k), seed=k).objective for k in range(5)]
@@ -74,28 +74,28 @@ def test_planner_feasible_on_preset_and_beats_baselines(preset_result):
     ft_metrics = evaluate_plan(config, **ft)
     assert ft_metrics.feasible, ft_metrics.violated_constraints()  # a valid baseline
     ft_objective = plan_objective(config, ft_metrics)
-    assert result.objective > max(random_objectives)
-    assert result.objective > ft_objective
+    assert mission.objective > max(random_objectives)
+    assert mission.objective > ft_objective
 
 
-def test_replay_in_environment_matches_plan(preset_result):
-    """Replaying the planner's actions in the environment executes the same plan: same energy,
-    rate and propulsion, and the reward is objective + shaping + arrival bonus (no penalties)."""
-    result = preset_result
-    config = Config()
-    episode = result.episode()
-    assert episode.metrics["harvested_energy_J"] == pytest.approx(result.metrics.total_harvested_energy, rel=1e-9)
-    from uavma.planner import replay_episode
-
-    replay = replay_episode(config, "full", result.actions)
-    assert replay.plan.total_harvested_energy == pytest.approx(result.metrics.total_harvested_energy, rel=1e-9)
-    assert replay.plan.sum_rate == pytest.approx(result.metrics.sum_rate, rel=1e-9)
-    assert replay.plan.total_propulsion_energy == pytest.approx(result.metrics.total_propulsion_energy, rel=1e-9)
+def test_the_environment_executes_the_plan_the_optimizer_planned(preset_result):
+    """The reported mission is the actions replayed in the environment; for a converged plan the
+    environment changes nothing of what the optimizer planned (same energy, rate and propulsion as
+    the optimizer's own map of the actions), and the reward is objective + shaping + arrival bonus
+    (no penalties)."""
+    result, config = preset_result, Config()
+    mission = result.mission
+    planned = evaluate_plan(config, **PlanProblem(config, "full").plan(result.actions)._asdict())
+    assert mission.plan.total_harvested_energy == pytest.approx(planned.total_harvested_energy, rel=1e-9)
+    assert mission.plan.sum_rate == pytest.approx(planned.sum_rate, rel=1e-9)
+    assert mission.plan.total_propulsion_energy == pytest.approx(planned.total_propulsion_energy, rel=1e-9)
+    assert mission.metrics["harvested_energy_J"] == pytest.approx(planned.total_harvested_energy, rel=1e-9)
     s, w = config.scenario, config.reward
     progress = np.hypot(*np.subtract(s.start, s.destination)) - np.hypot(
-        *(result.metrics.position[-1, :2] - np.asarray(s.destination))
+        *(mission.plan.position[-1, :2] - np.asarray(s.destination))
     )
-    assert result.reward == pytest.approx(result.objective + w.w_shaping * progress + w.arrival_bonus, rel=1e-9)
+    assert mission.metrics["reward"] == pytest.approx(mission.objective + w.w_shaping * progress + w.arrival_bonus,
+                                                      rel=1e-9)
 
 
 @pytest.mark.parametrize("variant", VARIANTS)
@@ -154,18 +154,20 @@ def test_plans_are_covert_and_slot_optimal():
     covert from the first iteration (the beams are solved), the covert user's SINR is at most the
     Warden's rho (the same channel), and re-solving the plan's beams gains nothing (SPEC §11)."""
     config = small_config(warden=[100.0, 230.0])
-    first = plan(config, restarts=1, iterations=1, progress=False)
-    assert first.feasible and first.metrics.covert_ok.all()
-    result = plan(config, restarts=1, iterations=100, progress=False)
-    assert np.all(result.metrics.covert_rate <= np.log2(1 + max_covert_ratio(config.radio.covertness)) + 1e-9)
-    xy = SystemModel.from_config(config).waypoints(result.velocity, xp=np)[:-1]
-    w_c, w_e = uavma.solve_beams(config, xy, result.antenna_x)
-    again = plan_objective(config, evaluate_plan(config, result.velocity, w_c, w_e, result.antenna_x))
-    assert again <= result.objective + 5e-3 * abs(result.objective)
+    first = plan(config, restarts=1, iterations=1, progress=False).mission
+    assert first.plan.feasible and first.plan.covert_ok.all()
+    mission = plan(config, restarts=1, iterations=100, progress=False).mission
+    assert np.all(mission.plan.covert_rate <= np.log2(1 + max_covert_ratio(config.radio.covertness)) + 1e-9)
+    xy = SystemModel.from_config(config).waypoints(mission.velocity, xp=np)[:-1]
+    w_c, w_e = uavma.solve_beams(config, xy, mission.antenna_x)
+    again = plan_objective(config, evaluate_plan(config, mission.velocity, w_c, w_e, mission.antenna_x))
+    assert again <= mission.objective + 5e-3 * abs(mission.objective)
 
 
-def test_infeasible_plan_names_the_failing_constraints(monkeypatch):
-    """A start that leaves the area and never arrives, with no budget to repair it."""
+def test_an_infeasible_plan_is_scored_as_the_environment_executes_it(monkeypatch):
+    """A start that leaves the area and never arrives, with no budget to repair it: the restart
+    records its violation, and the result is what the environment makes of its actions (as for
+    every policy): kept in the area, brought to the destination by the layer, and ranked by that."""
     config = small_config()
     original = PlanProblem.initial_point
 
@@ -176,9 +178,13 @@ def test_infeasible_plan_names_the_failing_constraints(monkeypatch):
 
     monkeypatch.setattr(PlanProblem, "initial_point", away)
     result = plan(config, restarts=1, iterations=1, progress=False)
-    assert not result.feasible
-    assert "area violated in 3 slot(s), first at t=1" in result.violated_constraints
-    assert result.violated_constraints[-1] == "destination not reached"
+    planned = evaluate_plan(config, **PlanProblem(config, "full").plan(result.actions)._asdict())
+    assert "area violated in 3 slot(s), first at t=1" in planned.violated_constraints()
+    assert result.restarts[0].max_violation > 0.0
+    replay = replay_episode(config, "full", result.actions)
+    np.testing.assert_array_equal(result.mission.velocity, replay.velocity)
+    assert result.mission.objective == replay.objective
+    assert result.mission.plan.in_bounds.all() and result.mission.plan.reached
 
 
 def test_restarts_are_saved_reused_and_checked(tmp_path):
@@ -211,7 +217,7 @@ def test_workers_give_the_same_plan_and_resume(tmp_path):
     parallel = plan(config, restarts=5, settings=settings, progress=False, workers=2, out_dir=tmp_path)
     assert parallel.workers == 2 and serial.workers == 1
     np.testing.assert_array_equal(parallel.actions, serial.actions)
-    assert parallel.best_restart == serial.best_restart and parallel.objective == serial.objective
+    assert parallel.best_restart == serial.best_restart and parallel.mission.objective == serial.mission.objective
     assert [r.objective for r in parallel.restarts] == [r.objective for r in serial.restarts]
     assert len({r.objective for r in serial.restarts}) == 5  # the restarts do differ
     assert sorted(p.name for p in (tmp_path / "restarts").glob("restart_*.npz")) == [
@@ -284,7 +290,8 @@ def test_save_plan_outputs(tmp_path):
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     assert set(METRIC_COLUMNS) <= set(metrics)
     assert metrics["method"] == "Planner" and metrics["variant"] == "fixed_antenna"
-    assert metrics["feasible"] is result.feasible and metrics["violated_constraints"] == result.violated_constraints
+    assert metrics["feasible"] is result.mission.plan.feasible
+    assert metrics["violated_constraints"] == result.mission.plan.violated_constraints()
     assert metrics["objective"] == pytest.approx(plan_objective(config, again))
     assert metrics["wall_s"] > 0
     rows = (tmp_path / "trajectory.csv").read_text().strip().splitlines()
@@ -298,19 +305,18 @@ def test_cli_plan_exit_codes(tmp_path, capsys, monkeypatch):
     base = ["plan", "--set", "scenario.slots=3", "--set", "scenario.destination=[60,60]", "--restarts", "1"]
     assert main([*base, "--iterations", "200", "--out", str(tmp_path / "ok")]) == 0
     assert json.loads((tmp_path / "ok" / "metrics.json").read_text())["feasible"] is True
-    original = PlanProblem.initial_point
+    from uavma.planner import run as planner_run
 
-    def away(self, restart, seed):  # out of the area from the corner start, with no budget to repair it
-        z = original(self, restart, seed)
-        z[:, 0:2] = -1.0
-        return z
+    def hovering(config, variant, actions):  # a mission that never arrives (no layer to bring it there)
+        env = CovertWPTEnv(config.with_overrides({"action.layer": "paper"}), variant)
+        return run_episode(env, lambda obs: np.zeros(env.action_space.shape))
 
     with monkeypatch.context() as patch:
-        patch.setattr(PlanProblem, "initial_point", away)
+        patch.setattr(planner_run, "replay_episode", hovering)
         assert main([*base, "--iterations", "1", "--out", str(tmp_path / "bad")]) == 1
-    assert "area" in capsys.readouterr().err
+    assert "destination not reached" in capsys.readouterr().err
     metrics = json.loads((tmp_path / "bad" / "metrics.json").read_text())
-    assert metrics["feasible"] is False and metrics["violated_constraints"]
+    assert metrics["feasible"] is False and metrics["violated_constraints"] == ["destination not reached"]
     # another problem in the same folder: one-line user error, exit 2
     assert main([*base, "--iterations", "7", "--out", str(tmp_path / "ok")]) == 2
     assert "holds restarts of a different planning problem" in capsys.readouterr().err

@@ -152,8 +152,8 @@ def test_planner_plans_against_the_whole_disc() -> None:
     # a short plan of a short mission: its beams are solved over the disc at every iteration, so
     # any plan must pass, and each iteration solves every slot over the disc
     config = Config().with_overrides({"scenario.warden_radius": 15.0, "scenario.slots": 12})
-    result = plan(config, restarts=1, iterations=5, progress=False)
-    metrics = result.metrics
+    result = plan(config, restarts=1, iterations=5, progress=False).mission
+    metrics = result.plan
     rng = np.random.default_rng(9)
     checked = 0
     for t in range(12):

@@ -52,13 +52,13 @@ def plan(config_path: Path | None, overrides: tuple[str, ...], variant: str, res
         except CheckpointMismatch as exc:
             raise UserError(str(exc)) from None
         save_plan(result, out)
-    summary = result.episode().summary()
+    summary = result.mission.summary()
     summary.update({"wall_s": result.wall_s, "threads": result.threads, "workers": result.workers,
                     "restarts": len(result.restarts), "best_restart": result.best_restart})
     print_metrics(summary)
     click.echo(f"saved plan.npz, metrics.json, trajectory.csv and config.yaml to {out}")
-    if not result.feasible:
-        click.echo("uavma: plan infeasible: " + "; ".join(result.violated_constraints), err=True)
+    if not result.mission.plan.feasible:
+        click.echo("uavma: plan infeasible: " + "; ".join(result.mission.plan.violated_constraints()), err=True)
         return 1
     return 0
 

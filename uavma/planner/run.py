@@ -4,10 +4,10 @@ Several restarts (restart 0: the straight line; then random via-point detours; z
 precoders as the starting beams) run in batches, each one batched problem
 (:mod:`uavma.planner.optimizer`), one batch after the other or side by side in ``workers``
 processes (the same batches either way, so the same plan bit for bit); each finished restart is
-saved in the output folder and reused when the same command runs again.  The best restart is
-checked with :func:`uavma.evaluate_plan`, reported feasible only if every constraint holds there,
-and replayed in the environment so that its ``reward`` is comparable with the DRL methods'.  See
-docs/planner.md.
+saved in the output folder and reused when the same command runs again.  Every restart's actions
+are replayed in the environment and checked with :func:`uavma.evaluate_plan`, exactly as every
+policy is scored; the best of those missions is the result, reported feasible only if every
+constraint holds there.  See docs/planner.md.
 """
 
 from __future__ import annotations
@@ -17,14 +17,13 @@ import time
 from contextlib import nullcontext
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Iterator, NamedTuple
+from typing import Any, Iterator
 
 import numpy as np
 
 from uavma._io import folder_lock
 from uavma._procs import torch_threads
 from uavma.model.config import Config
-from uavma.model.metrics import EpisodeTotals, PlanMetrics, evaluate_plan, plan_objective
 from uavma.planner.optimizer import RestartResult, optimize_restarts
 from uavma.planner.problem import PlannerSettings, PlanProblem, planning_config
 from uavma.rollout import Episode
@@ -40,12 +39,13 @@ class CheckpointMismatch(ValueError):
 
 @dataclass
 class PlanResult:
-    """The best plan found, checked with :func:`uavma.evaluate_plan` and replayed in the environment."""
+    """The best plan found, as the environment executes it (``mission``, the one source of its
+    metrics, beams, reward and :func:`uavma.evaluate_plan` check), and how it was found."""
 
     config: Config
     variant: str
     actions: np.ndarray  # (T, D) normalized actions in the environment's box
-    mission: Episode  # the plan: its SPEC §8 totals (reward from the replay), evaluate_plan metrics, objective
+    mission: Episode  # the actions replayed: SPEC §8 totals, rewards, executed plan, evaluate_plan, objective
     wall_s: float  # elapsed optimization time (plus the recorded time of reused restarts) + the final check
     threads: int  # torch threads of each process
     workers: int
@@ -54,64 +54,13 @@ class PlanResult:
     restarts: list[RestartResult] = field(default_factory=list)
     best_restart: int = 0
 
-    def episode(self) -> Episode:
-        """The plan as an :class:`~uavma.rollout.Episode` (SPEC §8 totals; ``reward`` from the replay)."""
-        return self.mission
-
-    @property
-    def metrics(self) -> PlanMetrics:
-        """:func:`uavma.evaluate_plan` of exactly this plan."""
-        return self.mission.plan
-
-    @property
-    def objective(self) -> float:
-        return self.mission.objective
-
-    @property
-    def reward(self) -> float:
-        """Episode reward of the plan's actions replayed in the environment."""
-        return float(self.mission.metrics["reward"])
-
-    @property
-    def rewards(self) -> np.ndarray:
-        """(T,) per-slot rewards of the replay."""
-        return self.mission.rewards
-
-    @property
-    def velocity(self) -> np.ndarray:
-        return self.mission.velocity
-
-    @property
-    def w_c(self) -> np.ndarray:
-        return self.mission.w_c
-
-    @property
-    def w_e(self) -> np.ndarray:
-        return self.mission.w_e
-
-    @property
-    def antenna_x(self) -> np.ndarray:
-        return self.mission.antenna_x
-
-    @property
-    def feasible(self) -> bool:
-        return self.metrics.feasible
-
-    @property
-    def violated_constraints(self) -> list[str]:
-        return self.metrics.violated_constraints()
-
-    def plan_arrays(self) -> dict[str, np.ndarray]:
-        """The arguments of :func:`uavma.evaluate_plan`."""
-        return self.mission.plan_arrays()
-
     def summary(self) -> dict[str, Any]:
         """metrics.json content besides what :func:`uavma.rollout.save_episode` adds."""
         return {
             "method": PLANNER_METHOD,
             "variant": self.variant,
-            "feasible": self.feasible,
-            "violated_constraints": self.violated_constraints,
+            "feasible": self.mission.plan.feasible,
+            "violated_constraints": self.mission.plan.violated_constraints(),
             "wall_s": self.wall_s,
             "threads": self.threads,
             "workers": self.workers,
@@ -134,55 +83,32 @@ def replay_episode(config: Config, variant: str, actions: np.ndarray) -> Episode
     return run_episode(env, lambda obs: next(rows))
 
 
-class _Checked(NamedTuple):
-    """One restart's plan as :func:`uavma.evaluate_plan` sees it."""
-
-    restart: RestartResult
-    action: Any  # PhysicalAction
-    metrics: PlanMetrics
-    objective: float
-
-    def rank(self) -> tuple:
-        """Feasible first, then by objective; among infeasible plans the fewest failed constraints,
-        then the smallest violation (larger is better)."""
-        if self.metrics.feasible:
-            return (True, self.objective, self.objective)
-        return (False, -len(self.metrics.violated_constraints()), -self.restart.max_violation)
+def _rank(mission: Episode, restart: RestartResult) -> tuple:
+    """Feasible first, then by objective; among infeasible missions the fewest failed constraints,
+    then the restart's smallest violation (larger is better)."""
+    if mission.plan.feasible:
+        return (True, mission.objective, mission.objective)
+    return (False, -len(mission.plan.violated_constraints()), -restart.max_violation)
 
 
 def _finish(problem: PlanProblem, results: list[RestartResult], seed: int, threads: int, workers: int,
             optimize_s: float, t_check: float) -> PlanResult:
-    config, variant = problem.config, problem.variant
-    checked = []
-    for r in results:
-        act = problem.plan(r.actions)  # with the solved beams
-        pm = evaluate_plan(config, act.velocity, act.w_c, act.w_e, act.antenna_x)
-        checked.append(_Checked(r, act, pm, plan_objective(config, pm)))
-    best = max(checked, key=_Checked.rank)
-    replay = replay_episode(config, variant, best.restart.actions)
-    act, pm = best.action, best.metrics
-    episode = Episode(
-        metrics=EpisodeTotals.from_plan(pm, float(replay.metrics["reward"])).as_dict(),
-        rewards=replay.rewards,
-        velocity=np.asarray(act.velocity),
-        w_c=np.asarray(act.w_c),
-        w_e=np.asarray(act.w_e),
-        antenna_x=np.asarray(act.antenna_x),
-        plan=pm,
-        objective=best.objective,
-    )
+    """Every restart's actions replayed in the environment (how every policy is scored); the best
+    mission is the result."""
+    missions = [replay_episode(problem.config, problem.variant, r.actions) for r in results]
+    best = max(range(len(results)), key=lambda k: _rank(missions[k], results[k]))
     return PlanResult(
-        config=config,
-        variant=variant,
-        actions=best.restart.actions,
-        mission=episode,
+        config=problem.config,
+        variant=problem.variant,
+        actions=results[best].actions,
+        mission=missions[best],
         wall_s=optimize_s + (time.perf_counter() - t_check),
         threads=threads,
         workers=workers,
         seed=seed,
         settings=problem.settings,
         restarts=results,
-        best_restart=best.restart.restart,
+        best_restart=results[best].restart,
     )
 
 
