@@ -33,6 +33,7 @@ import numpy as np
 
 from uavma._io import folder_lock
 from uavma.errors import ConfigError
+from uavma.experiments.folders import GeneralizationFolder
 from uavma.experiments.generalize_report import write_outputs
 from uavma.experiments.jobs import Budget
 from uavma.experiments.methods import method_by_name, slug
@@ -75,18 +76,6 @@ POLICIES: tuple[Policy, ...] = (
 RANDOM_EPISODES = 5
 
 
-def run_dir(out: Path, policy: str, seed: int) -> Path:
-    """A generalization folder's training run of ``policy`` (its name in the tables)."""
-    return Path(out) / "runs" / slug(policy) / f"seed{seed}"
-
-
-def mission_dir(out: Path, policy: str, seed: int, layout: int) -> Path:
-    """Where ``policy``'s mission on held-out layout ``layout`` is saved (the Planner's plan too)."""
-    if policy == "Planner":
-        return Path(out) / "planner" / f"layout{layout:02d}"
-    return Path(out) / "evaluations" / slug(policy) / f"seed{seed}" / f"layout{layout:02d}"
-
-
 def layer_of(config: Config) -> str:
     """The action layer of the benchmark: ``solved`` unless the config asks for ``feasible`` (the
     paper's layer never arrives on a new layout, so it is not offered here)."""
@@ -105,6 +94,7 @@ def _jobs(out: Path, budget: Budget, config: Config) -> list[Any]:
     from uavma.experiments.jobs import Job
 
     randomized, preset = _configs(config)
+    folder = GeneralizationFolder(out)
     jobs = []
     for policy in POLICIES:
         if policy.method == "Random":
@@ -116,7 +106,7 @@ def _jobs(out: Path, budget: Budget, config: Config) -> list[Any]:
                     policy.method,
                     seed,
                     budget.episodes,
-                    str(run_dir(out, policy.name, seed)),
+                    str(folder.run_dir(policy.name, seed)),
                     cfg.to_dict(),
                     tag="" if policy.randomized else "preset",
                 )
@@ -128,7 +118,7 @@ def _jobs(out: Path, budget: Budget, config: Config) -> list[Any]:
                 "Planner",
                 0,
                 0,
-                str(mission_dir(out, "Planner", 0, i)),
+                str(folder.mission_dir("Planner", 0, i)),
                 cfg.to_dict(),
                 budget.planner_restarts,
                 budget.planner_iterations,
@@ -162,19 +152,19 @@ def _evaluate(out: Path, budget: Budget, config: Config, progress: bool) -> list
 
     randomized, _ = _configs(config)
     layouts = heldout_layouts(randomized, budget.layouts)
-    planner = [
-        json.loads((mission_dir(out, "Planner", 0, i) / "metrics.json").read_text()) for i in range(len(layouts))
-    ]
+    folder = GeneralizationFolder(out)
+    planner = [json.loads((folder.mission_dir("Planner", 0, i) / "metrics.json").read_text())
+               for i in range(len(layouts))]
     cases = [(p, s) for p in POLICIES for s in range(budget.seeds)]
     rows: list[dict[str, Any]] = []
     with torch_threads(1), tqdm(total=len(cases) * len(layouts), desc="evaluate", unit="mission",
                                 disable=not progress, dynamic_ncols=True) as bar:  # decision times: one core
         for policy, seed in cases:
-            variant, act = ("full", None) if policy.method == "Random" else load_policy(run_dir(out, policy.name,
-                                                                                                        seed))[1:]
+            random = policy.method == "Random"
+            variant, act = ("full", None) if random else load_policy(folder.run_dir(policy.name, seed))[1:]
             env = CovertWPTEnv(randomized, variant)
             for i, layout in enumerate(layouts):
-                where = mission_dir(out, policy.name, seed, i)
+                where = folder.mission_dir(policy.name, seed, i)
                 if not (where / "metrics.json").exists():
                     _evaluate_mission(env, act, policy, seed, i, layout, where)
                 metrics = json.loads((where / "metrics.json").read_text())

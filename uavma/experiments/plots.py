@@ -239,7 +239,8 @@ def _draw_layout(ax: Any, config: Config, layout: Any) -> None:
 def plot_generalization(out_dir: Path, rows: list[dict[str, Any]], config: Config, layouts: int) -> list[Path]:
     """``objective_vs_planner`` (each policy's objective against the Planner's, per held-out layout)
     and ``trajectories`` (four held-out layouts with every policy's path) into ``out_dir/figures``."""
-    from uavma.experiments.generalize import POLICIES, layer_of, mission_dir
+    from uavma.experiments.folders import GeneralizationFolder
+    from uavma.experiments.generalize import POLICIES, layer_of
     from uavma.model.layout import heldout_layouts
 
     planner = method_by_name("Planner")
@@ -272,7 +273,7 @@ def plot_generalization(out_dir: Path, rows: list[dict[str, Any]], config: Confi
         for i, (ax, layout) in enumerate(zip(axes.flat, shown, strict=False)):
             _draw_layout(ax, config, layout)
             for name, (color, _, linestyle) in styles.items():
-                path = mission_dir(Path(out_dir), name, 0, i) / "trajectory.csv"
+                path = GeneralizationFolder(out_dir).mission_dir(name, 0, i) / "trajectory.csv"
                 if not path.exists():
                     continue
                 xy = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)[:, 1:3]

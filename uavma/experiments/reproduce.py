@@ -25,6 +25,7 @@ from typing import Any
 
 from uavma._io import folder_lock
 from uavma.errors import ConfigError
+from uavma.experiments.folders import ReproductionFolder
 from uavma.experiments.jobs import Budget, Job, available_cores, run_experiment, threads_per_job
 from uavma.experiments.methods import METHODS, method_by_name
 from uavma.model.config import ACTION_LAYERS, Config
@@ -46,15 +47,15 @@ def reproduction_jobs(out_dir: Path, budget: Budget, config: Config, methods: tu
     """One job per method, layer and seed, in ``out_dir/runs/<layer>/<method>/seed<k>`` (the
     Planner once per seed, in ``out_dir/runs/planner/seed<k>``)."""
     names = methods or tuple(m.name for m in METHODS)
+    folder = ReproductionFolder(out_dir)
     jobs = []
     for name in names:
         m = method_by_name(name)
         for layer in (None,) if m.algo == "planner" else layers:
             run_config = config if layer is None else config.with_overrides({"action.layer": layer})
-            folder = out_dir / "runs" / m.slug if layer is None else out_dir / "runs" / layer / m.slug
             for seed in range(budget.seeds):
-                jobs.append(Job(m.name, seed, budget.episodes, str(folder / f"seed{seed}"), run_config.to_dict(),
-                                budget.planner_restarts, budget.planner_iterations, layer or ""))
+                jobs.append(Job(m.name, seed, budget.episodes, str(folder.run_dir(m, layer, seed)),
+                                run_config.to_dict(), budget.planner_restarts, budget.planner_iterations, layer or ""))
     return jobs
 
 

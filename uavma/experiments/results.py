@@ -15,6 +15,7 @@ from typing import Any, Iterable
 
 import numpy as np
 
+from uavma.experiments.folders import ReproductionFolder
 from uavma.experiments.methods import METHODS, Method, method_by_name, method_for_run
 
 __all__ = [
@@ -139,16 +140,9 @@ def collect_layers(paths: Iterable[str | Path]) -> dict[str, dict[str, list[RunR
     """
     records: list[RunRecord] = []
     for p in map(Path, paths):
-        if (p / "runs").is_dir():
-            for child in sorted((p / "runs").iterdir()):
-                method_dirs = sorted(d for d in child.iterdir() if d.is_dir()) if child.name in LAYER_ORDER else [child]
-                for method_dir in method_dirs:
-                    try:
-                        method = method_by_name(method_dir.name)
-                    except KeyError:
-                        continue
-                    for seed_dir in sorted(method_dir.glob("seed*")):
-                        records.append(load_run(seed_dir, method, int(seed_dir.name[4:])))
+        folder = ReproductionFolder(p)
+        if folder.runs.is_dir():
+            records.extend(load_run(seed_dir, method, seed) for method, seed, seed_dir in folder.seed_dirs())
         else:
             records.append(load_run(p))
     order = {m.name: i for i, m in enumerate(METHODS)}
