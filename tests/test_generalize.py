@@ -13,6 +13,7 @@ import pytest
 from uavma import Config, ConfigError
 from uavma.cli import main
 from uavma.experiments.beams import beam_maps, load_mission
+from uavma.experiments.folders import GeneralizationFolder
 from uavma.experiments.generalize import POLICIES, generalize
 from uavma.model.layout import heldout_layouts
 
@@ -41,19 +42,12 @@ def test_tiny_generalization_writes_tables_figures_and_report(tiny: Path) -> Non
         if r["policy"] != "Planner":
             # the feasible layer: every mission covert and arriving, whatever the (untrained) policy does
             assert float(r["covert_violations"]) == 0 and float(r["reached"]) == 1
-            saved = json.loads(
-                (
-                    tiny
-                    / "evaluations"
-                    / r["policy"].lower().replace("-", "_").replace(" ", "_").replace("(", "").replace(")", "")
-                    / "seed0"
-                    / f"layout{i:02d}"
-                    / "metrics.json"
-                ).read_text()
-            )
+            saved = json.loads((GeneralizationFolder(tiny).mission_dir(r["policy"], 0, i) / "metrics.json").read_text())
             assert saved["layout_positions"]["warden"] == list(layouts[i].warden)
         if r["policy"] not in ("Random", "Planner"):
-            assert 0 < float(r["decision_ms"]) < 1000
+            # solved layer: the decisions plus one batched beam solve, and with one solve per slot
+            assert 0 < float(r["decision_ms"]) < 1000 and saved["decision_ms"] == float(r["decision_ms"])
+            assert 0 < saved["decision_per_slot_ms"] < 1000
     for name in ("objective_vs_planner", "trajectories"):
         assert (tiny / "figures" / f"{name}.png").stat().st_size > 1000
     report = (tiny / "report.md").read_text()

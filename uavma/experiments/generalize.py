@@ -128,16 +128,20 @@ def _jobs(out: Path, budget: Budget, config: Config) -> list[Any]:
     return jobs
 
 
-def _decision_ms(policy: Any, observations: list[np.ndarray], beams: Any = None, repeats: int = 3) -> float:
-    """Wall time (ms) the policy takes to decide a whole mission (one call per slot, and under
-    ``action.layer: solved`` one beam solve per slot, ``beams(t)``), best of ``repeats``."""
+def _decision_ms(policy: Any, observations: list[np.ndarray], beams: Any = None, per_slot: bool = False,
+                 repeats: int = 3) -> float:
+    """Wall time (ms) the policy takes to decide a whole mission, best of ``repeats``: one call per
+    slot and, under ``action.layer: solved``, the beams of every slot, ``beams(t)`` for slot ``t``
+    after its decision (``per_slot``) or ``beams(None)`` for all slots at once after the last."""
     best = math.inf
     for _ in range(repeats):
         t0 = time.perf_counter()
         for t, obs in enumerate(observations):
             policy(obs)
-            if beams is not None:
+            if beams is not None and per_slot:
                 beams(t)
+        if beams is not None and not per_slot:
+            beams(None)
         best = min(best, time.perf_counter() - t0)
     return 1e3 * best
 
@@ -181,7 +185,7 @@ def _evaluate_mission(env: Any, act: Any, policy: Policy, seed: int, i: int, lay
     from uavma.experiments.evaluation import random_episodes
     from uavma.rollout import run_episode, save_episode
 
-    options = {"layout": layout}
+    options, per_slot = {"layout": layout}, math.nan
     if act is None:
         episodes, mean = random_episodes(env, 1000 * seed + i, RANDOM_EPISODES, options=options)
         episode, decision = episodes[0], math.nan
@@ -189,13 +193,20 @@ def _evaluate_mission(env: Any, act: Any, policy: Policy, seed: int, i: int, lay
         observations: list[np.ndarray] = []
         episode = run_episode(env, lambda obs: (observations.append(obs), act(obs))[1], options=options)
         solve = None
-        if env.model.beams is not None:  # the mission's own beam solves, one slot at a time
+        if env.model.beams is not None:  # the mission's own beam solves
             xy, x = episode.trajectory[:-1, :2], episode.antenna_x
-            solve = lambda t, system=env.system: env.model.beams(system, xy[t], x[t])  # noqa: E731
+
+            def solve(t: int | None, system: Any = env.system) -> Any:
+                return env.model.beams(system, xy, x) if t is None else env.model.beams(system, xy[t], x[t])
+
+            # the observation does not depend on the beams: a mission's decisions can come first and
+            # its beams in one batched solve (the same beams bit for bit); online, one solve per slot
+            per_slot = _decision_ms(act, observations, solve, per_slot=True)
         decision = _decision_ms(act, observations, solve)
         mean = {**episode.metrics, "objective": episode.objective}
     extra = {"policy": policy.name, "seed": seed, "layout": i, "layout_set": HELDOUT_NAME,
-             "layout_positions": layout.to_dict(), "decision_ms": decision, **mean}
+             "layout_positions": layout.to_dict(), "decision_ms": decision, "decision_per_slot_ms": per_slot,
+             **mean}
     save_episode(episode, where, extra)
 
 

@@ -143,8 +143,9 @@ def write_outputs(out: Path, config: Config, budget: Budget, record: dict[str, A
         "random layout every episode; "
         "**MoE-SAC (preset)** trained on the config's own layout only; **Random** (mean of "
         f"{random_episodes} random missions per layout). Decision time: the deterministic policy's 40 decisions "
-        "of one mission, "
-        "one torch thread (the Planner's: its optimization time).",
+        "of one mission, one torch thread, with the beams of its 40 slots under `solved` in one batched solve "
+        "after the decisions (the observation does not depend on the beams; `decision_per_slot_ms` in each "
+        "mission's metrics.json is the same with one solve per slot); the Planner's: its optimization time.",
         "",
         "## Summary",
         "",
