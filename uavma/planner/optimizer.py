@@ -10,7 +10,7 @@ margin so the plan passes :func:`uavma.evaluate_plan`'s exact checks) enter as
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
@@ -34,14 +34,8 @@ class RestartResult:
     reused: bool = False
 
     def summary(self) -> dict[str, Any]:
-        return {
-            "restart": self.restart,
-            "objective": self.objective,
-            "max_violation": self.max_violation,
-            "evaluations": self.evaluations,
-            "wall_s": self.wall_s,
-            "reused": self.reused,
-        }
+        """Every field but the actions, JSON-ready."""
+        return {f.name: getattr(self, f.name) for f in fields(self) if f.name != "actions"}
 
 
 def _two_loop(g: torch.Tensor, history: list[tuple[torch.Tensor, torch.Tensor, torch.Tensor]]) -> torch.Tensor:
