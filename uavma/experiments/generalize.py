@@ -269,5 +269,6 @@ def generalize(
         rows = run_experiment(out / "generalize.json", record, ready, _jobs(out, budget, config), n_jobs,
                               threads_per_job(n_jobs, backend), backend=backend, address=address, progress=progress,
                               desc=f"generalize --{mode}", then=lambda: _evaluate(out, budget, config, progress))
-        write_outputs(out, config, budget, record, rows, layer=layer_of(config), random_episodes=RANDOM_EPISODES)
+        write_outputs(out, config, budget, record, rows, layer=layer_of(config), random_episodes=RANDOM_EPISODES,
+                      styles={p.name: p.style for p in POLICIES})
         return out

@@ -119,15 +119,17 @@ def _targets(summary: list[dict[str, Any]], layouts: int) -> list[tuple[str, boo
 
 
 def write_outputs(out: Path, config: Config, budget: Budget, record: dict[str, Any],
-                  rows: list[dict[str, Any]], *, layer: str, random_episodes: int) -> None:
-    """layouts.csv, summary.{csv,md}, the figures and report.md of a generalization folder."""
+                  rows: list[dict[str, Any]], *, layer: str, random_episodes: int,
+                  styles: dict[str, tuple[str, str, str]]) -> None:
+    """layouts.csv, summary.{csv,md}, the figures (``styles``: each policy's, ``Policy.style``) and
+    report.md of a generalization folder."""
     from uavma.experiments.plots import plot_generalization
 
     write_csv(out / "layouts.csv", rows)
     summary = summarize(rows)
     write_csv(out / "summary.csv", summary)
     atomic_write_text(out / "summary.md", markdown_table(summary, _SUMMARY_COLUMNS))
-    plot_generalization(out, rows, config, budget.layouts)
+    plot_generalization(out, rows, config, budget.layouts, layer=layer, styles=styles)
     checks = _targets(summary, budget.layouts)
     lines = [
         "# Generalization report",

@@ -236,15 +236,16 @@ def _draw_layout(ax: Any, config: Config, layout: Any) -> None:
     ax.set_aspect("equal")
 
 
-def plot_generalization(out_dir: Path, rows: list[dict[str, Any]], config: Config, layouts: int) -> list[Path]:
+def plot_generalization(out_dir: Path, rows: list[dict[str, Any]], config: Config, layouts: int, *, layer: str,
+                        styles: dict[str, tuple[str, str, str]]) -> list[Path]:
     """``objective_vs_planner`` (each policy's objective against the Planner's, per held-out layout)
-    and ``trajectories`` (four held-out layouts with every policy's path) into ``out_dir/figures``."""
+    and ``trajectories`` (four held-out layouts with every policy's path) into ``out_dir/figures``;
+    ``styles``: each policy's colour, marker and line style (``Policy.style``)."""
     from uavma.experiments.folders import GeneralizationFolder
-    from uavma.experiments.generalize import POLICIES, layer_of
     from uavma.model.layout import heldout_layouts
 
     planner = method_by_name("Planner")
-    styles = {p.name: p.style for p in POLICIES} | {"Planner": (planner.color, planner.marker, "-")}
+    styles = styles | {"Planner": (planner.color, planner.marker, "-")}
     figures = Path(out_dir) / "figures"
     figures.mkdir(parents=True, exist_ok=True)
     written = []
@@ -264,7 +265,7 @@ def plot_generalization(out_dir: Path, rows: list[dict[str, Any]], config: Confi
                        s=16, label=name, alpha=0.85)
         ax.set_xlabel("Planner's objective on the layout")
         ax.set_ylabel("policy's objective")
-        ax.set_title(f"{layouts} held-out layouts ({layer_of(config)} layer)")
+        ax.set_title(f"{layouts} held-out layouts ({layer} layer)")
         ax.legend(loc="best", fontsize=6)
         written += save_figure(fig, figures, "objective_vs_planner")
 

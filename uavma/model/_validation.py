@@ -4,21 +4,16 @@ directly built Config is checked too): every error names the key and the allowed
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from uavma.errors import ConfigError
-from uavma.model.config import (
-    _SECTIONS,
-    ACTION_LAYERS,
-    BEAM_FRAMES,
-    Action,
-    Config,
-    Point,
-    Radio,
-    Reward,
-    Scenario,
-    UavPower,
-)
+
+if TYPE_CHECKING:  # the rules read a Config; config.py calls them (no import back at run time)
+    from uavma.model.config import Action, Config, Point, Radio, Reward, Scenario, UavPower
+
+#: Values of ``action.layer`` and ``action.beam_frame`` (SPEC §10).
+ACTION_LAYERS = ("paper", "feasible", "solved")
+BEAM_FRAMES = ("raw", "channel")
 
 
 def _require(ok: bool, key: str, rule: str, value: Any) -> None:
@@ -26,9 +21,10 @@ def _require(ok: bool, key: str, rule: str, value: Any) -> None:
         raise ConfigError(f"{key}: {rule}, got {value!r}")
 
 
-def validate(c: Config) -> None:
-    """Raise a ConfigError naming the first key whose value is out of its range."""
-    for section, cls in _SECTIONS.items():
+def validate(c: Config, sections: dict[str, type]) -> None:
+    """Raise a ConfigError naming the first key whose value is out of its range (``sections``: each
+    section's class)."""
+    for section, cls in sections.items():
         if not isinstance(getattr(c, section), cls):
             raise ConfigError(f"{section}: expected a {cls.__name__}, got {type(getattr(c, section)).__name__}")
     _validate_scenario(c.scenario)

@@ -20,6 +20,7 @@ from typing import Any, Mapping, Sequence
 import yaml
 
 from uavma.errors import ConfigError
+from uavma.model._validation import ACTION_LAYERS, BEAM_FRAMES, validate
 
 __all__ = ["Config", "ConfigError", "split_assignment", "parse_assignments", "Scenario", "Radio", "PathlossExponent",
            "UavPower", "Reward", "Action", "ACTION_LAYERS", "BEAM_FRAMES"]
@@ -111,11 +112,6 @@ class Reward:
     arrival_bonus: float = 10.0
 
 
-#: Values of ``action.layer`` and ``action.beam_frame`` (SPEC §10).
-ACTION_LAYERS = ("paper", "feasible", "solved")
-BEAM_FRAMES = ("raw", "channel")
-
-
 @dataclass(frozen=True)
 class Action:
     """How a normalized action becomes a physical one (SPEC §10; docs/action-layer.md).
@@ -150,9 +146,7 @@ class Config:
     action: Action = field(default_factory=Action)
 
     def __post_init__(self) -> None:
-        from uavma.model._validation import validate  # the rules import this module's classes
-
-        validate(self)
+        validate(self, _SECTIONS)
 
     # -- construction -------------------------------------------------------------------------
     @classmethod
