@@ -305,9 +305,7 @@ class BeamSolver:
         to_nats = math.log(2.0) / self.rate_weight
         snr = p_max * _abs2((h[:, system.covert_index].conj() * u_c).sum(-1)) / noise
         e_c, e_e = to_nats * self.energy_weight * p_max * energy_c, to_nats * self.energy_weight * p_max * energy_e
-        share, _ = power_split(
-            e_c, e_e, snr, 0.0, 0.0, self.rho, p_max=np.where(power_e > 0, cap, np.minimum(cap, 1.0))
-        )
+        share, _ = power_split(e_c, e_e, snr, 0.0, 0.0, self.rho, p_max=cap)  # cap <= 1 already
         w = BeamSolution(
             np.sqrt(p_max * share)[:, None] * u_c,
             np.sqrt(p_max * (1.0 - share))[:, None] * u_e,
