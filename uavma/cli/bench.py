@@ -136,7 +136,7 @@ def bench_all_cmd(steps: int, batch: int, num_envs: int, algos: str, threads_: s
     results = {"env": env_bench.bench_env(steps=steps, batch=batch, num_envs=num_envs),
                "train": train_bench.bench_train(names, counts, episodes, repeats, sb3, together=together),
                "planner": planner_bench.bench_planner(seeds, planner_restarts, planner_iterations, threads=1,
-                                                      workers=max(counts)),}
+                                                      workers=max(counts))}
     text = "\n\n".join([
         f"## Environment and physics (`uavma bench env`)\n\n```text\n{env_bench.report(results['env'])}\n```",
         f"## Training (`uavma bench train`)\n\n```text\n{train_bench.report(results['train'])}\n```",

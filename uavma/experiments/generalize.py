@@ -35,8 +35,8 @@ from uavma._io import folder_lock
 from uavma.errors import ConfigError
 from uavma.experiments.folders import GeneralizationFolder
 from uavma.experiments.generalize_report import write_outputs
-from uavma.experiments.jobs import Budget
-from uavma.experiments.methods import method_by_name, slug
+from uavma.experiments.jobs import Budget, Job
+from uavma.experiments.methods import method_by_name
 from uavma.model.config import Config
 from uavma.model.layout import HELDOUT_NAME, heldout_layouts, with_layout
 
@@ -52,10 +52,6 @@ class Policy:
     name: str  # as in the tables
     method: str  # the method of uavma.experiments.methods that trains it
     randomized: bool  # trained on random layouts (else on the config's own layout)
-
-    @property
-    def slug(self) -> str:
-        return slug(self.name)
 
     @property
     def style(self) -> tuple[str, str, str]:
@@ -90,9 +86,7 @@ def _configs(config: Config) -> tuple[Config, Config]:
     )
 
 
-def _jobs(out: Path, budget: Budget, config: Config) -> list[Any]:
-    from uavma.experiments.jobs import Job
-
+def _jobs(out: Path, budget: Budget, config: Config) -> list[Job]:
     randomized, preset = _configs(config)
     folder = GeneralizationFolder(out)
     jobs = []
@@ -258,6 +252,7 @@ def generalize(
     out = Path(out_dir)
     with folder_lock(out):  # one writer per experiment folder: a second command into it is refused
         record: dict[str, Any] = {"budget": budget.__dict__, "config": config.to_dict(), "layout_set": HELDOUT_NAME}
+
         def ready(old: dict[str, Any]) -> None:
             if old and (old.get("budget") != record["budget"] or old.get("config") != record["config"]):
                 raise ConfigError(f"--out: {out} holds a generalization run with another budget or config; "

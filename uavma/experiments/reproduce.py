@@ -111,12 +111,21 @@ def reproduce(
     config = config or Config()
     out = Path(out_dir)
     with folder_lock(out):  # one writer per experiment folder: a second command into it is refused
-        record: dict[str, Any] = {"mode": budget.mode, "seeds": budget.seeds, "episodes": budget.episodes,
-                                  "planner_restarts": budget.planner_restarts, "layers": list(layers), "jobs": n_jobs,
-                                  "threads_per_job": threads, "config": config.to_dict(),
-                                  "machine": f"{platform.processor() or platform.machine()}, {cores} cores, Python "
-                                  f"{platform.python_version()}", "command": "uavma " + " ".join(sys.argv[1:])
-                                  if Path(sys.argv[0]).name == "uavma" else None,}
+        machine = f"{platform.processor() or platform.machine()}, {cores} cores, Python {platform.python_version()}"
+        command = "uavma " + " ".join(sys.argv[1:]) if Path(sys.argv[0]).name == "uavma" else None
+        record: dict[str, Any] = {
+            "mode": budget.mode,
+            "seeds": budget.seeds,
+            "episodes": budget.episodes,
+            "planner_restarts": budget.planner_restarts,
+            "layers": list(layers),
+            "jobs": n_jobs,
+            "threads_per_job": threads,
+            "config": config.to_dict(),
+            "machine": machine,
+            "command": command,
+        }
+
         def ready(previous: dict[str, Any]) -> None:
             _check_budget(out, previous, record)
             config.save(out / "config.yaml")

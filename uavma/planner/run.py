@@ -200,8 +200,9 @@ def plan(
             faster, on ``workers * threads`` cores, when there are several batches).
 
     Returns:
-        The best restart's plan, re-checked with :func:`uavma.evaluate_plan`; ``feasible`` tells
-        whether every constraint holds, ``violated_constraints`` which fail otherwise.
+        The best restart's mission as the environment executes it (``PlanResult.mission``), checked
+        with :func:`uavma.evaluate_plan`: ``mission.plan.feasible`` tells whether every constraint
+        holds, ``mission.plan.violated_constraints()`` which fail otherwise.
     """
 
     config = planning_config(Config.coerce(config))
@@ -231,7 +232,6 @@ def plan(
         return _finish(problem, [r for r in results if r is not None], seed, threads, workers, optimize_s, t_check)
 
 
-
 def _optimize_missing(problem: PlanProblem, missing: list[int], keep: Any, seed: int, threads: int, workers: int,
                       progress: bool, *, total: int, reused: int) -> None:
     """The ``missing`` restarts in batches of ``settings.batch``, each batch one batched problem (in
@@ -249,6 +249,7 @@ def _optimize_missing(problem: PlanProblem, missing: list[int], keep: Any, seed:
         else:
             for r in _optimize_in_workers(problem, batches, seed, threads, workers, bar):
                 keep(r)
+
 
 # ---------------------------------------------------------------------------------------------
 # batches of restarts in worker processes

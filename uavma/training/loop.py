@@ -194,8 +194,8 @@ class _Run:
         self.episodes_done, self.steps, self.updates, self.wall_offset = 0, 0, 0, 0.0
         self.obs_dim = obs_dim
         # the periodic deterministic evaluation: CovertWPT runs of learning agents
-        self.eval_env = make_training_env(env_id, config,
-                                          variant) if env_id == uavma.ENV_ID and self.agent.learns else None
+        evaluates = env_id == uavma.ENV_ID and self.agent.learns
+        self.eval_env = make_training_env(env_id, config, variant) if evaluates else None
         self.evaluations: list[list[Any]] = []
 
     def restore(self) -> None:
