@@ -48,10 +48,10 @@ class OffPolicyHP:
         check_hp_value(self.batch_size >= 1, "batch_size", "must be an integer >= 1", self.batch_size)
         check_hp_value(self.buffer_size >= 1, "buffer_size", "must be an integer >= 1", self.buffer_size)
         check_hp_value(self.learning_starts >= 1, "learning_starts",
-               "must be an integer >= 1 (the buffer must hold a transition)", self.learning_starts)
+                       "must be an integer >= 1 (the buffer must hold a transition)", self.learning_starts)
         check_hp_value(self.lr > 0, "lr", "must be > 0", self.lr)
         check_hp_value(len(self.critic_hidden) >= 1 and all(h >= 1 for h in self.critic_hidden), "critic_hidden",
-               "must be a non-empty list of layer widths >= 1", self.critic_hidden)
+                       "must be a non-empty list of layer widths >= 1", self.critic_hidden)
 
 
 @dataclass(frozen=True)

@@ -54,8 +54,8 @@ class MoESACHP(SoftHP):
     def __post_init__(self) -> None:
         super().__post_init__()
         check_hp_value(self.num_experts >= 1, "num_experts", "must be an integer >= 1", self.num_experts)
-        check_hp_value(1 <= self.top_k <= self.num_experts, "top_k", f"must be in [1, num_experts={self.num_experts}]",
-               self.top_k)
+        check_hp_value(1 <= self.top_k <= self.num_experts, "top_k",
+                       f"must be in [1, num_experts={self.num_experts}]", self.top_k)
         check_hp_value(self.expert_hidden >= 1, "expert_hidden", "must be an integer >= 1", self.expert_hidden)
         check_hp_value(self.aux_coef >= 0, "aux_coef", "must be >= 0", self.aux_coef)
         check_hp_value(self.router_score_coef >= 0, "router_score_coef", "must be >= 0", self.router_score_coef)

@@ -3,9 +3,8 @@
 Tanh-squashed Gaussian actor 2x256, twin critics 2x256 (one stacked network), automatic
 temperature with target entropy ``-D``.  Losses, in the order of :meth:`SAC.update`:
 
-- critics: ``1/2 sum_i E[(Q_i(s,a) - y)^2]``, ``y = r + gamma (1 - terminated) (min_i Qbar_i(s',a') - alpha log
-pi(a'|s'))``,
-  ``a' ~ pi(.|s')``;
+- critics: ``1/2 sum_i E[(Q_i(s,a) - y)^2]``,
+  ``y = r + gamma (1 - terminated) (min_i Qbar_i(s',a') - alpha log pi(a'|s'))``, ``a' ~ pi(.|s')``;
 - actor: ``E[alpha log pi(a|s) - min_i Q_i(s,a)]``, ``a ~ pi(.|s)`` reparameterized, with the
   critics' weights held constant (no weight gradients are computed for them);
 - temperature: ``E[-alpha (log pi(a|s) + target_entropy)]``;
