@@ -1,20 +1,23 @@
 """solve_beams over the Warden's disc against the tests' independent multi-start solve.
 
-Usage: ``python benchmarks/warden_disc_beams.py [--cases 40] [--seed 0]`` (about 20 min on 2 cores:
-the reference is the slow part).  Random slots as in tests/test_beams.py (random layout, UAV
-position and antennas), radius 15 or 25 m, N = 4..8, ``paper`` and ``ula`` steering; prints one
-line per slot (ours / reference, the open certificate, our time) and the distribution.  The
+Usage: ``python benchmarks/warden_disc_beams.py [--cases 60] [--seed 0]`` (about 20 min on one
+core: the reference is the slow part; one BLAS thread, set here).  Random slots as in
+tests/test_beams.py (random layout, UAV position and antennas), radius 15 or 25 m, N = 4..8,
+``paper`` and ``ula`` steering; prints one line per slot (ours / reference, the open certificate,
+our time) and the distribution.  The
 numbers in docs/beams.md come from the defaults.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
 
-import numpy as np
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before NumPy loads: the times are for one thread
+import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from test_beams import _config, _reference, _slots, _value  # noqa: E402  (the tests' own reference)
@@ -25,7 +28,7 @@ from uavma.model.system import SystemModel  # noqa: E402
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--cases", type=int, default=40)
+    parser.add_argument("--cases", type=int, default=60)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
     rng = np.random.default_rng(args.seed)

@@ -161,12 +161,11 @@ def test_solver_reaches_the_independent_multistart_optimum(seed, antennas, steer
 @settings(max_examples=2, deadline=None)
 @given(seed=st.integers(0, 10**6), antennas=st.integers(4, 8), steering=st.sampled_from(["paper", "ula"]))
 def test_solver_over_the_warden_disc_against_the_multistart_solve(seed, antennas, steering) -> None:
-    """Over a disc (radius 15 m) the SPEC's 0.5 % is not guaranteed: docs/beams.md gives the
-    measured distribution (most slots within 0.5 %, the worst of 40 random ones 0.89 of the
-    reference when the disc spans many beam widths).  What must hold: feasible (the other test),
-    below the bound, and never far below the reference."""
+    """Over a disc (radius 15 m) the optimum can keep several Warden directions active, and the
+    certificate can stay open: the local ascent from the best candidate must still reach the
+    reference's optimum (docs/beams.md gives the measured distribution)."""
     ours, reference, _ = _against_reference(seed, antennas, steering, 15.0)
-    assert ours >= 0.85 * reference
+    assert ours >= (1.0 - 5e-3) * reference  # SPEC §11: within 0.5 % of the optimum, over the disc too
 
 
 @settings(max_examples=30, deadline=None)

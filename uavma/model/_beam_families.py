@@ -214,40 +214,6 @@ def _null_member(slots: _Slots, log_delta: np.ndarray, rho: float, n: int) -> _M
     return best
 
 
-def _pair_member(
-    lam: np.ndarray, c: np.ndarray, w: np.ndarray, lam_e: np.ndarray, z: np.ndarray, price: np.ndarray, rho: float
-) -> tuple[np.ndarray, ...]:
-    """The two-direction masking family's member at multipliers ``price`` (K, G, 2): its value
-    (covert share capped by both constraints), the share, the covert direction ``M^-1 c`` (K, G, N)
-    and energy direction (K, G, N-1), and its dual bound (+inf where it is not a dual point)."""
-    zz = np.einsum("kja,kjb->kjab", z, z.conj())  # (K, 2, N-1, N-1)
-    eig_b, vec_b = np.linalg.eigh(_diag(lam_e)[:, None] + rho * np.einsum("kgj,kjab->kgab", price, zz))
-    nu, y = eig_b[..., -1], vec_b[..., -1]
-    m = _diag(nu[..., None] - lam[:, None, :]) + np.einsum(
-        "kgj,kjab->kgab", price, np.einsum("kja,kjb->kjab", w, w.conj())
-    )
-    definite = np.linalg.eigvalsh(m)[..., 0] > 0
-    x = np.linalg.solve(m, np.broadcast_to(c[:, None, :, None], (*m.shape[:-1], 1)))[..., 0]
-    quad = (c.conj()[:, None, :] * x).sum(-1).real
-    bound = nu + rho * price.sum(-1) + _rate_dual(1.0 / quad)
-    xx = _abs2(x).sum(-1)
-    e_c, snr = (lam[:, None, :] * _abs2(x)).sum(-1) / xx, _abs2((c.conj()[:, None, :] * x).sum(-1)) / xx
-    leak = _abs2(np.einsum("kja,kga->kgj", w.conj(), x)) / xx[..., None]  # (K, G, 2)
-    e_e, masking = (lam_e[:, None, :] * _abs2(y)).sum(-1), _abs2(np.einsum("kja,kga->kgj", z.conj(), y))
-    cap = rho * (masking + 1.0) / np.maximum(leak + rho * masking, 1e-300)
-    j = np.argmin(cap, axis=-1)[..., None]  # the binding one of the two covert constraints caps the share
-    share, value = power_split(
-        e_c, e_e, snr, np.take_along_axis(leak, j, -1)[..., 0], np.take_along_axis(masking, j, -1)[..., 0], rho
-    )
-    return (
-        np.nan_to_num(value, nan=-np.inf),
-        share,
-        x,
-        y,
-        np.where(definite & (quad > 0) & (bound == bound), bound, np.inf),
-    )
-
-
 def _rate_dual(lam1: np.ndarray) -> np.ndarray:
     """``max_g ln(1 + g) - lam1 g`` over g >= 0: the rate's part of the dual function."""
     g = np.maximum(1.0 / lam1 - 1.0, 0.0)
@@ -291,16 +257,6 @@ def _warden_channel(system: SystemModel, antenna_x: np.ndarray, gain: np.ndarray
         np.sqrt(gain)[..., None]
         * np.asarray(steering_vector(antenna_x, cosine[..., None], system.wavelength, xp=np))[..., 0, :]
     )
-
-
-def _ratios(
-    system: SystemModel, antenna_x: np.ndarray, gain: np.ndarray, cosine: np.ndarray, w_c: np.ndarray, w_e: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """The Warden's ``rho`` at each of the directions ``cosine`` (K, J), and its masking power."""
-    h_w = _warden_channel(system, antenna_x[:, None, :], gain[:, None], cosine)  # (K, J, N)
-    leak = _abs2((h_w.conj() * w_c[:, None, :]).sum(-1))
-    masking = _abs2((h_w.conj() * w_e[:, None, :]).sum(-1)) + system.noise_w
-    return leak / masking, masking
 
 
 def _better(a: _Member, b: _Member) -> _Member:

@@ -4,6 +4,7 @@ a gap (docs/beams.md)."""
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -210,3 +211,51 @@ def _search(score: Any, lo: np.ndarray, hi: np.ndarray, min_step: float) -> np.n
 def _pick(u: np.ndarray, member: _Member) -> tuple[np.ndarray, np.ndarray]:
     i = np.argmax(member.value, axis=-1)[:, None]
     return np.take_along_axis(u, i, axis=-1)[:, 0], np.take_along_axis(member.value, i, axis=-1)[:, 0]
+
+
+def _polish(energy: np.ndarray, g_c: np.ndarray, g_w: np.ndarray, complement: np.ndarray, rho: float,
+            w_c: np.ndarray, w_e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A local ascent (SLSQP, analytic gradients) of each slot's problem from the beams ``w_c, w_e``
+    (K, N) at unit power, in the units where the rate weighs 1 nat: ``energy`` (K, N, N) is ``R'``,
+    ``g_c`` (K, N) the user's and ``g_w`` (K, G, N) the Warden's channels per unit SNR at G directions,
+    the energy beam kept in the span of ``complement`` (K, N, N-1).  Over a disc the optimum can have
+    more active Warden directions than the families hold; from their best candidate the ascent finds it
+    (docs/beams.md).  The returned beams are covert at the G directions only: the caller makes them
+    covert over the disc.  Each slot alone: the result does not depend on its batch."""
+    from scipy.optimize import minimize
+
+    n = g_c.shape[-1]
+    out_c, out_e = w_c.copy(), w_e.copy()
+    for k in range(len(g_c)):
+        r, gc, b = energy[k], g_c[k], complement[k]
+        r_e, warden, warden_e = b.conj().T @ r @ b, g_w[k].conj(), g_w[k].conj() @ b
+
+        def split(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            return z[:n] + 1j * z[n : 2 * n], z[2 * n : 3 * n - 1] + 1j * z[3 * n - 1 :]
+
+        def pack(a: np.ndarray, v: np.ndarray) -> np.ndarray:
+            return np.concatenate([a.real, a.imag, v.real, v.imag])
+
+        def objective(z: np.ndarray, r=r, r_e=r_e, gc=gc) -> tuple[float, np.ndarray]:
+            a, v = split(z)
+            ra, rv, s = r @ a, r_e @ v, gc.conj() @ a
+            value = np.vdot(a, ra).real + np.vdot(v, rv).real + math.log1p(abs(s) ** 2)
+            return -value, -2.0 * pack(ra + gc * s / (1.0 + abs(s) ** 2), rv)
+
+        def covert(z: np.ndarray, warden=warden, warden_e=warden_e) -> np.ndarray:
+            a, v = split(z)
+            return rho * (_abs2(warden_e @ v) + 1.0) - _abs2(warden @ a)
+
+        def covert_jac(z: np.ndarray, warden=warden, warden_e=warden_e) -> np.ndarray:
+            a, v = split(z)
+            da, dv = 2.0 * (warden @ a).conj()[:, None] * warden, 2.0 * rho * (warden_e @ v).conj()[:, None] * warden_e
+            return np.concatenate([-da.real, da.imag, dv.real, -dv.imag], axis=1)
+
+        start = pack(w_c[k], b.conj().T @ w_e[k])
+        found = minimize(objective, start, jac=True, method="SLSQP", options={"maxiter": 300, "ftol": 1e-12},
+                         constraints=[{"type": "ineq", "fun": lambda z: 1.0 - z @ z, "jac": lambda z: -2.0 * z},
+                                      {"type": "ineq", "fun": covert, "jac": covert_jac}])
+        a, v = split(found.x)
+        scale = 1.0 / max(1.0, math.sqrt(found.x @ found.x))  # into the budget, if SLSQP left it a hair over
+        out_c[k], out_e[k] = scale * a, scale * (b @ v)
+    return out_c, out_e

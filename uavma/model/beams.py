@@ -32,17 +32,14 @@ from uavma.errors import ConfigError
 from uavma.model._beam_families import (
     _abs2,
     _complement,
-    _pair_member,
     _prepare,
-    _put,
-    _ratios,
     _safe,
     _scatter,
     _warden_channel,
     _where,
     power_split,
 )
-from uavma.model._beam_search import _best
+from uavma.model._beam_search import _best, _polish
 from uavma.model.config import Config, Reward
 from uavma.model.layer import COVERT_MARGIN
 from uavma.model.physics import SystemModel, channels, max_covert_ratio, warden_disc, worst_warden
@@ -52,16 +49,12 @@ __all__ = ["solve_beams", "BeamSolver", "BeamSolution", "power_split"]
 
 Array = Any
 
-#: The search over J Warden directions at once: (grid ticks per multiplier, zoom points per
-#: multiplier, zooms that halve the step).  J = 2: a 9 x 9 grid, then 14 zooms of 5 x 5.
-_MULTI_SEARCH = {2: (9, 5, 14), 3: (5, 5, 8), 4: (5, 5, 10), 5: (3, 3, 8)}
-#: Where a disc's solution stays this far below its bound, J = 3..5 directions spread evenly over
-#: the disc are tried as well (the optimum then has several active Warden directions).
-_DISC_GAP = 5e-3
-#: Exchanges of one of the J spread directions for the worst one.
-_SPREAD_EXCHANGES = 2
 #: Exchanges of the Warden direction (warden_radius > 0) before the last scaling.
 _EXCHANGES = 4
+#: Where a disc's best beams stay this far below the bound, a local ascent from them follows.
+_POLISH_GAP = 1e-6
+#: Warden directions of the disc at which the ascent keeps the covert constraint.
+_POLISH_GRID = 64
 
 
 class BeamSolution(NamedTuple):
@@ -202,16 +195,15 @@ class BeamSolver:
     def _robust(self, system: SystemModel, uav_xy: np.ndarray, antenna_x: np.ndarray, h: np.ndarray) -> BeamSolution:
         """Covert over the Warden's disc.  The problem for one Warden direction (gain ``g_max``; a
         relaxation: its bound holds, and a solution covert over the disc is optimal), moving to the
-        worst direction of the current beams while they are not covert over the disc; where that
-        does not settle, two directions at once (:meth:`_multi_solve`), replacing the one with more
-        room by the new worst.  Every candidate is made covert over the disc (:meth:`_on_disc`) and
-        the best is kept."""
+        worst direction of the current beams while they are not covert over the disc; every candidate
+        is made covert over the disc (:meth:`_on_disc`) and the best is kept.  Where that leaves the
+        bound open, the optimum has several active Warden directions: a local ascent from the best
+        candidate (:meth:`_polished`) finds it."""
         from uavma.model.physics import geometry
 
         gain, lo, hi = warden_disc(system, uav_xy, xp=np)
         # the nominal direction first
         cosine = np.clip(geometry(system, uav_xy, xp=np)[1][:, system.warden_index], lo, hi)
-        previous = cosine
         best, bound, todo = None, None, np.ones(len(h), dtype=bool)
         for _ in range(_EXCHANGES):
             raw = self._solve(system, h, _warden_channel(system, antenna_x, gain, cosine))
@@ -222,61 +214,32 @@ class BeamSolver:
             todo = todo & (rho > self.rho * (1.0 + 1e-9))
             if not todo.any():
                 break
-            previous, cosine = np.where(todo, cosine, previous), np.where(todo, worst, cosine)
-        if todo.any() and system.num_antennas > 2:
-            rows = np.flatnonzero(todo)
-            pair = np.stack([previous[rows], cosine[rows]], -1)  # (K', 2)
-            best, bound = self._exchange(system, uav_xy, antenna_x, h, rows, pair, _EXCHANGES, best, bound,
-                                         (gain, lo, hi), until_covert=True)
-        best, bound = self._spread(system, uav_xy, antenna_x, h, best, bound, gain, lo, hi)
+            cosine = np.where(todo, worst, cosine)
+        best = self._polished(system, uav_xy, antenna_x, h, best, bound, (gain, lo, hi))
         return best._replace(bound=np.maximum(bound, best.value))
 
-    def _exchange(self, system: SystemModel, uav_xy: np.ndarray, antenna_x: np.ndarray, h: np.ndarray,
-                  rows: np.ndarray, directions: np.ndarray, rounds: int, best: BeamSolution, bound: np.ndarray,
-                  disc: tuple[np.ndarray, ...], until_covert: bool) -> tuple[BeamSolution, np.ndarray]:
-        """``rounds`` solves of the slots ``rows`` for the J Warden directions ``directions`` (K', J) at
-        once (:meth:`_multi_solve`), each kept where better (:meth:`_keep`); between them the current
-        beams' worst direction replaces the one whose constraint holds with the most room.  With
-        ``until_covert`` only where the beams are not yet covert over the disc, stopping once all are."""
-        sub, gain = (uav_xy[rows], antenna_x[rows]), disc[0][rows]
-        for i in range(rounds):
-            raw = self._multi_solve(system, h[rows], _warden_channel(system, sub[1][:, None, :], gain[:, None],
-                                                                     directions))
-            best, bound = self._keep(system, sub, h, rows, raw, best, bound, disc)
-            if i == rounds - 1:
-                break
-            rho, worst = worst_warden(system, *sub, raw.w_c, raw.w_e, xp=np)
-            move = rho > self.rho * (1.0 + 1e-9) if until_covert else np.ones(len(rows), dtype=bool)
-            if not move.any():
-                break
-            ratios, _ = _ratios(system, sub[1], gain, directions, raw.w_c, raw.w_e)
-            slack = np.arange(directions.shape[-1]) == np.argmin(ratios, axis=-1)[:, None]
-            directions = np.where(move[:, None] & slack, worst[:, None], directions)
-        return best, bound
-
-    def _spread(self, system: SystemModel, uav_xy: np.ndarray, antenna_x: np.ndarray, h: np.ndarray, best: BeamSolution,
-                bound: np.ndarray, gain: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[BeamSolution, np.ndarray]:
-        """Where ``best`` stays more than :data:`_DISC_GAP` below ``bound``, the optimum has several
-        active Warden directions: try J = 3..5 (at most N - 1) directions spread evenly over the disc
-        at once, keeping the better beams and the lower bound."""
-        for j in range(3, min(5, system.num_antennas - 1) + 1):
-            rows = np.flatnonzero(best.value < (1.0 - _DISC_GAP) * bound)
-            if not len(rows):
-                break
-            spread = lo[rows, None] + (hi - lo)[rows, None] * np.linspace(0.0, 1.0, j)  # (K', J)
-            best, bound = self._exchange(system, uav_xy, antenna_x, h, rows, spread, _SPREAD_EXCHANGES + 1, best,
-                                         bound, (gain, lo, hi), until_covert=False)
-        return best, bound
-
-    def _keep(self, system: SystemModel, sub: tuple[np.ndarray, np.ndarray], h: np.ndarray, rows: np.ndarray,
-              raw: BeamSolution, best: BeamSolution, bound: np.ndarray, disc: tuple[np.ndarray, ...]
-              ) -> tuple[BeamSolution, np.ndarray]:
-        """``raw`` (for the slots ``rows``, at ``sub = (uav_xy, antenna_x)`` of them) made covert over the
-        disc; it replaces ``best`` where better, and its bound lowers ``bound``."""
+    def _polished(self, system: SystemModel, uav_xy: np.ndarray, antenna_x: np.ndarray, h: np.ndarray,
+                  best: BeamSolution, bound: np.ndarray, disc: tuple[np.ndarray, ...]) -> BeamSolution:
+        """Where ``best`` is not certified (its value more than :data:`_POLISH_GAP` below the bound), a
+        local ascent from it (:func:`~uavma.model._beam_search._polish`) with the covert constraint at
+        :data:`_POLISH_GRID` directions of the disc, made covert over the disc and kept where better."""
+        rows = np.flatnonzero(best.value < (1.0 - _POLISH_GAP) * bound)
+        if not len(rows):
+            return best
+        p_max, noise = system.max_power_w, system.noise_w
         gain, lo, hi = (a[rows] for a in disc)
-        fixed = self._on_disc(system, *sub, h[rows], raw, gain, lo, hi)
-        better = _put(np.zeros(len(h), dtype=bool), rows, fixed.value > best.value[rows])
-        return _where(better, _scatter(best, rows, fixed), best), _put(bound, rows, np.minimum(bound[rows], raw.bound))
+        nodes = h[rows, : system.num_iot]
+        to_nats, snr = math.log(2.0) / self.rate_weight, math.sqrt(p_max / noise)  # unit power, rate in nats
+        g_c = snr * h[rows, system.covert_index]
+        cosines = lo[:, None] + (hi - lo)[:, None] * np.linspace(0.0, 1.0, _POLISH_GRID)
+        g_w = snr * _warden_channel(system, antenna_x[rows, None, :], gain[:, None], cosines)
+        energy = to_nats * self.energy_weight * p_max * (np.swapaxes(nodes, -1, -2) @ nodes.conj())
+        w_c, w_e = _polish(energy, g_c, g_w, _complement(g_c), self.rho, best.w_c[rows] / math.sqrt(p_max),
+                           best.w_e[rows] / math.sqrt(p_max))
+        start = BeamSolution(*(a[rows] for a in best))
+        ascent = start._replace(w_c=math.sqrt(p_max) * w_c, w_e=math.sqrt(p_max) * w_e)
+        fixed = self._on_disc(system, uav_xy[rows], antenna_x[rows], h[rows], ascent, gain, lo, hi)
+        return _scatter(best, rows, _where(fixed.value > start.value, fixed, start))
 
     def _on_disc(self, system: SystemModel, uav_xy: np.ndarray, antenna_x: np.ndarray, h: np.ndarray,
                  sol: BeamSolution, gain: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> BeamSolution:
@@ -315,56 +278,6 @@ class BeamSolver:
             sol.interference_price,
         )
         return self._covert(system, uav_xy, antenna_x, h, w, exact_value=True)
-
-    def _multi_solve(self, system: SystemModel, h: np.ndarray, h_w: np.ndarray) -> BeamSolution:
-        """Beams covert for J Warden channels ``h_w`` (K, J, N) at once: the masking family of J
-        multipliers, whose dual bound (minimized over the SNR multiplier) is convex in them, searched
-        on a grid in their logarithms with zooms (:data:`_MULTI_SEARCH`); then its member.  The covert
-        share is capped by all J constraints; the caller's last scaling covers the rest of the disc."""
-        p_max, noise = system.max_power_w, system.noise_w
-        nodes = h[:, : system.num_iot]
-        gram = np.swapaxes(nodes, -1, -2) @ nodes.conj()
-        to_nats = math.log(2.0) / self.rate_weight
-        gain = math.sqrt(p_max / noise)
-        rn, g_c, g_w = to_nats * self.energy_weight * p_max * gram, gain * h[:, system.covert_index], gain * h_w
-        lam, basis = np.linalg.eigh(rn)
-        adjoint = np.swapaxes(basis.conj(), -1, -2)
-        # (K, N), (K, 2, N)
-        c, w = (adjoint @ g_c[..., None])[..., 0], (adjoint @ np.swapaxes(g_w, -1, -2)).swapaxes(-1, -2)
-        complement = _complement(g_c)
-        lam_e, vec_e = np.linalg.eigh(np.swapaxes(complement.conj(), -1, -2) @ gram @ complement)
-        lam_e = to_nats * self.energy_weight * p_max * lam_e
-        basis_e = complement @ vec_e
-        z = (np.swapaxes(basis_e.conj(), -1, -2) @ np.swapaxes(g_w, -1, -2)).swapaxes(-1, -2)  # (K, 2, N-1)
-        scale = np.maximum(lam[:, -1], 1e-9)
-        ww = _abs2(w).sum(-1)  # (K, 2)
-        lo, hi = np.log(1e-8 * scale[:, None] / ww), np.log(1e6 * scale[:, None] / ww)
-        j = h_w.shape[1]
-        n_ticks, n_zoom, rounds = _MULTI_SEARCH[j]
-        ticks = np.linspace(0.0, 1.0, n_ticks)
-        u = lo[:, None] + (hi - lo)[:, None] * np.stack(np.meshgrid(*[ticks] * j, indexing="ij"), -1).reshape(-1, j)
-        step = (hi - lo) / (n_ticks - 1.0)
-        offsets = np.stack(np.meshgrid(*[np.linspace(-1.0, 1.0, n_zoom)] * j, indexing="ij"), -1).reshape(-1, j)
-        # the primal value of the family's member is what is searched: with two covert constraints and
-        # one share to set, the member is only as good as its multipliers are exact
-        member = lambda v: _pair_member(lam, c, w, lam_e, z, np.exp(v), self.rho)  # noqa: E731
-        rows = np.arange(len(h))
-        best = u[rows, np.argmax(member(u)[0], axis=-1)]
-        for _ in range(rounds):
-            u = np.clip(best[:, None] + step[:, None] * offsets, lo[:, None], hi[:, None])
-            best = u[rows, np.argmax(member(u)[0], axis=-1)]
-            step = step / 2.0
-        value, share, x, y, bound = (a[:, 0] for a in member(best[:, None]))
-        u_c = (basis @ x[..., None])[..., 0]
-        u_c /= np.sqrt(_abs2(u_c).sum(-1))[:, None]
-        u_e = (basis_e @ y[..., None])[..., 0]
-        u_e /= np.sqrt(_abs2(u_e).sum(-1))[:, None]
-        back = 1.0 / to_nats
-        w_c, w_e = np.sqrt(p_max * share)[:, None] * u_c, np.sqrt(p_max * (1.0 - share))[:, None] * u_e
-        value = np.nan_to_num(value, nan=-np.inf)
-        return BeamSolution(
-            w_c, w_e, value * back, np.maximum(bound, value) * back, np.zeros(len(h)), np.zeros(len(h), complex)
-        )
 
 
 def solve_beams(config: Config, uav_xy: Array, antenna_x: Array) -> tuple[np.ndarray, np.ndarray]:
