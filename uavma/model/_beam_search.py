@@ -228,7 +228,9 @@ def _polish(energy: np.ndarray, g_c: np.ndarray, g_w: np.ndarray, complement: np
     out_c, out_e = w_c.copy(), w_e.copy()
     for k in range(len(g_c)):
         r, gc, b = energy[k], g_c[k], complement[k]
-        r_e, warden, warden_e = b.conj().T @ r @ b, g_w[k].conj(), g_w[k].conj() @ b
+        # each covert constraint per unit of its Warden's gain: all O(rho), however strong the channel
+        unit = 1.0 / np.sqrt(_abs2(g_w[k]).sum(-1))[:, None]
+        r_e, warden, warden_e = b.conj().T @ r @ b, unit * g_w[k].conj(), unit * (g_w[k].conj() @ b)
 
         def split(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             return z[:n] + 1j * z[n : 2 * n], z[2 * n : 3 * n - 1] + 1j * z[3 * n - 1 :]
@@ -242,9 +244,9 @@ def _polish(energy: np.ndarray, g_c: np.ndarray, g_w: np.ndarray, complement: np
             value = np.vdot(a, ra).real + np.vdot(v, rv).real + math.log1p(abs(s) ** 2)
             return -value, -2.0 * pack(ra + gc * s / (1.0 + abs(s) ** 2), rv)
 
-        def covert(z: np.ndarray, warden=warden, warden_e=warden_e) -> np.ndarray:
+        def covert(z: np.ndarray, warden=warden, warden_e=warden_e, unit=unit) -> np.ndarray:
             a, v = split(z)
-            return rho * (_abs2(warden_e @ v) + 1.0) - _abs2(warden @ a)
+            return rho * (_abs2(warden_e @ v) + unit[:, 0] ** 2) - _abs2(warden @ a)
 
         def covert_jac(z: np.ndarray, warden=warden, warden_e=warden_e) -> np.ndarray:
             a, v = split(z)

@@ -55,6 +55,8 @@ _EXCHANGES = 4
 _POLISH_GAP = 1e-6
 #: Warden directions of the disc at which the ascent keeps the covert constraint.
 _POLISH_GRID = 64
+#: Rounds of the ascent, each with the last round's worst Warden direction added.
+_POLISH_ROUNDS = 6
 
 
 class BeamSolution(NamedTuple):
@@ -232,10 +234,22 @@ class BeamSolver:
         to_nats, snr = math.log(2.0) / self.rate_weight, math.sqrt(p_max / noise)  # unit power, rate in nats
         g_c = snr * h[rows, system.covert_index]
         cosines = lo[:, None] + (hi - lo)[:, None] * np.linspace(0.0, 1.0, _POLISH_GRID)
-        g_w = snr * _warden_channel(system, antenna_x[rows, None, :], gain[:, None], cosines)
         energy = to_nats * self.energy_weight * p_max * (np.swapaxes(nodes, -1, -2) @ nodes.conj())
-        w_c, w_e = _polish(energy, g_c, g_w, _complement(g_c), self.rho, best.w_c[rows] / math.sqrt(p_max),
-                           best.w_e[rows] / math.sqrt(p_max))
+        complement = _complement(g_c)
+        w_c, w_e = best.w_c[rows] / math.sqrt(p_max), best.w_e[rows] / math.sqrt(p_max)
+        todo = np.arange(len(rows))
+        for _ in range(_POLISH_ROUNDS):
+            g_w = snr * _warden_channel(system, antenna_x[rows[todo], None, :], gain[todo, None], cosines)
+            w_c[todo], w_e[todo] = _polish(energy[todo], g_c[todo], g_w, complement[todo], self.rho, w_c[todo],
+                                           w_e[todo])
+            # a narrow null of the masking beam between the directions can hide a peak of the Warden's
+            # ratio: there the worst direction joins the constraints (a cutting plane) and the ascent goes on
+            rho, worst = worst_warden(system, uav_xy[rows[todo]], antenna_x[rows[todo]], math.sqrt(p_max) * w_c[todo],
+                                      math.sqrt(p_max) * w_e[todo], xp=np)
+            short = rho > self.rho * (1.0 + 1e-6)
+            if not short.any():
+                break
+            todo, cosines = todo[short], np.concatenate([cosines[short], worst[short, None]], axis=1)
         start = BeamSolution(*(a[rows] for a in best))
         ascent = start._replace(w_c=math.sqrt(p_max) * w_c, w_e=math.sqrt(p_max) * w_e)
         fixed = self._on_disc(system, uav_xy[rows], antenna_x[rows], h[rows], ascent, gain, lo, hi)
