@@ -57,6 +57,9 @@ _POLISH_GAP = 1e-6
 _POLISH_GRID = 64
 #: Rounds of the ascent, each with the last round's worst Warden direction added.
 _POLISH_ROUNDS = 6
+#: ... until the Warden's worst ratio is at most this much above the target (the last scaling of
+#: ``w_c`` then costs at most about as much of its power).
+_POLISH_EXCESS = 1e-3
 
 
 class BeamSolution(NamedTuple):
@@ -246,7 +249,7 @@ class BeamSolver:
             # ratio: there the worst direction joins the constraints (a cutting plane) and the ascent goes on
             rho, worst = worst_warden(system, uav_xy[rows[todo]], antenna_x[rows[todo]], math.sqrt(p_max) * w_c[todo],
                                       math.sqrt(p_max) * w_e[todo], xp=np)
-            short = rho > self.rho * (1.0 + 1e-6)
+            short = rho > self.rho * (1.0 + _POLISH_EXCESS)
             if not short.any():
                 break
             todo, cosines = todo[short], np.concatenate([cosines[short], worst[short, None]], axis=1)
