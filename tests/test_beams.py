@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import minimize
 
@@ -159,12 +159,14 @@ def test_solver_reaches_the_independent_multistart_optimum(seed, antennas, steer
 
 
 @settings(max_examples=2, deadline=None)
-@given(seed=st.integers(0, 10**6), antennas=st.integers(4, 8), steering=st.sampled_from(["paper", "ula"]))
-def test_solver_over_the_warden_disc_against_the_multistart_solve(seed, antennas, steering) -> None:
-    """Over a disc (radius 15 m) the optimum can keep several Warden directions active, and the
-    certificate can stay open: the local ascent from the best candidate must still reach the
-    reference's optimum (docs/beams.md gives the measured distribution)."""
-    ours, reference, _ = _against_reference(seed, antennas, steering, 15.0)
+@given(seed=st.integers(0, 10**6), antennas=st.integers(4, 8), steering=st.sampled_from(["paper", "ula"]),
+       radius=st.sampled_from([15.0, 25.0]))
+@example(seed=33585, antennas=7, steering="ula", radius=25.0)  # the one-direction candidates reach 0.89 of it
+def test_solver_over_the_warden_disc_against_the_multistart_solve(seed, antennas, steering, radius) -> None:
+    """Over a disc the optimum can keep several Warden directions active, and the certificate can
+    stay open: the local ascent from the best candidate must still reach the reference's optimum
+    (docs/beams.md gives the measured distribution)."""
+    ours, reference, _ = _against_reference(seed, antennas, steering, radius)
     assert ours >= (1.0 - 5e-3) * reference  # SPEC §11: within 0.5 % of the optimum, over the disc too
 
 
