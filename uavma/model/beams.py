@@ -85,13 +85,17 @@ class BeamSolver:
     #: The search zooms until its step in ``log(nu - max eig)`` is below this: 1e-2 leaves duality
     #: gaps of ~1e-8 (the environments); the Planner's envelope gradients want 1e-4 (docs/beams.md).
     step: float = 1e-2
+    #: Over the Warden's disc, finish with the local ascent (:meth:`_polished`).  Its beams carry no
+    #: multipliers, so the Planner's gradient steps go without it (docs/planner.md).
+    polish: bool = True
 
     @classmethod
     def from_config(cls, config: Config) -> "BeamSolver":
         return cls.from_system(SystemModel.from_config(config), config.reward)
 
     @classmethod
-    def from_system(cls, system: SystemModel, weights: Reward, step: float = 1e-2) -> "BeamSolver":
+    def from_system(cls, system: SystemModel, weights: Reward, step: float = 1e-2, polish: bool = True
+                    ) -> "BeamSolver":
         for name in ("w_energy", "w_rate"):
             if getattr(weights, name) < 0:
                 raise ConfigError(f"reward.{name}: must be >= 0 for solved beams (they maximize the objective), got "
@@ -103,6 +107,7 @@ class BeamSolver:
             rho=max_covert_ratio(system.covertness) * (1.0 - COVERT_MARGIN),
             reward=rm,
             step=step,
+            polish=polish,
         )
 
     def __call__(self, system: SystemModel, uav_xy: Array, antenna_x: Array) -> BeamSolution:
@@ -220,7 +225,8 @@ class BeamSolver:
             if not todo.any():
                 break
             cosine = np.where(todo, worst, cosine)
-        best = self._polished(system, uav_xy, antenna_x, h, best, bound, (gain, lo, hi))
+        if self.polish:
+            best = self._polished(system, uav_xy, antenna_x, h, best, bound, (gain, lo, hi))
         return best._replace(bound=np.maximum(bound, best.value))
 
     def _polished(self, system: SystemModel, uav_xy: np.ndarray, antenna_x: np.ndarray, h: np.ndarray,

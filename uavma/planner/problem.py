@@ -97,7 +97,7 @@ class PlanProblem:
         self.reward_model = RewardModel.from_system(self.system, config.reward)
         # the optimization's beams: a finer search than the environments', since the envelope gradient
         # is as exact as the multipliers; the final plan's are the environment's own (solve_beams)
-        self.beams = BeamSolver.from_system(self.system, config.reward, step=1e-4)
+        self.beams = BeamSolver.from_system(self.system, config.reward, step=1e-4, polish=False)
         self.env_beams = BeamSolver.from_system(self.system, config.reward)
         s = config.scenario
         self.slots = s.slots
