@@ -16,8 +16,9 @@ and :mod:`uavma.model._beam_search` (their searches); docs/beams.md derives and 
 
 With ``scenario.warden_radius > 0`` the covert constraint must hold for every Warden position in
 the disc (:func:`uavma.model.physics.worst_warden`): the problem is solved for one Warden direction
-at a time, moving to the worst direction of the current beams, and a final scaling of ``w_c``
-covers what those exchanges leave.
+at a time, moving to the worst direction of the current beams; where that leaves the bound open, a
+local ascent with the constraint at many directions of the disc follows, and a final scaling of
+``w_c`` covers what is left between them.
 """
 
 from __future__ import annotations
