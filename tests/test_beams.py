@@ -4,6 +4,7 @@ duality and the problem's structure."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -190,6 +191,27 @@ def test_every_slot_is_feasible_and_interference_free(seed, antennas, steering, 
     assert slot.covert_ok.all()  # over the Warden's disc when the radius is > 0
     h_c = np.asarray(channels(system, uav_xy, antenna_x, xp=np))[:, system.covert_index]
     assert np.all(np.abs((h_c.conj() * w_e).sum(-1)) ** 2 <= 1e-9 * system.noise_w)
+
+
+@settings(max_examples=4, deadline=None)
+@given(seed=st.integers(0, 10**6), antennas=st.integers(2, 8), steering=st.sampled_from(["paper", "ula"]))
+def test_the_disc_ascent_never_loses_and_stays_feasible(seed, antennas, steering) -> None:
+    """The ascent (docs/beams.md, method 6) starts from the one-direction candidate: with it each
+    slot is at least as good (by the physics' value) and still covert over the disc and within
+    the power budget; without it (the Planner's gradient steps) the candidate is feasible too."""
+    config = _config(seed, antennas, steering, 25.0)
+    uav_xy, antenna_x = _slots(config, 4, seed)
+    system = SystemModel.from_config(config)
+    solver = BeamSolver.from_config(config)
+    found = {polish: dataclasses.replace(solver, polish=polish)(system, uav_xy, antenna_x) for polish in (False, True)}
+    for sol in found.values():
+        slot = slot_metrics(system, uav_xy, antenna_x, sol.w_c, sol.w_e, np.zeros_like(uav_xy), xp=np)
+        assert slot.covert_ok.all()
+        power = (np.abs(sol.w_c) ** 2).sum(-1) + (np.abs(sol.w_e) ** 2).sum(-1)
+        assert np.all(power <= system.max_power_w * (1 + 1e-12))
+    with_ascent, without = (_value(config, uav_xy, antenna_x, found[p].w_c, found[p].w_e) for p in (True, False))
+    assert np.all(with_ascent >= without * (1.0 - 1e-12))
+    assert np.all(found[True].bound >= with_ascent * (1.0 - 1e-9))  # the relaxations' bound still bounds it
 
 
 def test_batched_equals_one_slot_at_a_time() -> None:
