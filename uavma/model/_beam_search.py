@@ -219,7 +219,7 @@ def _polish(energy: np.ndarray, g_c: np.ndarray, g_w: np.ndarray, complement: np
     (K, N) at unit power, in the units where the rate weighs 1 nat: ``energy`` (K, N, N) is ``R'``,
     ``g_c`` (K, N) the user's and ``g_w`` (K, G, N) the Warden's channels per unit SNR at G directions,
     the energy beam kept in the span of ``complement`` (K, N, N-1).  Over a disc the optimum can have
-    more active Warden directions than the families hold; from their best candidate the ascent finds it
+    more active Warden directions than the families hold; the ascent goes on from their best candidate
     (docs/beams.md).  The returned beams are covert at the G directions only: the caller makes them
     covert over the disc.  Each slot alone: the result does not depend on its batch."""
     out_c, out_e = w_c.copy(), w_e.copy()

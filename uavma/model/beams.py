@@ -208,8 +208,8 @@ class BeamSolver:
         relaxation: its bound holds, and a solution covert over the disc is optimal), moving to the
         worst direction of the current beams while they are not covert over the disc; every candidate
         is made covert over the disc (:meth:`_on_disc`) and the best is kept.  Where that leaves the
-        bound open, the optimum has several active Warden directions: a local ascent from the best
-        candidate (:meth:`_polished`) finds it."""
+        bound open, the optimum may have several active Warden directions: a local ascent from the
+        best candidate (:meth:`_polished`) goes on from there."""
         from uavma.model.physics import geometry
 
         gain, lo, hi = warden_disc(system, uav_xy, xp=np)
