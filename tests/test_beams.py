@@ -145,14 +145,16 @@ def _against_reference(seed: int, antennas: int, steering: str, radius: float) -
     w_c, w_e = _reference(config, uav_xy[0], antenna_x[0])
     reference = float(_value(config, uav_xy[0], antenna_x[0], w_c, w_e))
     # the certificate bounds the problem with the energy beam off the user; the unrestricted one may
-    # do better by the tiny interference that pays (measured: at most ~1e-9 of the value)
-    assert reference <= sol.bound[0] * (1.0 + 1e-6)
+    # do better by the tiny interference that pays (measured: 3.1e-6 of the value at most, on the
+    # example below; at most 1.2e-7 on 60 random slots)
+    assert reference <= sol.bound[0] * (1.0 + 1e-5)
     assert sol.value[0] == pytest.approx(ours, rel=1e-9)  # and the reported value is the physics'
     return ours, reference, sol
 
 
 @settings(max_examples=5, deadline=None)
 @given(seed=st.integers(0, 10**6), antennas=st.integers(4, 8), steering=st.sampled_from(["paper", "ula"]))
+@example(seed=150, antennas=5, steering="paper")  # where interference with the user pays most (docs/beams.md)
 def test_solver_reaches_the_independent_multistart_optimum(seed, antennas, steering) -> None:
     ours, reference, sol = _against_reference(seed, antennas, steering, 0.0)
     assert ours >= (1.0 - 5e-3) * reference  # SPEC §11: within 0.5 % of the optimum
