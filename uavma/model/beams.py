@@ -111,6 +111,12 @@ class BeamSolver:
             polish=polish,
         )
 
+    def _units(self, system: SystemModel) -> tuple[float, float, float]:
+        """Factors to the units where sigma^2 = p_max = 1 and the rate weighs 1 nat: of the objective
+        (``to_nats``), of the node Gram matrix ``R`` (to ``R'``) and of the channels (SNR per unit power)."""
+        to_nats, p_max = math.log(2.0) / self.rate_weight, system.max_power_w
+        return to_nats, to_nats * self.energy_weight * p_max, math.sqrt(p_max / system.noise_w)
+
     def __call__(self, system: SystemModel, uav_xy: Array, antenna_x: Array) -> BeamSolution:
         """The solved beams at ``uav_xy`` (..., 2) with antennas ``antenna_x`` (..., N)."""
         uav_xy = np.asarray(uav_xy, dtype=np.float64)
@@ -143,9 +149,8 @@ class BeamSolver:
             w_e = math.sqrt(p_max) * vec[..., -1]
             value = self.energy_weight * p_max * lam[:, -1]
             return BeamSolution(np.zeros_like(w_e), w_e, value, value, np.zeros(k), np.zeros(k, complex))
-        to_nats = math.log(2.0) / self.rate_weight  # objective -> units where the rate weighs 1 nat
-        gain = math.sqrt(p_max / noise)  # channels -> SNR per unit power
-        slots = _prepare(to_nats * self.energy_weight * p_max * gram, gain * h[:, system.covert_index], gain * h_w)
+        to_nats, to_energy, gain = self._units(system)
+        slots = _prepare(to_energy * gram, gain * h[:, system.covert_index], gain * h_w)
         best, bound = _best(slots, self.rho, n, self.step)
         d = best.mu[:, :1] - slots.lam
         u_c = (slots.basis @ ((slots.c - best.beta[:, :1] * slots.w) / _safe(d, slots.scale[:, None]))[..., None])[
@@ -238,13 +243,13 @@ class BeamSolver:
         rows = np.flatnonzero(best.value < (1.0 - _POLISH_GAP) * bound)
         if not len(rows):
             return best
-        p_max, noise = system.max_power_w, system.noise_w
+        p_max = system.max_power_w
         gain, lo, hi = (a[rows] for a in disc)
         nodes = h[rows, : system.num_iot]
-        to_nats, snr = math.log(2.0) / self.rate_weight, math.sqrt(p_max / noise)  # unit power, rate in nats
+        _, to_energy, snr = self._units(system)
         g_c = snr * h[rows, system.covert_index]
         cosines = lo[:, None] + (hi - lo)[:, None] * np.linspace(0.0, 1.0, _POLISH_GRID)
-        energy = to_nats * self.energy_weight * p_max * (np.swapaxes(nodes, -1, -2) @ nodes.conj())
+        energy = to_energy * (np.swapaxes(nodes, -1, -2) @ nodes.conj())
         complement = _complement(g_c)
         w_c, w_e = best.w_c[rows] / math.sqrt(p_max), best.w_e[rows] / math.sqrt(p_max)
         todo = np.arange(len(rows))
@@ -289,9 +294,9 @@ class BeamSolver:
         nodes = h[:, : system.num_iot]
         energy_c = _abs2((nodes.conj() * u_c[:, None, :]).sum(-1)).sum(-1)
         energy_e = _abs2((nodes.conj() * u_e[:, None, :]).sum(-1)).sum(-1)
-        to_nats = math.log(2.0) / self.rate_weight
         snr = p_max * _abs2((h[:, system.covert_index].conj() * u_c).sum(-1)) / noise
-        e_c, e_e = to_nats * self.energy_weight * p_max * energy_c, to_nats * self.energy_weight * p_max * energy_e
+        _, to_energy, _ = self._units(system)
+        e_c, e_e = to_energy * energy_c, to_energy * energy_e
         share, _ = power_split(e_c, e_e, snr, 0.0, 0.0, self.rho, p_max=cap)  # cap <= 1 already
         w = BeamSolution(
             np.sqrt(p_max * share)[:, None] * u_c,
