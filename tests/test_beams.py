@@ -322,6 +322,11 @@ def test_degenerate_problems() -> None:
     h = np.asarray(channels(system, uav_xy, antenna_x, xp=np))[:, : system.num_iot]
     top = np.linalg.eigvalsh(np.swapaxes(h, -1, -2) @ h.conj())[:, -1]
     np.testing.assert_allclose(sol.value, _weights(config)[0] * system.max_power_w * top, rtol=1e-12)
+    # ... over a Warden's disc too: no covert beam, nothing for the Warden to hear
+    disc = _config(2, 5, "ula", 25.0, **{"reward.w_rate": 0.0})
+    on_disc = BeamSolver.from_config(disc)(SystemModel.from_config(disc), uav_xy, antenna_x)
+    assert np.all(on_disc.w_c == 0)
+    np.testing.assert_allclose(on_disc.value, sol.value, rtol=1e-12)
     # rate only, and a Warden on the covert user: covert user's SINR = the Warden's rho at best
     config = _config(4, 5, "paper", **{"reward.w_energy": 0.0})
     uav_xy, antenna_x = _slots(config, 1, 4)

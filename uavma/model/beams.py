@@ -129,7 +129,7 @@ class BeamSolver:
             h.reshape(-1, *h.shape[-2:]),
         )
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # poles and empty families: masked below
-            if system.warden_radius > 0:
+            if system.warden_radius > 0 and self.rate_weight > 0:  # energy only: w_c = 0 is covert anywhere
                 sol = self._robust(system, flat_xy, flat_x, h)
             else:
                 sol = self._covert(
