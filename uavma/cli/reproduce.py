@@ -13,7 +13,7 @@ __all__ = ["COMMANDS"]
 
 @click.command()
 @click.option("--quick", "mode", flag_value="quick", default=True,
-              help="Every method, 1 seed, 150 episodes (default; about 10 min on 2 cores of an AMD EPYC).")
+              help="Every method, 1 seed, 150 episodes (default; about 12 min on 2 cores of an AMD EPYC).")
 @click.option("--full", "mode", flag_value="full", help="The paper's budget: 3 seeds, 1000 episodes per run.")
 @click.option("--seeds", type=click.IntRange(min=1), default=None, help="Seeds per method (default: 1 quick, 3 full).")
 @click.option("--episodes", type=click.IntRange(min=1), default=None,
