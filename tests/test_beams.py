@@ -16,8 +16,7 @@ from scipy.optimize import minimize
 import uavma
 from uavma import Config, ConfigError
 from uavma.model.beams import BeamSolver, power_split
-from uavma.model.layer import COVERT_MARGIN
-from uavma.model.physics import channels, max_covert_ratio, slot_metrics, warden_disc, worst_warden
+from uavma.model.physics import COVERT_MARGIN, channels, max_covert_ratio, slot_metrics, warden_disc, worst_warden
 from uavma.model.reward import RewardModel
 from uavma.model.system import SystemModel
 

@@ -42,8 +42,7 @@ from uavma.model._beam_families import (
 )
 from uavma.model._beam_search import _best, _polish
 from uavma.model.config import Config, Reward
-from uavma.model.layer import COVERT_MARGIN
-from uavma.model.physics import SystemModel, channels, max_covert_ratio, warden_disc, worst_warden
+from uavma.model.physics import COVERT_MARGIN, SystemModel, channels, max_covert_ratio, warden_disc, worst_warden
 from uavma.model.reward import RewardModel
 
 __all__ = ["solve_beams", "BeamSolver", "BeamSolution", "power_split"]
@@ -313,7 +312,7 @@ def solve_beams(config: Config, uav_xy: Array, antenna_x: Array) -> tuple[np.nda
     """The precoders ``(w_c, w_e)`` (..., N) complex that maximize each slot's objective (SPEC §11).
 
     ``uav_xy`` (..., 2) m and ``antenna_x`` (..., N) m, any leading shape.  The result is always
-    feasible (power ``p_max``, covert with :data:`~uavma.model.layer.COVERT_MARGIN`, over the
+    feasible (power ``p_max``, covert with :data:`~uavma.model.physics.COVERT_MARGIN`, over the
     Warden's disc when ``scenario.warden_radius > 0``); docs/beams.md gives the method and its
     measured distance from the optimum.  :class:`BeamSolver` also returns each slot's value and a
     certified upper bound on it.

@@ -15,7 +15,7 @@ import numpy as np
 
 from uavma.model._array import namespace
 from uavma.model.config import Config
-from uavma.model.physics import SystemModel, max_covert_ratio, steering_vector
+from uavma.model.physics import COVERT_MARGIN, SystemModel, max_covert_ratio, steering_vector
 from uavma.model.projection import PhysicalAction
 from uavma.model.propulsion import speed_squared
 from uavma.model.reachable import project_velocity_reachable
@@ -28,7 +28,6 @@ __all__ = [
     "project_onto_complement",
     "project_velocity_reachable",
     "feasible_plan",
-    "COVERT_MARGIN",
     "ARRIVAL_MARGIN",
     "AREA_MARGIN",
     "LAYER_STEPS",
@@ -36,9 +35,6 @@ __all__ = [
 
 Array = Any
 
-#: The covert projection aims for ``rho <= (1 - COVERT_MARGIN) rho_max``, so that rounding in the
-#: physics' own evaluation of rho never flips the covert flag.
-COVERT_MARGIN = 1e-6
 #: The arrival projection aims for ``||q_T - q_d|| <= (1 - ARRIVAL_MARGIN) arrival_radius``.
 ARRIVAL_MARGIN = 1e-6
 #: The arrival projection keeps way-points this fraction of the area's larger side inside the

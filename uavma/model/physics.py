@@ -26,8 +26,9 @@ from uavma.model.system import SystemModel
 __all__ = ["SystemModel", "SlotMetrics", "path_gain", "direction_cosine", "geometry", "steering_phase",
            "steering_vector", "channels", "beam_gains", "covert_rate", "harvested_energy", "propulsion_power",
            "propulsion_energy", "hover_power", "warden_powers", "optimal_threshold", "detection_error",
-           "detection_error_at", "max_covert_ratio", "slot_metrics", "power_feasible", "antenna_feasible",
-           "speed_feasible", "inside_area", "FEASIBILITY_RTOL", "warden_disc", "worst_warden", "WARDEN_GRID"]
+           "detection_error_at", "max_covert_ratio", "COVERT_MARGIN", "slot_metrics", "power_feasible",
+           "antenna_feasible", "speed_feasible", "inside_area", "FEASIBILITY_RTOL", "warden_disc", "worst_warden",
+           "WARDEN_GRID"]
 
 Array = Any  # a NumPy array or a torch tensor
 
@@ -185,6 +186,11 @@ def max_covert_ratio(covertness: float) -> float:
     while f(hi) > 0:
         hi *= 2.0
     return brentq(f, 0.0, hi, xtol=1e-14, rtol=1e-14)
+
+
+#: The covert projection and the beam solver aim for ``rho <= (1 - COVERT_MARGIN) rho_max``, so that
+#: rounding in the physics' own evaluation of rho never flips the covert flag.
+COVERT_MARGIN = 1e-6
 
 
 # ---------------------------------------------------------------------------------------------
