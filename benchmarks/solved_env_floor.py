@@ -19,8 +19,8 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before NumPy loads: one th
 import numpy as np  # noqa: E402
 
 import uavma  # noqa: E402
-from uavma.model import _beam_search  # noqa: E402
-from uavma.model.beams import BeamSolver  # noqa: E402
+from uavma.solvers import _beam_search  # noqa: E402
+from uavma.solvers.beams import BeamSolver  # noqa: E402
 
 
 def _rate(env, actions: np.ndarray, repeats: int = 3) -> float:

@@ -22,8 +22,8 @@ import numpy as np  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from test_beams import _config, _reference, _slots, _value  # noqa: E402  (the tests' own reference)
 
-from uavma.model.beams import BeamSolver  # noqa: E402
 from uavma.model.system import SystemModel  # noqa: E402
+from uavma.solvers.beams import BeamSolver  # noqa: E402
 
 
 def main() -> None:

@@ -15,10 +15,10 @@ from scipy.optimize import minimize
 
 import uavma
 from uavma import Config, ConfigError
-from uavma.model.beams import BeamSolver, power_split
 from uavma.model.physics import COVERT_MARGIN, channels, max_covert_ratio, slot_metrics, warden_disc, worst_warden
 from uavma.model.reward import RewardModel
 from uavma.model.system import SystemModel
+from uavma.solvers.beams import BeamSolver, power_split
 
 
 def _config(seed: int, antennas: int, steering: str, radius: float = 0.0, **overrides) -> Config:

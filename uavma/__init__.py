@@ -11,9 +11,9 @@ import gymnasium as _gym
 
 from uavma.env import ENV_ID
 from uavma.errors import ConfigError
-from uavma.model.beams import solve_beams
 from uavma.model.config import Config
 from uavma.model.metrics import PlanMetrics, evaluate_plan
+from uavma.solvers.beams import solve_beams
 
 __all__ = ["Config", "ConfigError", "PlanMetrics", "evaluate_plan", "solve_beams", "ENV_ID", "make_env", "__version__"]
 __version__ = "0.1.0"

@@ -16,13 +16,13 @@ from typing import Any, Collection, NamedTuple
 
 import numpy as np
 
-from uavma.model.beams import BeamSolver
 from uavma.model.config import Config
 from uavma.model.layer import FeasibleLayer, LayerMoves
 from uavma.model.physics import SlotMetrics, path_gain, slot_metrics, steering_phase
 from uavma.model.projection import ActionProjection, check_variant, ula_positions
 from uavma.model.reward import RewardModel
 from uavma.model.system import SystemModel
+from uavma.solvers.beams import BeamSolver
 
 __all__ = ["MissionModel", "Transition", "observation_dim"]
 
@@ -57,7 +57,7 @@ class MissionModel:
 
     ``layer`` is the :class:`~uavma.model.layer.FeasibleLayer` of ``action.layer: feasible`` (its
     arrival step alone under ``solved``), None under ``paper``; ``beams`` is the
-    :class:`~uavma.model.beams.BeamSolver` of ``action.layer: solved``, None otherwise.
+    :class:`~uavma.solvers.beams.BeamSolver` of ``action.layer: solved``, None otherwise.
     """
 
     config: Config

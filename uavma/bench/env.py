@@ -59,11 +59,11 @@ def _vector_rates(num_envs: int, calls: int, seed: int) -> dict[str, float]:
 
 
 def _beam_times(num_envs: int, seed: int) -> dict[str, float]:
-    """Microseconds per slot of :class:`uavma.model.beams.BeamSolver` on the preset: one slot per
+    """Microseconds per slot of :class:`uavma.solvers.beams.BeamSolver` on the preset: one slot per
     call, and ``num_envs`` slots per call (random UAV positions and antenna positions)."""
-    from uavma.model.beams import BeamSolver
     from uavma.model.config import Config
     from uavma.model.system import SystemModel
+    from uavma.solvers.beams import BeamSolver
 
     config = Config()
     system = SystemModel.from_config(config)

@@ -12,7 +12,7 @@ Problem (SPEC §2, §11; paper eq. optimization_problem)::
 The decision variables ``z`` (T, D) are the velocities and antenna positions only: ``y = tanh(z)``
 is the action of ``action.layer: solved`` (D = 2 + N; FAP 2, FT N), mapped by the environment's
 own :class:`~uavma.model.projection.ActionProjection`.  The precoders of every slot are
-:class:`~uavma.model.beams.BeamSolver`'s at that slot's way-point and antennas, so every plan the
+:class:`~uavma.solvers.beams.BeamSolver`'s at that slot's way-point and antennas, so every plan the
 Planner considers is slot-optimal in its beams, and covert by construction.
 
 The gradient of a slot's optimal value with respect to the way-point and the antennas is, by the
@@ -34,11 +34,11 @@ from typing import Any, NamedTuple
 import numpy as np
 import torch
 
-from uavma.model.beams import BeamSolver
 from uavma.model.config import Action, Config
 from uavma.model.physics import SystemModel, channels, slot_metrics
 from uavma.model.projection import ActionProjection, check_variant
 from uavma.model.reward import RewardModel
+from uavma.solvers.beams import BeamSolver
 
 __all__ = ["PlannerSettings", "PlanProblem", "PlanTerms", "planning_config", "augmented_lagrangian"]
 
@@ -80,7 +80,7 @@ class PlanTerms(NamedTuple):
 class PlanProblem:
     """Objective and constraints of a whole plan as differentiable functions of ``z`` (T, D).
 
-    The precoders are solved per slot (:class:`~uavma.model.beams.BeamSolver`, NumPy, no
+    The precoders are solved per slot (:class:`~uavma.solvers.beams.BeamSolver`, NumPy, no
     gradient); the objective carries the envelope-theorem gradient of the slots' optimal values
     (module docstring).  Every other quantity is computed by :func:`uavma.model.physics.slot_metrics`,
     the :class:`~uavma.model.projection.ActionProjection` of ``variant`` under ``action.layer:

@@ -1,4 +1,4 @@
-"""The families of candidate optima of one slot's beam problem (:mod:`uavma.model.beams`).
+"""The families of candidate optima of one slot's beam problem (:mod:`uavma.solvers.beams`).
 
 The method (derived and measured in docs/beams.md).  The semidefinite relaxation of the problem is
 convex and tight (rank one), and its Lagrange dual says that at the optimum, with multipliers

@@ -1,4 +1,4 @@
-"""The searches over the families of :mod:`uavma.model._beam_families`: a grid and zooms over one
+"""The searches over the families of :mod:`uavma.solvers._beam_families`: a grid and zooms over one
 parameter, the best member per slot with its bound, and the dual search where the families leave
 a gap (docs/beams.md)."""
 
@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from uavma.model._beam_families import (
+from uavma.solvers._beam_families import (
     _abs2,
     _better,
     _covert_terms,

@@ -11,8 +11,8 @@ with ``R = sum_m h_m h_m^H`` (linear EH model), ``a_E = w_energy eta delta / E_r
 with the energy beam in the orthogonal complement of ``h_c`` (no interference at the covert user,
 as at every optimum measured on the preset; docs/beams.md says what this costs elsewhere).
 
-The method lives in :mod:`uavma.model._beam_families` (the dual's families of candidate optima)
-and :mod:`uavma.model._beam_search` (their searches); docs/beams.md derives and measures it.
+The method lives in :mod:`uavma.solvers._beam_families` (the dual's families of candidate optima)
+and :mod:`uavma.solvers._beam_search` (their searches); docs/beams.md derives and measures it.
 
 With ``scenario.warden_radius > 0`` the covert constraint must hold for every Warden position in
 the disc (:func:`uavma.model.physics.worst_warden`): the problem is solved for one Warden direction
@@ -30,7 +30,10 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from uavma.errors import ConfigError
-from uavma.model._beam_families import (
+from uavma.model.config import Config, Reward
+from uavma.model.physics import COVERT_MARGIN, SystemModel, channels, max_covert_ratio, warden_disc, worst_warden
+from uavma.model.reward import RewardModel
+from uavma.solvers._beam_families import (
     _abs2,
     _complement,
     _prepare,
@@ -40,10 +43,7 @@ from uavma.model._beam_families import (
     _where,
     power_split,
 )
-from uavma.model._beam_search import _best, _polish
-from uavma.model.config import Config, Reward
-from uavma.model.physics import COVERT_MARGIN, SystemModel, channels, max_covert_ratio, warden_disc, worst_warden
-from uavma.model.reward import RewardModel
+from uavma.solvers._beam_search import _best, _polish
 
 __all__ = ["solve_beams", "BeamSolver", "BeamSolution", "power_split"]
 
@@ -237,7 +237,7 @@ class BeamSolver:
     def _polished(self, system: SystemModel, uav_xy: np.ndarray, antenna_x: np.ndarray, h: np.ndarray,
                   best: BeamSolution, bound: np.ndarray, disc: tuple[np.ndarray, ...]) -> BeamSolution:
         """Where ``best`` is not certified (its value more than :data:`_POLISH_GAP` below the bound), a
-        local ascent from it (:func:`~uavma.model._beam_search._polish`) with the covert constraint at
+        local ascent from it (:func:`~uavma.solvers._beam_search._polish`) with the covert constraint at
         :data:`_POLISH_GRID` directions of the disc, made covert over the disc and kept where better."""
         rows = np.flatnonzero(best.value < (1.0 - _POLISH_GAP) * bound)
         if not len(rows):
