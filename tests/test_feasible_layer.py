@@ -18,15 +18,15 @@ from scipy.optimize import minimize
 import uavma
 from uavma import Config, ConfigError
 from uavma.env import CovertWPTEnv
-from uavma.model.layer import (
+from uavma.layers.feasible import (
     FeasibleLayer,
     feasible_plan,
     project_onto_complement,
     project_onto_slab,
     project_velocity_reachable,
 )
+from uavma.layers.projection import ActionProjection, PhysicalAction
 from uavma.model.physics import SystemModel, geometry, max_covert_ratio, slot_metrics
-from uavma.model.projection import ActionProjection, PhysicalAction
 from uavma.rollout import run_episode
 
 FEASIBLE = Config().with_overrides({"action.layer": "feasible"})

@@ -10,8 +10,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from uavma import Config, evaluate_plan
+from uavma.layers.projection import straight_line_velocity, ula_positions
 from uavma.model.metrics import METRIC_COLUMNS, EpisodeTotals, plan_objective
-from uavma.model.projection import straight_line_velocity, ula_positions
 
 CFG = Config()
 T, N = 40, 5

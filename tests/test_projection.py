@@ -11,8 +11,8 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from uavma import Config
+from uavma.layers.projection import ActionProjection, ula_positions
 from uavma.model.physics import antenna_feasible, power_feasible, speed_feasible
-from uavma.model.projection import ActionProjection, ula_positions
 
 CFG = Config()
 unit = st.floats(-1.0, 1.0, allow_nan=False, width=64)

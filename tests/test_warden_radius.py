@@ -13,7 +13,8 @@ from hypothesis.extra.numpy import arrays
 import uavma
 from uavma import Config
 from uavma.env import CovertWPTEnv
-from uavma.model.layer import FeasibleLayer
+from uavma.layers.feasible import FeasibleLayer
+from uavma.layers.projection import ActionProjection, PhysicalAction
 from uavma.model.physics import (
     SystemModel,
     beam_gains,
@@ -24,7 +25,6 @@ from uavma.model.physics import (
     warden_disc,
     worst_warden,
 )
-from uavma.model.projection import ActionProjection, PhysicalAction
 from uavma.rollout import run_episode
 
 RHO_MAX = max_covert_ratio(0.1)

@@ -1,7 +1,7 @@
 """Gymnasium environment ``uavma/CovertWPT-v0`` (SPEC §6; paper §V-A).
 
 One episode is one mission of T slots.  In slot t the agent's normalized action is projected to
-a feasible physical action (:class:`~uavma.model.projection.ActionProjection`); the UAV transmits from
+a feasible physical action (:class:`~uavma.layers.projection.ActionProjection`); the UAV transmits from
 ``q_t`` and then flies; a next position outside the area is clipped back onto it (and the
 boundary penalty applies).  The last slot ends the episode with ``terminated=True``.
 
@@ -22,7 +22,7 @@ The executed velocity is ``(q_{t+1} - q_t)/delta`` after the boundary clip, so t
 ``evaluate_plan`` on the executed actions reproduces every slot of the episode exactly.  The
 transition itself is :meth:`uavma.transition.MissionModel.step`, shared with the vector environment.
 
-With ``action.layer: feasible`` the :class:`~uavma.model.layer.FeasibleLayer` follows the paper's
+With ``action.layer: feasible`` the :class:`~uavma.layers.feasible.FeasibleLayer` follows the paper's
 projection: every slot is covert, the UAV never leaves the area and every episode ends within the
 arrival radius, whatever the action.  ``info["layer_moved"]`` says how far each of its projections
 moved the action (``covert``, ``interference`` in sqrt(W); ``arrival`` in m/s; zeros under

@@ -16,10 +16,10 @@ from typing import Any, Collection, NamedTuple
 
 import numpy as np
 
+from uavma.layers.feasible import FeasibleLayer, LayerMoves
+from uavma.layers.projection import ActionProjection, check_variant, ula_positions
 from uavma.model.config import Config
-from uavma.model.layer import FeasibleLayer, LayerMoves
 from uavma.model.physics import SlotMetrics, path_gain, slot_metrics, steering_phase
-from uavma.model.projection import ActionProjection, check_variant, ula_positions
 from uavma.model.reward import RewardModel
 from uavma.model.system import SystemModel
 from uavma.solvers.beams import BeamSolver
@@ -55,7 +55,7 @@ class Transition(NamedTuple):
 class MissionModel:
     """The constants of one environment and its transition (see the module docstring).
 
-    ``layer`` is the :class:`~uavma.model.layer.FeasibleLayer` of ``action.layer: feasible`` (its
+    ``layer`` is the :class:`~uavma.layers.feasible.FeasibleLayer` of ``action.layer: feasible`` (its
     arrival step alone under ``solved``), None under ``paper``; ``beams`` is the
     :class:`~uavma.solvers.beams.BeamSolver` of ``action.layer: solved``, None otherwise.
     """

@@ -136,7 +136,7 @@ def bench_train(algos: tuple[str, ...] = ("sac", "moe-sac"), threads: tuple[int,
 
     import uavma
     from uavma.env import observation_dim
-    from uavma.model.projection import ActionProjection
+    from uavma.layers.projection import ActionProjection
 
     if sb3:
         try:

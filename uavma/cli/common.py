@@ -7,8 +7,8 @@ from typing import Any, Sequence
 
 import click
 
+from uavma.layers.projection import VARIANTS
 from uavma.model.config import Config, parse_assignments
-from uavma.model.projection import VARIANTS
 
 __all__ = ["config_option", "set_option", "variant_option", "load_config", "print_metrics"]
 

@@ -16,8 +16,8 @@ __all__ = ["COMMANDS"]
 @set_option
 def show_config(config_path: Path | None, overrides: tuple[str, ...]) -> None:
     """Print the resolved configuration (YAML) after validation, with the MDP's dimensions."""
+    from uavma.layers.projection import VARIANTS
     from uavma.model.physics import max_covert_ratio
-    from uavma.model.projection import VARIANTS
     from uavma.transition import MissionModel
 
     config = load_config(config_path, overrides)

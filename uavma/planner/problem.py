@@ -11,7 +11,7 @@ Problem (SPEC §2, §11; paper eq. optimization_problem)::
 
 The decision variables ``z`` (T, D) are the velocities and antenna positions only: ``y = tanh(z)``
 is the action of ``action.layer: solved`` (D = 2 + N; FAP 2, FT N), mapped by the environment's
-own :class:`~uavma.model.projection.ActionProjection`.  The precoders of every slot are
+own :class:`~uavma.layers.projection.ActionProjection`.  The precoders of every slot are
 :class:`~uavma.solvers.beams.BeamSolver`'s at that slot's way-point and antennas, so every plan the
 Planner considers is slot-optimal in its beams, and covert by construction.
 
@@ -20,7 +20,7 @@ envelope theorem (Danskin's theorem with constraints that move), the partial gra
 slot's Lagrangian at the optimal beams and multipliers: the objective with the beams held fixed,
 minus the covert multiplier times the Warden's ratio, minus the interference multiplier times
 ``h_c^H w_e`` (docs/planner.md).  Every quantity comes from the functions the environment calls
-(:mod:`uavma.model.physics`, :mod:`uavma.model.projection`, :mod:`uavma.model.reward`) on torch
+(:mod:`uavma.model.physics`, :mod:`uavma.layers.projection`, :mod:`uavma.model.reward`) on torch
 tensors in float64: no second copy of any formula.
 """
 
@@ -34,9 +34,9 @@ from typing import Any, NamedTuple
 import numpy as np
 import torch
 
+from uavma.layers.projection import ActionProjection, check_variant
 from uavma.model.config import Action, Config
 from uavma.model.physics import SystemModel, channels, slot_metrics
-from uavma.model.projection import ActionProjection, check_variant
 from uavma.model.reward import RewardModel
 from uavma.solvers.beams import BeamSolver
 
@@ -83,7 +83,7 @@ class PlanProblem:
     The precoders are solved per slot (:class:`~uavma.solvers.beams.BeamSolver`, NumPy, no
     gradient); the objective carries the envelope-theorem gradient of the slots' optimal values
     (module docstring).  Every other quantity is computed by :func:`uavma.model.physics.slot_metrics`,
-    the :class:`~uavma.model.projection.ActionProjection` of ``variant`` under ``action.layer:
+    the :class:`~uavma.layers.projection.ActionProjection` of ``variant`` under ``action.layer:
     solved`` and :meth:`uavma.model.reward.RewardModel.objective` on torch tensors (float64).
     """
 
@@ -120,7 +120,7 @@ class PlanProblem:
         return torch.tanh(z)
 
     def plan(self, y: np.ndarray) -> Any:
-        """The physical plan (a :class:`~uavma.model.projection.PhysicalAction` of (..., T, ...)
+        """The physical plan (a :class:`~uavma.layers.projection.PhysicalAction` of (..., T, ...)
         arrays) of the actions ``y``, with the beams :func:`uavma.solve_beams` gives (as the
         environment under ``action.layer: solved`` executes them)."""
         act = self.projection(np.asarray(y, dtype=np.float64), xp=np)

@@ -8,7 +8,7 @@ from typing import Any, Mapping
 
 from uavma.algorithms import ALGORITHMS
 from uavma.env import ENV_ID
-from uavma.model.projection import check_variant
+from uavma.layers.projection import check_variant
 from uavma.training.rundir import RunError
 
 __all__ = ["TrainArgs", "DEFAULT_EPISODES", "DEFAULT_CHECKPOINT_EVERY", "ENV_ID"]

@@ -1,6 +1,6 @@
 """The arrival projection's geometry (SPEC §10): the closest velocity whose next way-point stays in
 reach of the destination, inside the area and within the speed limit.  Pure functions over NumPy
-arrays or torch tensors; :mod:`uavma.model.layer` uses and re-exports them."""
+arrays or torch tensors; :mod:`uavma.layers.feasible` uses and re-exports them."""
 
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """The feasible action layer (``action.layer: feasible``, SPEC §10; docs/action-layer.md).
 
-After the paper's projection (:mod:`uavma.model.projection`), three exact closed-form Euclidean
+After the paper's projection (:mod:`uavma.layers.projection`), three exact closed-form Euclidean
 projections -- interference, covert, arrival -- make every slot covert and every episode arrive,
 whatever the action.  Written against the array API like the projection, so the environment,
 :func:`feasible_plan` users and the Planner can all use it.
@@ -13,12 +13,12 @@ from typing import Any, Collection, NamedTuple
 
 import numpy as np
 
+from uavma.layers.projection import PhysicalAction
+from uavma.layers.reachable import project_velocity_reachable
 from uavma.model._array import namespace
 from uavma.model.config import Config
 from uavma.model.physics import COVERT_MARGIN, SystemModel, max_covert_ratio, steering_vector
-from uavma.model.projection import PhysicalAction
 from uavma.model.propulsion import speed_squared
-from uavma.model.reachable import project_velocity_reachable
 
 __all__ = [
     "FeasibleLayer",

@@ -15,7 +15,7 @@ the straight line start -> destination at constant speed).
 directions of the covert user and the IoT nodes at ``q_t`` (with this slot's antennas), so that
 aiming a beam at one of them is one coordinate instead of 2N (:meth:`ActionProjection.channel_frame`).
 
-``action.layer: feasible`` adds :class:`~uavma.model.layer.FeasibleLayer` after this projection: three exact
+``action.layer: feasible`` adds :class:`~uavma.layers.feasible.FeasibleLayer` after this projection: three exact
 closed-form Euclidean projections (interference, covert, arrival) that make every slot covert and
 every episode arrive, whatever the action.  See docs/action-layer.md.
 """
