@@ -59,7 +59,7 @@ def _register(name: str, config: dict[str, Any]) -> None:
 
     _, steps = VARIANTS[name]
     if _env_id(name) not in gym.registry:
-        gym.register(id=_env_id(name), entry_point="uavma.env:CovertWPTEnv",
+        gym.register(id=_env_id(name), entry_point="uavma.env.covert_wpt:CovertWPTEnv",
                      kwargs={"config": config, "layer_steps": steps})
 
 
@@ -76,7 +76,7 @@ def _episode_row(episode: Any) -> dict[str, float]:
 
 def run_random(name: str, config: dict[str, Any], episodes: int, seed: int) -> dict[str, Any]:
     from uavma.agents.random_agent import RandomPolicy
-    from uavma.rollout import run_episode
+    from uavma.env.rollout import run_episode
 
     env = _make_env(name, config)
     policy = RandomPolicy(env.action_space, seed=10_000 + seed)
@@ -89,7 +89,7 @@ def run_trained(name: str, config: dict[str, Any], algo: str, seed: int, episode
                 threads: int) -> dict[str, Any]:
     import torch
 
-    from uavma.rollout import run_episode
+    from uavma.env.rollout import run_episode
     from uavma.training import load_agent, train
 
     torch.set_num_threads(threads)

@@ -59,7 +59,7 @@ def worst_ratio(config, xy: np.ndarray, antenna_x: np.ndarray, w_c: np.ndarray, 
 
 def check_random(args: argparse.Namespace) -> None:
     import uavma
-    from uavma.rollout import run_episode
+    from uavma.env.rollout import run_episode
 
     print(
         "| radius (m) | episodes | covert violations (model) | worst rho / rho_max (dense check) | covert sum rate | "

@@ -13,9 +13,9 @@ import uavma
 from uavma import Config, evaluate_plan
 from uavma.agents.random_agent import RandomPolicy
 from uavma.env import CovertWPTEnv
+from uavma.env.rollout import METRIC_COLUMNS, run_episode
 from uavma.model.physics import channels, hover_power
 from uavma.model.reward import RewardModel
-from uavma.rollout import METRIC_COLUMNS, run_episode
 
 DIMS = {"full": 27, "fixed_antenna": 22, "fixed_trajectory": 25}
 

@@ -18,6 +18,7 @@ from scipy.optimize import minimize
 import uavma
 from uavma import Config, ConfigError
 from uavma.env import CovertWPTEnv
+from uavma.env.rollout import run_episode
 from uavma.layers.feasible import (
     FeasibleLayer,
     feasible_plan,
@@ -27,7 +28,6 @@ from uavma.layers.feasible import (
 )
 from uavma.layers.projection import ActionProjection, PhysicalAction
 from uavma.model.physics import SystemModel, geometry, max_covert_ratio, slot_metrics
-from uavma.rollout import run_episode
 
 FEASIBLE = Config().with_overrides({"action.layer": "feasible"})
 RHO_MAX = max_covert_ratio(0.1)

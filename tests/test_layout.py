@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 import uavma
 from uavma import Config, ConfigError
 from uavma.env import CovertWPTEnv
+from uavma.env.rollout import run_episode
 from uavma.model.layout import (
     _HELDOUT_ENTROPY,
     HELDOUT_COUNT,
@@ -23,7 +24,6 @@ from uavma.model.layout import (
     min_distance,
     with_layout,
 )
-from uavma.rollout import run_episode
 
 RANDOM = Config().with_overrides({"scenario.randomize_layout": True})
 

@@ -14,12 +14,12 @@ import uavma
 from uavma import Config, evaluate_plan
 from uavma.agents.random_agent import RandomPolicy
 from uavma.env import CovertWPTEnv
+from uavma.env.rollout import METRIC_COLUMNS, run_episode
 from uavma.layers.projection import VARIANTS, straight_line_velocity, ula_positions
 from uavma.model.metrics import plan_objective
 from uavma.model.physics import SystemModel, channels, max_covert_ratio
 from uavma.planner import CheckpointMismatch, PlannerSettings, PlanProblem, plan, replay_episode, save_plan
 from uavma.planner.problem import planning_config
-from uavma.rollout import METRIC_COLUMNS, run_episode
 
 
 def small_config(**scenario) -> Config:

@@ -13,7 +13,7 @@ from hypothesis.extra.numpy import arrays
 
 import uavma
 from uavma import Config
-from uavma.rollout import run_episode
+from uavma.env.rollout import run_episode
 
 SOLVED = Config().with_overrides({"action.layer": "solved"})
 N = SOLVED.radio.antennas

@@ -18,7 +18,7 @@ import torch
 import uavma
 from uavma._io import LOCK_NAME
 from uavma.cli import main
-from uavma.rollout import METRIC_COLUMNS, run_episode
+from uavma.env.rollout import METRIC_COLUMNS, run_episode
 from uavma.training import RunError, load_policy, run_status, train
 
 REQUIRED = ["episode", "reward", "harvested_energy_J", "sum_rate", "covert_sum_rate", "propulsion_energy_J",

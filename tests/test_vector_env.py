@@ -11,8 +11,8 @@ from gymnasium.vector.utils import batch_space
 
 import uavma
 from uavma import Config
+from uavma.env.vector import CovertWPTVectorEnv
 from uavma.model.metrics import METRIC_COLUMNS
-from uavma.vector_env import CovertWPTVectorEnv
 
 CASES = [
     ({}, "full"),

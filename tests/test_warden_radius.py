@@ -13,6 +13,7 @@ from hypothesis.extra.numpy import arrays
 import uavma
 from uavma import Config
 from uavma.env import CovertWPTEnv
+from uavma.env.rollout import run_episode
 from uavma.layers.feasible import FeasibleLayer
 from uavma.layers.projection import ActionProjection, PhysicalAction
 from uavma.model.physics import (
@@ -25,7 +26,6 @@ from uavma.model.physics import (
     warden_disc,
     worst_warden,
 )
-from uavma.rollout import run_episode
 
 RHO_MAX = max_covert_ratio(0.1)
 

@@ -19,8 +19,8 @@ __all__ = ["Config", "ConfigError", "PlanMetrics", "evaluate_plan", "solve_beams
 __version__ = "0.1.0"
 
 if ENV_ID not in _gym.registry:
-    _gym.register(id=ENV_ID, entry_point="uavma.env:CovertWPTEnv",
-                  vector_entry_point="uavma.vector_env:CovertWPTVectorEnv")
+    _gym.register(id=ENV_ID, entry_point="uavma.env.covert_wpt:CovertWPTEnv",
+                  vector_entry_point="uavma.env.vector:CovertWPTVectorEnv")
 
 
 def make_env(config=None, variant: str = "full"):

@@ -29,7 +29,7 @@ def evaluate(run_dir: Path | None, policy: str | None, config_path: Path | None,
     For a run, the results are also saved to RUN_DIR/eval/ (or --out).
     """
     from uavma.env import CovertWPTEnv
-    from uavma.rollout import run_episode, save_episode
+    from uavma.env.rollout import run_episode, save_episode
 
     if (run_dir is None) == (policy is None):
         raise UserError("give either a RUN_DIR or --policy random")

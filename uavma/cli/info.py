@@ -16,9 +16,9 @@ __all__ = ["COMMANDS"]
 @set_option
 def show_config(config_path: Path | None, overrides: tuple[str, ...]) -> None:
     """Print the resolved configuration (YAML) after validation, with the MDP's dimensions."""
+    from uavma.env.mission import MissionModel
     from uavma.layers.projection import VARIANTS
     from uavma.model.physics import max_covert_ratio
-    from uavma.transition import MissionModel
 
     config = load_config(config_path, overrides)
     click.echo(config.to_yaml().rstrip())

@@ -10,8 +10,8 @@ import numpy as np
 from uavma._procs import torch_threads
 from uavma.agents.random_agent import RandomPolicy
 from uavma.env import CovertWPTEnv
+from uavma.env.rollout import METRIC_COLUMNS, Episode, run_episode, save_episode
 from uavma.model.config import Config
-from uavma.rollout import METRIC_COLUMNS, Episode, run_episode, save_episode
 
 __all__ = ["evaluate_run", "evaluate_random", "random_episodes", "RANDOM_EVAL_EPISODES"]
 

@@ -176,8 +176,8 @@ def _evaluate(out: Path, budget: Budget, config: Config, progress: bool) -> list
 def _evaluate_mission(env: Any, act: Any, policy: Policy, seed: int, i: int, layout: Any, where: Path) -> None:
     """One policy's mission on held-out layout ``i`` (Random: the mean of its missions, the first
     saved), with the decision time of the deterministic policy, saved to ``where``."""
+    from uavma.env.rollout import run_episode, save_episode
     from uavma.experiments.evaluation import random_episodes
-    from uavma.rollout import run_episode, save_episode
 
     options, per_slot = {"layout": layout}, math.nan
     if act is None:

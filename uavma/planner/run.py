@@ -23,10 +23,10 @@ import numpy as np
 
 from uavma._io import folder_lock
 from uavma._procs import torch_threads
+from uavma.env.rollout import Episode
 from uavma.model.config import Config
 from uavma.planner.optimizer import RestartResult, optimize_restarts
 from uavma.planner.problem import PlannerSettings, PlanProblem, planning_config
-from uavma.rollout import Episode
 
 __all__ = ["PlanResult", "plan", "save_plan", "replay_episode", "PLANNER_METHOD", "CheckpointMismatch"]
 
@@ -55,7 +55,7 @@ class PlanResult:
     best_restart: int = 0
 
     def summary(self) -> dict[str, Any]:
-        """metrics.json content besides what :func:`uavma.rollout.save_episode` adds."""
+        """metrics.json content besides what :func:`uavma.env.rollout.save_episode` adds."""
         return {
             "method": PLANNER_METHOD,
             "variant": self.variant,
@@ -76,7 +76,7 @@ def replay_episode(config: Config, variant: str, actions: np.ndarray) -> Episode
     """Run the Planner's normalized ``actions`` (T, D) open-loop in the environment, under
     :func:`planning_config` (``action.layer: solved``) whatever ``config``'s action section says."""
     from uavma.env import CovertWPTEnv
-    from uavma.rollout import run_episode
+    from uavma.env.rollout import run_episode
 
     env = CovertWPTEnv(config=planning_config(config), variant=variant)
     rows = iter(np.asarray(actions, dtype=np.float64))
@@ -305,7 +305,7 @@ def save_plan(result: PlanResult, out_dir: str | Path) -> None:
     """Write ``plan.npz`` (the arguments of :func:`uavma.evaluate_plan`), ``metrics.json`` (the
     SPEC §8 episode metrics plus objective, feasibility, violated constraints, wall_s),
     ``trajectory.csv`` and ``config.yaml`` into ``out_dir``, each atomically."""
-    from uavma.rollout import save_episode
+    from uavma.env.rollout import save_episode
 
     out = Path(out_dir)
     result.config.save(out / "config.yaml")

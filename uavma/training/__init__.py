@@ -3,7 +3,7 @@
 - :func:`train` — train (or resume) a run into a directory;
 - :func:`run_status` — ``"missing"``, ``"running"`` or ``"finished"``;
 - :func:`load_policy` — ``(config, variant, deterministic policy)`` of a CovertWPT run, evaluated
-  through :func:`uavma.rollout.run_episode`;
+  through :func:`uavma.env.rollout.run_episode`;
 - :func:`load_agent` — the agent and metadata of any run.
 """
 

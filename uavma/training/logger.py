@@ -1,7 +1,7 @@
 """The one logger of every agent: the per-episode CSV (SPEC §8) and the progress bar.
 
 Columns of ``progress.csv``, in order: ``episode`` (0-based), the SPEC §8 metrics
-(:data:`uavma.rollout.METRIC_COLUMNS`), ``wall_s`` (seconds of training since the run started,
+(:data:`uavma.env.rollout.METRIC_COLUMNS`), ``wall_s`` (seconds of training since the run started,
 summed over resumed sessions), then ``steps`` (environment steps so far), ``updates`` (gradient
 steps so far), ``episode_steps``, then the agent's own averages over the episode's updates (e.g.
 ``critic_loss``, ``alpha``; ``expert_usage_0..O-1`` for MoE-SAC).  Environments without
@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from uavma._io import atomic_write_text
-from uavma.rollout import METRIC_COLUMNS
+from uavma.env.rollout import METRIC_COLUMNS
 
 __all__ = ["LOOP_COLUMNS", "EpisodeLogger"]
 

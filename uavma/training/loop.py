@@ -261,7 +261,7 @@ class _Run:
     def evaluate(self, wall: float) -> None:
         """The deterministic policy's episode now, appended to ``evaluations.csv`` (rewritten atomically)."""
         from uavma._io import atomic_write_text
-        from uavma.rollout import run_episode
+        from uavma.env.rollout import run_episode
 
         with torch_threads(1):
             episode = run_episode(self.eval_env, self.agent.policy(), seed=EVAL_SEED)

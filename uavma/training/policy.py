@@ -40,7 +40,7 @@ def load_agent(run_dir: str | Path) -> tuple[Agent, dict[str, Any]]:
 def load_policy(run_dir: str | Path) -> tuple[Config, str, Callable[[np.ndarray], np.ndarray]]:
     """``(config, variant, policy)`` of a CovertWPT run: ``policy(obs)`` is the deterministic action
     in ``[-1, 1]^D`` (MoE-SAC: the top-weighted expert's mean; SAC: ``tanh`` of the mean; TD3/DDPG:
-    the actor; Random: a uniform draw).  Evaluate it with :func:`uavma.rollout.run_episode`."""
+    the actor; Random: a uniform draw).  Evaluate it with :func:`uavma.env.rollout.run_episode`."""
     agent, meta = load_agent(run_dir)
     if meta["env_id"] != uavma.ENV_ID:
         raise RunError(f"run directory {str(run_dir)!r} was trained on {meta['env_id']}, not {uavma.ENV_ID}")

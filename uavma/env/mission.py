@@ -1,5 +1,5 @@
 """One slot of the MDP (SPEC §6, §10, §11) for one mission or K at once: the transition that
-:class:`~uavma.env.CovertWPTEnv` and :class:`~uavma.vector_env.CovertWPTVectorEnv` share.
+:class:`~uavma.env.CovertWPTEnv` and :class:`~uavma.env.vector.CovertWPTVectorEnv` share.
 
 :class:`MissionModel` holds everything constant about an environment (its config, variant,
 projection, action layer, beam solver, reward model and the observation's constants) and

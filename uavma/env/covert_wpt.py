@@ -20,7 +20,7 @@ terms; the last step adds ``reached`` and ``episode_metrics`` (the SPEC §8 epis
 
 The executed velocity is ``(q_{t+1} - q_t)/delta`` after the boundary clip, so that
 ``evaluate_plan`` on the executed actions reproduces every slot of the episode exactly.  The
-transition itself is :meth:`uavma.transition.MissionModel.step`, shared with the vector environment.
+transition itself is :meth:`uavma.env.mission.MissionModel.step`, shared with the vector environment.
 
 With ``action.layer: feasible`` the :class:`~uavma.layers.feasible.FeasibleLayer` follows the paper's
 projection: every slot is covert, the UAV never leaves the area and every episode ends within the
@@ -44,12 +44,12 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from uavma.env.mission import MissionModel, observation_dim
 from uavma.model._array import NUMPY
 from uavma.model.config import Config
 from uavma.model.layout import Layout, draw_layout, layout_of, with_layout
 from uavma.model.metrics import EpisodeTotals
 from uavma.model.physics import SystemModel, antenna_feasible, geometry, inside_area, power_feasible, speed_feasible
-from uavma.transition import MissionModel, observation_dim
 
 __all__ = ["CovertWPTEnv", "observation_dim", "ENV_ID"]
 

@@ -3,7 +3,7 @@ K missions stepped in one batched NumPy call.
 
 Every sub-environment is exactly a :class:`~uavma.env.CovertWPTEnv` (same config, variant and
 action layer, random layouts included): the batch goes through the same transition,
-:meth:`uavma.transition.MissionModel.step`, and observation, with a leading axis of size K.  Autoreset is
+:meth:`uavma.env.mission.MissionModel.step`, and observation, with a leading axis of size K.  Autoreset is
 Gymnasium's default, ``AutoresetMode.NEXT_STEP``: the step after a sub-environment's last slot
 resets it (its action is ignored) and returns its first observation with reward 0.  ``reset(seed=s)``
 seeds sub-environment i with ``s + i``, as ``SyncVectorEnv`` does, so the two give the same missions.
@@ -25,12 +25,12 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from uavma.env.mission import MissionModel
 from uavma.model.config import Config
 from uavma.model.layout import draw_layout, with_layout
 from uavma.model.metrics import METRIC_COLUMNS, EpisodeTotals
 from uavma.model.physics import geometry
 from uavma.model.system import SystemModel
-from uavma.transition import MissionModel
 
 __all__ = ["CovertWPTVectorEnv"]
 
