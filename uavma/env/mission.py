@@ -2,7 +2,7 @@
 :class:`~uavma.env.CovertWPTEnv` and :class:`~uavma.env.vector.CovertWPTVectorEnv` share.
 
 :class:`MissionModel` holds everything constant about an environment (its config, variant,
-projection, action layer, beam solver, reward model and the observation's constants) and
+projection, feasible and solved layers, reward model and the observation's constants) and
 :meth:`MissionModel.step` maps a state and a normalized action to the next state, the slot's
 physics and the reward.  The environments keep the state, check their inputs and build
 Gymnasium's outputs; the transition itself is written once, with leading batch axes or without.
@@ -18,11 +18,11 @@ import numpy as np
 
 from uavma.layers.feasible import FeasibleLayer, LayerMoves
 from uavma.layers.projection import ActionProjection, check_variant, ula_positions
+from uavma.layers.solved import SolvedLayer
 from uavma.model.config import Config
 from uavma.model.physics import SlotMetrics, path_gain, slot_metrics, steering_phase
 from uavma.model.reward import RewardModel
 from uavma.model.system import SystemModel
-from uavma.solvers.beams import BeamSolver
 
 __all__ = ["MissionModel", "Transition", "observation_dim"]
 
@@ -56,8 +56,8 @@ class MissionModel:
     """The constants of one environment and its transition (see the module docstring).
 
     ``layer`` is the :class:`~uavma.layers.feasible.FeasibleLayer` of ``action.layer: feasible`` (its
-    arrival step alone under ``solved``), None under ``paper``; ``beams`` is the
-    :class:`~uavma.solvers.beams.BeamSolver` of ``action.layer: solved``, None otherwise.
+    arrival step alone under ``solved``), None under ``paper``; ``solved`` is the
+    :class:`~uavma.layers.solved.SolvedLayer` of ``action.layer: solved``, None otherwise.
     """
 
     config: Config
@@ -65,7 +65,7 @@ class MissionModel:
     system: SystemModel  # of the config's own layout
     projection: ActionProjection
     layer: FeasibleLayer | None
-    beams: BeamSolver | None
+    solved: SolvedLayer | None
     reward: RewardModel
     horizon: int  # T
     start: np.ndarray  # (2,) m
@@ -83,16 +83,16 @@ class MissionModel:
         check_variant(variant)
         system = SystemModel.from_config(config)
         action = config.action
-        solved = action.layer == "solved"
+        solves = action.layer == "solved"
         steps = FeasibleLayer.steps_of(config) if layer_steps is None else tuple(layer_steps)
         rows = np.array([system.covert_index, *range(system.num_iot)])
         return cls(
             config=config,
             variant=variant,
             system=system,
-            projection=ActionProjection.from_system(system, variant, action.beam_frame, precoders=not solved),
+            projection=ActionProjection.from_system(system, variant, action.beam_frame, precoders=not solves),
             layer=FeasibleLayer.from_system(system, steps) if steps else None,
-            beams=BeamSolver.from_system(system, config.reward) if solved else None,
+            solved=SolvedLayer.from_system(system, config.reward) if solves else None,
             reward=RewardModel.from_system(system, config.reward, action.projection_penalty),
             horizon=config.scenario.slots,
             start=np.asarray(system.start, dtype=np.float64),
@@ -148,9 +148,8 @@ class MissionModel:
         moves = None
         if self.layer is not None:
             act, moves = self.layer(act, uav_xy, self.horizon - t - 1, *geom, xp=_NUMPY, system=system)
-        if self.beams is not None:  # action.layer: solved
-            beams = self.beams(system, uav_xy, act.antenna_x)
-            act = act._replace(w_c=beams.w_c, w_e=beams.w_e)
+        if self.solved is not None:  # action.layer: solved
+            act = self.solved(system, act, uav_xy)
         q_next, left_area = system.fly(uav_xy, act.velocity)
         if uav_xy.ndim == 1:  # one mission: Python floats and bools, as Gymnasium's step returns
             left_area = bool(left_area)

@@ -187,11 +187,12 @@ def _evaluate_mission(env: Any, act: Any, policy: Policy, seed: int, i: int, lay
         observations: list[np.ndarray] = []
         episode = run_episode(env, lambda obs: (observations.append(obs), act(obs))[1], options=options)
         solve = None
-        if env.model.beams is not None:  # the mission's own beam solves
+        if env.model.solved is not None:  # the mission's own beam solves
             xy, x = episode.trajectory[:-1, :2], episode.antenna_x
 
             def solve(t: int | None, system: Any = env.system) -> Any:
-                return env.model.beams(system, xy, x) if t is None else env.model.beams(system, xy[t], x[t])
+                beams = env.model.solved.solver
+                return beams(system, xy, x) if t is None else beams(system, xy[t], x[t])
 
             # the observation does not depend on the beams: a mission's decisions can come first and
             # its beams in one batched solve (the same beams bit for bit); online, one solve per slot
