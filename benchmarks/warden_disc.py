@@ -89,7 +89,7 @@ def check_random(args: argparse.Namespace) -> None:
 
 
 def check_plans(folders: list[Path], points: int) -> None:
-    from uavma.experiments.beams import load_mission
+    from uavma.reporting.maps import load_mission
 
     rng = np.random.default_rng(0)
     print("| mission | warden radius (m) | covertness | slots | worst rho / rho_max (dense check) |")

@@ -5,9 +5,9 @@ from __future__ import annotations
 from pathlib import Path
 
 from uavma import Config
-from uavma.experiments.folders import GeneralizationFolder, ReproductionFolder
-from uavma.experiments.methods import method_by_name
 from uavma.experiments.reproduce import QUICK, reproduction_jobs
+from uavma.reporting.folders import GeneralizationFolder, ReproductionFolder
+from uavma.reporting.methods import method_by_name
 
 
 def test_every_reproduction_job_is_found_again_by_its_method_and_seed(tmp_path: Path) -> None:

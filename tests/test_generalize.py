@@ -12,10 +12,10 @@ import pytest
 
 from uavma import Config, ConfigError
 from uavma.cli import main
-from uavma.experiments.beams import beam_maps, load_mission
-from uavma.experiments.folders import GeneralizationFolder
 from uavma.experiments.generalize import POLICIES, generalize
 from uavma.model.layout import heldout_layouts
+from uavma.reporting.folders import GeneralizationFolder
+from uavma.reporting.maps import beam_maps, load_mission
 
 
 @pytest.fixture(scope="module")

@@ -53,7 +53,7 @@ def test_session_clock_counts_every_session_and_survives_a_kill(tmp_path: Path,
 
 
 def test_sessions_wall_time_gives_the_total_and_each_session() -> None:
-    from uavma.experiments.jobs import sessions_wall_time
+    from uavma.reporting.budget import sessions_wall_time
 
     # the last session was killed before its first write: it counts 0 s
     record = {"sessions": [{"started": "a", "wall_s": 90.0}, {"started": "b", "wall_s": 30.0}, {"started": "c"}]}

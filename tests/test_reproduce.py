@@ -14,8 +14,8 @@ from pathlib import Path
 import pytest
 from _proctree import alive, descendants
 
-from uavma.experiments.methods import METHODS
 from uavma.experiments.reproduce import DEFAULT_LAYERS, reproduce
+from uavma.reporting.methods import METHODS
 
 
 @pytest.mark.slow

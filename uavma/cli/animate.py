@@ -19,7 +19,7 @@ def animate(mission: Path, out: Path, fps: int) -> None:
     slot: the UAV on its path over the ground maps of the energy and covert beams' received power
     (the nulls at the Warden and at the covert user show as dark spots), the antenna positions and
     per-slot covert / energy / rate readouts."""
-    from uavma.experiments.beams import animate as run
+    from uavma.reporting.maps import animate as run
 
     if out.suffix.lower() != ".gif":
         from uavma.cli import UserError

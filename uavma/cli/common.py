@@ -62,7 +62,7 @@ def parse_methods(text: str) -> tuple[str, ...]:
     """``--methods M,...`` as the methods' names (SPEC's spelling, case-insensitive); an unknown
     name is a UserError that lists the allowed ones."""
     from uavma.cli import UserError
-    from uavma.experiments.methods import METHODS, method_by_name
+    from uavma.reporting.methods import METHODS, method_by_name
 
     try:
         return tuple(method_by_name(m.strip()).name for m in text.split(",") if m.strip())

@@ -21,7 +21,7 @@ def plot(run_dirs: tuple[Path, ...], out: Path | None, beam_map_slots: str | Non
     from uavma.cli import UserError
 
     if beam_map_slots is not None:
-        from uavma.experiments.beams import plot_beam_map
+        from uavma.reporting.maps import plot_beam_map
 
         if len(run_dirs) != 1:
             raise UserError("--beam-map-slots: give exactly one mission folder")
@@ -32,10 +32,10 @@ def plot(run_dirs: tuple[Path, ...], out: Path | None, beam_map_slots: str | Non
         for path in plot_beam_map(run_dirs[0], slots, out or Path("figures")):
             click.echo(str(path))
         return
-    from uavma.experiments.plots import plot_all
-    from uavma.experiments.report import write_outputs
-    from uavma.experiments.results import collect
     from uavma.model.config import Config
+    from uavma.reporting.plots import plot_all
+    from uavma.reporting.report import write_outputs
+    from uavma.reporting.results import collect
 
     first = run_dirs[0]
     config_file = first / "config.yaml"

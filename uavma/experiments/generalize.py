@@ -33,12 +33,13 @@ import numpy as np
 
 from uavma._io import folder_lock
 from uavma.errors import ConfigError
-from uavma.experiments.folders import GeneralizationFolder
-from uavma.experiments.generalize_report import write_outputs
-from uavma.experiments.jobs import Budget, Job
-from uavma.experiments.methods import method_by_name
+from uavma.experiments.jobs import Job
 from uavma.model.config import Config
 from uavma.model.layout import HELDOUT_NAME, heldout_layouts, with_layout
+from uavma.reporting.budget import Budget
+from uavma.reporting.folders import GeneralizationFolder
+from uavma.reporting.generalize_report import write_outputs
+from uavma.reporting.methods import method_by_name
 
 __all__ = ["QUICK", "FULL", "POLICIES", "generalize", "Policy"]
 
@@ -50,7 +51,7 @@ FULL = Budget("full", seeds=1, episodes=1000, layouts=20, planner_restarts=4)
 @dataclass(frozen=True)
 class Policy:
     name: str  # as in the tables
-    method: str  # the method of uavma.experiments.methods that trains it
+    method: str  # the method of uavma.reporting.methods that trains it
     randomized: bool  # trained on random layouts (else on the config's own layout)
 
     @property

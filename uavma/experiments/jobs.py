@@ -9,7 +9,6 @@ writer per run folder.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import os
 import time
@@ -18,17 +17,16 @@ from pathlib import Path
 from typing import Any, Callable, Iterable
 
 from uavma._procs import init_worker, process_context
-from uavma.errors import ConfigError
-from uavma.experiments.methods import method_by_name
 from uavma.model.config import Config
+from uavma.reporting.methods import method_by_name
 
 __all__ = ["Job", "job_status", "folder_finished", "episodes_done", "run_job", "execute", "available_cores",
-           "threads_per_job", "SessionClock", "sessions_wall_time", "run_experiment", "Budget"]
+           "threads_per_job", "SessionClock", "run_experiment"]
 
 
 @dataclass(frozen=True)
 class Job:
-    method: str  # a name of uavma.experiments.methods.METHODS
+    method: str  # a name of uavma.reporting.methods.METHODS
     seed: int
     episodes: int
     run_dir: str
@@ -265,36 +263,6 @@ class SessionClock:
             self.record["sessions"][-1]["wall_s"] = now - self._t0
             self._write()
             self._saved = now
-
-
-def sessions_wall_time(record: dict[str, Any]) -> str:
-    """The measured wall time of a resumable command's folder, for its report: the total, and each
-    session's when there were several (a folder completed by re-running part of it holds more than
-    one reproduction's sessions, so the total alone would read as the time of one)."""
-    minutes = [s.get("wall_s", 0.0) / 60 for s in record.get("sessions", [])]
-    text = f"{sum(minutes):.1f} min over {len(minutes)} session(s)"
-    return text + f" ({' + '.join(f'{m:.1f}' for m in minutes)} min)" if len(minutes) > 1 else text
-
-
-@dataclass(frozen=True)
-class Budget:
-    """An experiment's budget (reproduce, generalize).  ``None``: the default of what it feeds (the
-    Planner's restarts and iterations); ``layouts`` is the generalization's."""
-
-    mode: str
-    seeds: int
-    episodes: int
-    planner_restarts: int | None = None
-    planner_iterations: int | None = None
-    layouts: int | None = None
-
-    def given(self, **values: int | None) -> "Budget":
-        """This (a mode's) budget with every given value in place of its own; ``None``: keep it.
-        A given value must be an integer >= 1 (the error names the command's option)."""
-        for key, value in values.items():
-            if value is not None and (not isinstance(value, int) or isinstance(value, bool) or value < 1):
-                raise ConfigError(f"--{key.replace('_', '-')}: must be >= 1, got {value!r}")
-        return dataclasses.replace(self, **{k: v for k, v in values.items() if v is not None})
 
 
 def run_experiment(path: Path, record: dict[str, Any], ready: Callable[[dict[str, Any]], None], jobs: Iterable[Job],

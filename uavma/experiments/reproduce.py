@@ -25,10 +25,11 @@ from typing import Any
 
 from uavma._io import folder_lock
 from uavma.errors import ConfigError
-from uavma.experiments.folders import ReproductionFolder
-from uavma.experiments.jobs import Budget, Job, available_cores, run_experiment, threads_per_job
-from uavma.experiments.methods import METHODS, method_by_name
+from uavma.experiments.jobs import Job, available_cores, run_experiment, threads_per_job
 from uavma.model.config import ACTION_LAYERS, Config
+from uavma.reporting.budget import Budget
+from uavma.reporting.folders import ReproductionFolder
+from uavma.reporting.methods import METHODS, method_by_name
 
 __all__ = ["Budget", "QUICK", "FULL", "reproduction_jobs", "reproduce", "LAYERS", "DEFAULT_LAYERS"]
 
@@ -92,7 +93,7 @@ def reproduce(
     ``backend``/``address``: local processes, or Ray tasks on the cluster at ``address`` (a local
     Ray instance when None); every node must see ``out_dir``.
     """
-    from uavma.experiments.report import write_outputs
+    from uavma.reporting.report import write_outputs
 
     budget = {"quick": QUICK, "full": FULL}[mode].given(seeds=seeds, episodes=episodes,
                                                         planner_restarts=planner_restarts,

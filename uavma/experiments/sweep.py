@@ -28,10 +28,10 @@ import numpy as np
 from uavma._io import atomic_write_json, folder_lock
 from uavma.errors import ConfigError
 from uavma.experiments.jobs import Job, available_cores, execute, threads_per_job
-from uavma.experiments.methods import method_by_name
-from uavma.experiments.results import TABLE_METRICS, load_run, mean_std
-from uavma.experiments.tables import write_csv
 from uavma.model.config import Config, split_assignment
+from uavma.reporting.methods import method_by_name
+from uavma.reporting.results import TABLE_METRICS, load_run, mean_std
+from uavma.reporting.tables import write_csv
 
 __all__ = ["parse_grid", "grid_points", "sweep_jobs", "sweep", "summarize_sweep"]
 
@@ -117,7 +117,7 @@ def summarize_sweep(out_dir: Path) -> list[dict[str, Any]]:
 def _plot_sweep(rows: list[dict[str, Any]], grid: dict[str, list[Any]], out_dir: Path) -> list[Path]:
     import matplotlib.pyplot as plt
 
-    from uavma.experiments.plots import FIGURE_STYLE, save_figure
+    from uavma.reporting.plots import FIGURE_STYLE, save_figure
 
     written = []
     panels = [(out, title) for _, out, title, _ in TABLE_METRICS]
@@ -163,7 +163,7 @@ def _plot_pareto(rows: list[dict[str, Any]], out_dir: Path) -> list[Path]:
     import matplotlib.pyplot as plt
     from matplotlib.colors import Normalize
 
-    from uavma.experiments.plots import FIGURE_STYLE, save_figure
+    from uavma.reporting.plots import FIGURE_STYLE, save_figure
 
     ok = [
         r
@@ -216,7 +216,7 @@ def _plot_tradeoff(rows: list[dict[str, Any]], grid: dict[str, list[Any]], out_d
     where the Warden is."""
     import matplotlib.pyplot as plt
 
-    from uavma.experiments.plots import FIGURE_STYLE, save_figure
+    from uavma.reporting.plots import FIGURE_STYLE, save_figure
 
     key = "scenario.warden_radius"
     if key not in grid:

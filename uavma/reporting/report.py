@@ -15,9 +15,10 @@ from typing import Any
 import numpy as np
 
 from uavma._io import atomic_write_text
-from uavma.experiments.jobs import sessions_wall_time
-from uavma.experiments.plots import plot_all
-from uavma.experiments.results import (
+from uavma.model.config import Config
+from uavma.reporting.budget import sessions_wall_time
+from uavma.reporting.plots import plot_all
+from uavma.reporting.results import (
     PLANNER_LAYER,
     TABLE_METRICS,
     RunRecord,
@@ -27,8 +28,7 @@ from uavma.experiments.results import (
     summarize,
     summarize_layers,
 )
-from uavma.experiments.tables import write_csv
-from uavma.model.config import Config
+from uavma.reporting.tables import write_csv
 
 __all__ = ["write_outputs", "results_markdown", "check_claims", "Claim", "optimality_gap", "optimality_gap_layers"]
 

@@ -5,18 +5,15 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from uavma._io import atomic_write_text
-from uavma.experiments.jobs import sessions_wall_time
-from uavma.experiments.tables import markdown_table, write_csv
 from uavma.model.config import Config
 from uavma.model.layout import HELDOUT_NAME
-
-if TYPE_CHECKING:
-    from uavma.experiments.jobs import Budget
+from uavma.reporting.budget import Budget, sessions_wall_time
+from uavma.reporting.tables import markdown_table, write_csv
 
 __all__ = ["summarize", "write_outputs"]
 
@@ -123,7 +120,7 @@ def write_outputs(out: Path, config: Config, budget: Budget, record: dict[str, A
                   styles: dict[str, tuple[str, str, str]]) -> None:
     """layouts.csv, summary.{csv,md}, the figures (``styles``: each policy's, ``Policy.style``) and
     report.md of a generalization folder."""
-    from uavma.experiments.plots import plot_generalization
+    from uavma.reporting.plots import plot_generalization
 
     write_csv(out / "layouts.csv", rows)
     summary = summarize(rows)

@@ -155,7 +155,7 @@ def plot_beam_map(path: str | Path, slots: list[int], out_dir: str | Path) -> li
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from uavma.experiments.plots import FIGURE_STYLE, save_figure
+    from uavma.reporting.plots import FIGURE_STYLE, save_figure
 
     mission = load_mission(path)
     metrics = _readouts(mission)

@@ -19,9 +19,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from uavma._io import atomic_path  # noqa: E402
-from uavma.experiments.methods import DRL_ALGORITHMS, SYSTEM_BASELINES, method_by_name  # noqa: E402
-from uavma.experiments.results import RunRecord, mean_std  # noqa: E402
 from uavma.model.config import Config  # noqa: E402
+from uavma.reporting.methods import DRL_ALGORITHMS, SYSTEM_BASELINES, method_by_name  # noqa: E402
+from uavma.reporting.results import RunRecord, mean_std  # noqa: E402
 
 __all__ = ["plot_all", "plot_approaches", "plot_training", "plot_trajectory", "smooth", "FIGURES"]
 
@@ -241,8 +241,8 @@ def plot_generalization(out_dir: Path, rows: list[dict[str, Any]], config: Confi
     """``objective_vs_planner`` (each policy's objective against the Planner's, per held-out layout)
     and ``trajectories`` (four held-out layouts with every policy's path) into ``out_dir/figures``;
     ``styles``: each policy's colour, marker and line style (``Policy.style``)."""
-    from uavma.experiments.folders import GeneralizationFolder
     from uavma.model.layout import heldout_layouts
+    from uavma.reporting.folders import GeneralizationFolder
 
     planner = method_by_name("Planner")
     styles = styles | {"Planner": (planner.color, planner.marker, "-")}

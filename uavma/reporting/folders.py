@@ -20,8 +20,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterator
 
-from uavma.experiments.methods import Method, method_by_name, slug
 from uavma.model.config import ACTION_LAYERS
+from uavma.reporting.methods import Method, method_by_name, slug
 
 __all__ = ["ReproductionFolder", "GeneralizationFolder"]
 

@@ -15,8 +15,8 @@ from typing import Any, Iterable
 
 import numpy as np
 
-from uavma.experiments.folders import ReproductionFolder
-from uavma.experiments.methods import METHODS, Method, method_by_name, method_for_run
+from uavma.reporting.folders import ReproductionFolder
+from uavma.reporting.methods import METHODS, Method, method_by_name, method_for_run
 
 __all__ = [
     "RunRecord",
