@@ -3,14 +3,15 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import click
 
 from uavma.layers.projection import VARIANTS
 from uavma.model.config import Config, parse_assignments
 
-__all__ = ["config_option", "set_option", "variant_option", "load_config", "print_metrics"]
+__all__ = ["config_option", "set_option", "variant_option", "with_backend", "experiment_options", "load_config",
+           "print_metrics"]
 
 config_option = click.option(
     "--config", "config_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
@@ -27,11 +28,38 @@ backend_options = [click.option("--backend", type=click.Choice(["local", "ray"])
                                 "output folder."),]
 
 
-def with_backend(command):  # noqa: ANN001, ANN201 - a click decorator
-    """Add ``--backend`` and ``--address`` to a command."""
-    for option in reversed(backend_options):
-        command = option(command)
-    return command
+def _stacked(options: Sequence[Callable[[Any], Any]]) -> Callable[[Any], Any]:
+    """One decorator that adds ``options`` to a command, in that order in its help."""
+    def decorate(command: Any) -> Any:
+        for option in reversed(options):
+            command = option(command)
+        return command
+
+    return decorate
+
+
+#: Add ``--backend`` and ``--address`` to a command.
+with_backend = _stacked(backend_options)
+
+
+def experiment_options(*, quick: str, full: str, seeds: str, episodes: str, jobs: str, out: str,
+                       own: Sequence[Callable[[Any], Any]] = ()) -> Callable[[Any], Any]:
+    """The options of the experiment commands (``uavma reproduce``, ``uavma generalize``): ``--quick``
+    (the default) / ``--full``, ``--seeds``, ``--episodes``, the command's ``own`` options, ``--jobs``,
+    ``--backend`` / ``--address``, ``--config``, ``--set`` and ``--out``, with the help texts that
+    differ between the commands."""
+    return _stacked([
+        click.option("--quick", "mode", flag_value="quick", default=True, help=quick),
+        click.option("--full", "mode", flag_value="full", help=full),
+        click.option("--seeds", type=click.IntRange(min=1), default=None, help=seeds),
+        click.option("--episodes", type=click.IntRange(min=1), default=None, help=episodes),
+        *own,
+        click.option("--jobs", type=click.IntRange(min=1), default=None, help=jobs),
+        *backend_options,
+        config_option,
+        set_option,
+        click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True, help=out),
+    ])
 
 
 variant_option = click.option(

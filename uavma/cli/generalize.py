@@ -6,26 +6,24 @@ from pathlib import Path
 
 import click
 
-from uavma.cli.common import config_option, load_config, set_option, with_backend
+from uavma.cli.common import experiment_options, load_config
 
 __all__ = ["COMMANDS"]
 
 
 @click.command()
-@click.option("--quick", "mode", flag_value="quick", default=True,
-              help="150 episodes per policy, 1 Planner restart per layout (default).")
-@click.option("--full", "mode", flag_value="full", help="1000 episodes per policy, 4 Planner restarts per layout.")
-@click.option("--seeds", type=click.IntRange(min=1), default=None, help="Training seeds per policy (default 1).")
-@click.option("--episodes", type=click.IntRange(min=1), default=None, help="Training episodes per policy.")
-@click.option("--layouts", type=click.IntRange(min=1, max=100), default=None,
-              help="How many of the held-out layouts to evaluate on (default 20).")
-@click.option("--planner-restarts", type=click.IntRange(min=1), default=None, help="Planner restarts per layout.")
-@click.option("--jobs", type=click.IntRange(min=1), default=None, help="Parallel processes (default: one per core).")
-@with_backend
-@config_option
-@set_option
-@click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True,
-              help="Output folder; re-running reuses finished work and resumes interrupted runs.")
+@experiment_options(
+    quick="150 episodes per policy, 1 Planner restart per layout (default).",
+    full="1000 episodes per policy, 4 Planner restarts per layout.",
+    seeds="Training seeds per policy (default 1).",
+    episodes="Training episodes per policy.",
+    own=[click.option("--layouts", type=click.IntRange(min=1, max=100), default=None,
+                      help="How many of the held-out layouts to evaluate on (default 20)."),
+         click.option("--planner-restarts", type=click.IntRange(min=1), default=None,
+                      help="Planner restarts per layout.")],
+    jobs="Parallel processes (default: one per core).",
+    out="Output folder; re-running reuses finished work and resumes interrupted runs.",
+)
 def generalize(mode: str, seeds: int | None, episodes: int | None, layouts: int | None, planner_restarts: int | None,
                jobs: int | None, backend: str, address: str | None, config_path: Path | None,
                overrides: tuple[str, ...], out: Path) -> None:

@@ -6,28 +6,25 @@ from pathlib import Path
 
 import click
 
-from uavma.cli.common import config_option, load_config, parse_methods, set_option, with_backend
+from uavma.cli.common import experiment_options, load_config, parse_methods
 
 __all__ = ["COMMANDS"]
 
 
 @click.command()
-@click.option("--quick", "mode", flag_value="quick", default=True,
-              help="Every method, 1 seed, 150 episodes (default; about 12 min on 2 cores of an AMD EPYC).")
-@click.option("--full", "mode", flag_value="full", help="The paper's budget: 3 seeds, 1000 episodes per run.")
-@click.option("--seeds", type=click.IntRange(min=1), default=None, help="Seeds per method (default: 1 quick, 3 full).")
-@click.option("--episodes", type=click.IntRange(min=1), default=None,
-              help="Training episodes per run (default: 150 quick, 1000 full).")
-@click.option("--jobs", type=click.IntRange(min=1), default=None,
-              help="Parallel training processes (default: one per core; torch threads are split between them).")
-@click.option("--methods", default=None, help="Comma-separated subset, e.g. MoE-SAC,SAC,Random (default: all).")
-@click.option("--layers", default="paper,solved", show_default=True,
-              help="Action layers (action.layer: paper, feasible, solved) to train and evaluate every method under.")
-@with_backend
-@config_option
-@set_option
-@click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True,
-              help="Output folder; re-running reuses finished runs and resumes interrupted ones.")
+@experiment_options(
+    quick="Every method, 1 seed, 150 episodes (default; about 12 min on 2 cores of an AMD EPYC).",
+    full="The paper's budget: 3 seeds, 1000 episodes per run.",
+    seeds="Seeds per method (default: 1 quick, 3 full).",
+    episodes="Training episodes per run (default: 150 quick, 1000 full).",
+    own=[click.option("--methods", default=None,
+                      help="Comma-separated subset, e.g. MoE-SAC,SAC,Random (default: all)."),
+         click.option("--layers", default="paper,solved", show_default=True,
+                      help="Action layers (action.layer: paper, feasible, solved) to train and evaluate every "
+                      "method under.")],
+    jobs="Parallel training processes (default: one per core; torch threads are split between them).",
+    out="Output folder; re-running reuses finished runs and resumes interrupted ones.",
+)
 def reproduce(mode: str, seeds: int | None, episodes: int | None, jobs: int | None, methods: str | None, layers: str,
               backend: str, address: str | None, config_path: Path | None, overrides: tuple[str, ...],
               out: Path) -> None:
