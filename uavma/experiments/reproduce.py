@@ -71,6 +71,35 @@ def _check_budget(out_dir: Path, old: dict[str, Any], record: dict[str, Any]) ->
         raise ConfigError(f"--config: {out_dir} holds runs of another config; use the same config or a new --out")
 
 
+def _checked_layers(layers: tuple[str, ...]) -> tuple[str, ...]:
+    """``layers`` without repeats; an empty or unknown one is a ConfigError naming ``--layers``."""
+    layers = tuple(dict.fromkeys(layers))
+    if not layers or any(layer not in LAYERS for layer in layers):
+        raise ConfigError(f"--layers: must be a non-empty subset of {', '.join(LAYERS)}, got "
+                          f"{', '.join(layers) or 'nothing'}")
+    return layers
+
+
+def _record(budget: Budget, layers: tuple[str, ...], n_jobs: int, threads: int, config: Config,
+            cores: int) -> dict[str, Any]:
+    """reproduce.json's content before the sessions: the budget, the layers, the jobs, the config,
+    the machine and the command line (when run as ``uavma``)."""
+    machine = f"{platform.processor() or platform.machine()}, {cores} cores, Python {platform.python_version()}"
+    command = "uavma " + " ".join(sys.argv[1:]) if Path(sys.argv[0]).name == "uavma" else None
+    return {
+        "mode": budget.mode,
+        "seeds": budget.seeds,
+        "episodes": budget.episodes,
+        "planner_restarts": budget.planner_restarts,
+        "layers": list(layers),
+        "jobs": n_jobs,
+        "threads_per_job": threads,
+        "config": config.to_dict(),
+        "machine": machine,
+        "command": command,
+    }
+
+
 def reproduce(
     out_dir: str | Path,
     mode: str = "quick",
@@ -98,10 +127,7 @@ def reproduce(
     budget = {"quick": QUICK, "full": FULL}[mode].given(seeds=seeds, episodes=episodes,
                                                         planner_restarts=planner_restarts,
                                                         planner_iterations=planner_iterations)
-    layers = tuple(dict.fromkeys(layers))
-    if not layers or any(layer not in LAYERS for layer in layers):
-        raise ConfigError(f"--layers: must be a non-empty subset of {', '.join(LAYERS)}, got "
-                          f"{', '.join(layers) or 'nothing'}")
+    layers = _checked_layers(layers)
     cores = available_cores()
     n_jobs = jobs or cores
     if backend not in ("local", "ray"):
@@ -112,20 +138,7 @@ def reproduce(
     config = config or Config()
     out = Path(out_dir)
     with folder_lock(out):  # one writer per experiment folder: a second command into it is refused
-        machine = f"{platform.processor() or platform.machine()}, {cores} cores, Python {platform.python_version()}"
-        command = "uavma " + " ".join(sys.argv[1:]) if Path(sys.argv[0]).name == "uavma" else None
-        record: dict[str, Any] = {
-            "mode": budget.mode,
-            "seeds": budget.seeds,
-            "episodes": budget.episodes,
-            "planner_restarts": budget.planner_restarts,
-            "layers": list(layers),
-            "jobs": n_jobs,
-            "threads_per_job": threads,
-            "config": config.to_dict(),
-            "machine": machine,
-            "command": command,
-        }
+        record = _record(budget, layers, n_jobs, threads, config, cores)
 
         def ready(previous: dict[str, Any]) -> None:
             _check_budget(out, previous, record)
