@@ -39,15 +39,15 @@ def power_split(e_c: Array, e_e: Array, snr: Array, leak: Array, masking: Array,
     ``p e_c + (1 - p) e_e + ln(1 + p snr)`` is concave in ``p``, and the covert constraint
     ``p leak <= rho ((1 - p) masking + 1)`` is ``p <= p_max``: the maximizer is the stationary point
     ``1 / (e_e - e_c) - 1 / snr`` clipped to ``[0, p_max]``.  A given ``p_max`` replaces the cap
-    of the one constraint (the Warden's disc has many).
+    of the one constraint (the Warden's disc has many).  The arithmetic is
+    :func:`uavma.solvers._split.split_value`'s, which the slot solver's kernel calls too.
     """
+    from uavma.solvers._split import split_ufunc
+
     if p_max is None:
         p_max = np.minimum(1.0, rho * (masking + 1.0) / np.maximum(leak + rho * masking, 1e-300))
-    gap = e_e - e_c
-    with np.errstate(divide="ignore", invalid="ignore"):
-        stationary = np.where(gap > 0, 1.0 / np.where(gap > 0, gap, 1.0) - 1.0 / snr, np.inf)
-    p = np.clip(stationary, 0.0, p_max)
-    return p, p * e_c + (1.0 - p) * e_e + np.log1p(p * snr)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        return split_ufunc(e_c, e_e, snr, p_max)
 
 
 class _Slots(NamedTuple):
