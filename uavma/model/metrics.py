@@ -22,7 +22,7 @@ from uavma.model.physics import (
     speed_feasible,
 )
 
-__all__ = ["PlanMetrics", "evaluate_plan", "plan_objective", "EpisodeTotals", "METRIC_COLUMNS"]
+__all__ = ["PlanMetrics", "evaluate_plan", "plan_objective", "EpisodeTotals", "METRIC_COLUMNS", "checked_array"]
 
 
 @dataclass
@@ -125,14 +125,21 @@ class PlanMetrics:
         return {f.name: getattr(self, f.name) for f in fields(self) if isinstance(getattr(self, f.name), np.ndarray)}
 
 
-def _checked(name: str, value: Any, shape: tuple[int, int], complex_ok: bool) -> np.ndarray:
+def checked_array(name: str, value: Any, shape: tuple[int, ...], complex_ok: bool, leading: bool = False
+                  ) -> np.ndarray:
+    """``value`` as a float64 (complex128) array of ``shape`` (with ``leading``: of any leading shape
+    and this trailing one), else a ValueError naming ``name``: a non-numeric dtype, another shape,
+    NaN or inf."""
     arr = np.asarray(value)
     kind = arr.dtype.kind
     allowed = "iufc" if complex_ok else "iuf"
     if kind not in allowed:
         what = "a real or complex numeric array" if complex_ok else "a real numeric array"
         raise ValueError(f"{name}: expected {what}, got dtype {arr.dtype}")
-    if arr.shape != shape:
+    if leading:
+        if arr.ndim < len(shape) or arr.shape[arr.ndim - len(shape):] != shape:
+            raise ValueError(f"{name}: expected shape (..., {', '.join(map(str, shape))}), got {arr.shape}")
+    elif arr.shape != shape:
         raise ValueError(f"{name}: expected shape {shape}, got {arr.shape}")
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name}: contains NaN or inf")
@@ -153,10 +160,10 @@ def evaluate_plan(config: Config, velocity: Any, w_c: Any, w_e: Any, antenna_x: 
     """
     s = config.scenario
     t_slots, n = s.slots, config.radio.antennas
-    velocity = _checked("velocity", velocity, (t_slots, 2), complex_ok=False)
-    w_c = _checked("w_c", w_c, (t_slots, n), complex_ok=True)
-    w_e = _checked("w_e", w_e, (t_slots, n), complex_ok=True)
-    antenna_x = _checked("antenna_x", antenna_x, (t_slots, n), complex_ok=False)
+    velocity = checked_array("velocity", velocity, (t_slots, 2), complex_ok=False)
+    w_c = checked_array("w_c", w_c, (t_slots, n), complex_ok=True)
+    w_e = checked_array("w_e", w_e, (t_slots, n), complex_ok=True)
+    antenna_x = checked_array("antenna_x", antenna_x, (t_slots, n), complex_ok=False)
 
     system = SystemModel.from_config(config)
     xy = np.asarray(system.waypoints(velocity, xp=np))

@@ -7,6 +7,7 @@ scenario through it rather than through the config.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Any
@@ -118,3 +119,10 @@ class SystemModel:
     @property
     def warden_index(self) -> int:
         return self.num_iot + 1
+
+    def take_rows(self, rows: np.ndarray) -> "SystemModel":
+        """This model for the rows ``rows`` of a batch: itself where the layout is shared, the rows'
+        own layouts where ``entity_xy`` carries one per row (K, E, 2), as a vector environment's does."""
+        if self.entity_xy.ndim == 2:
+            return self
+        return dataclasses.replace(self, entity_xy=self.entity_xy[rows])

@@ -45,7 +45,7 @@ from uavma.solvers._beam_families import (
 )
 from uavma.solvers._beam_search import _best, _polish
 
-__all__ = ["solve_beams", "BeamSolver", "BeamSolution", "power_split"]
+__all__ = ["solve_beams", "BeamSolver", "BeamSolution", "power_split", "checked_slots"]
 
 Array = Any
 
@@ -204,7 +204,9 @@ class BeamSolver:
             from uavma.model.physics import slot_metrics
 
             slot = slot_metrics(system, uav_xy, antenna_x, w_c, w_e, np.zeros_like(uav_xy), xp=np)
-            value = self.reward.objective(slot.harvested_energy.sum(-1), slot.covert_rate, 0.0)
+            exact = self.reward.objective(slot.harvested_energy.sum(-1), slot.covert_rate, 0.0)
+            # only the scaled slots' values change: a slot's value never depends on its batch
+            value = exact if exact_value else np.where(scale < 1.0, exact, sol.value)
         return sol._replace(w_c=w_c, w_e=w_e, value=value, bound=np.maximum(sol.bound, value))
 
     def _robust(self, system: SystemModel, uav_xy: np.ndarray, antenna_x: np.ndarray, h: np.ndarray) -> BeamSolution:
@@ -258,15 +260,15 @@ class BeamSolver:
                                            w_e[todo])
             # a narrow null of the masking beam between the directions can hide a peak of the Warden's
             # ratio: there the worst direction joins the constraints (a cutting plane) and the ascent goes on
-            rho, worst = worst_warden(system, uav_xy[rows[todo]], antenna_x[rows[todo]], math.sqrt(p_max) * w_c[todo],
-                                      math.sqrt(p_max) * w_e[todo], xp=np)
+            rho, worst = worst_warden(system.take_rows(rows[todo]), uav_xy[rows[todo]], antenna_x[rows[todo]],
+                                      math.sqrt(p_max) * w_c[todo], math.sqrt(p_max) * w_e[todo], xp=np)
             short = rho > self.rho * (1.0 + _POLISH_EXCESS)
             if not short.any():
                 break
             todo, cosines = todo[short], np.concatenate([cosines[short], worst[short, None]], axis=1)
         start = BeamSolution(*(a[rows] for a in best))
         ascent = start._replace(w_c=math.sqrt(p_max) * w_c, w_e=math.sqrt(p_max) * w_e)
-        fixed = self._on_disc(system, uav_xy[rows], antenna_x[rows], h[rows], ascent, gain, lo, hi)
+        fixed = self._on_disc(system.take_rows(rows), uav_xy[rows], antenna_x[rows], h[rows], ascent, gain, lo, hi)
         return _scatter(best, rows, _where(fixed.value > start.value, fixed, start))
 
     def _on_disc(self, system: SystemModel, uav_xy: np.ndarray, antenna_x: np.ndarray, h: np.ndarray,
@@ -318,5 +320,32 @@ def solve_beams(config: Config, uav_xy: Array, antenna_x: Array) -> tuple[np.nda
     certified upper bound on it.
     """
     system = SystemModel.from_config(config)
+    uav_xy, antenna_x = checked_slots(system, uav_xy, antenna_x)
     sol = BeamSolver.from_system(system, config.reward)(system, uav_xy, antenna_x)
     return sol.w_c, sol.w_e
+
+
+def checked_slots(system: SystemModel, uav_xy: Array, antenna_x: Array | None = None
+                  ) -> tuple[np.ndarray, np.ndarray | None]:
+    """The inputs of :func:`solve_beams` (and, without ``antenna_x``, of ``solve_slot``) as float64
+    arrays, else a ValueError naming the argument: a non-numeric dtype, another trailing shape,
+    NaN or inf, leading shapes that do not broadcast, antennas closer than lambda/2 or outside [0, L]."""
+    from uavma.model.metrics import checked_array
+    from uavma.model.physics import antenna_feasible
+
+    uav_xy = checked_array("uav_xy", uav_xy, (2,), complex_ok=False, leading=True)
+    if antenna_x is None:
+        return uav_xy, None
+    n = system.num_antennas
+    antenna_x = checked_array("antenna_x", antenna_x, (n,), complex_ok=False, leading=True)
+    try:
+        np.broadcast_shapes(uav_xy.shape[:-1], antenna_x.shape[:-1])
+    except ValueError:
+        raise ValueError(f"uav_xy, antenna_x: leading shapes {uav_xy.shape[:-1]} and {antenna_x.shape[:-1]} do not "
+                         "broadcast") from None
+    ok = np.asarray(antenna_feasible(antenna_x, system.array_length, system.wavelength, xp=np))
+    if not ok.all():
+        first = np.argwhere(~np.atleast_1d(ok))[0].tolist()
+        raise ValueError(f"antenna_x: adjacent antennas must be at least lambda/2 = {system.wavelength / 2:g} m apart, "
+                         f"in increasing order, within [0, {system.array_length:g}] m; violated at index {first}")
+    return uav_xy, antenna_x
