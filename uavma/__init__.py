@@ -1,8 +1,8 @@
 """uavma: a UAV-carried movable-antenna array that powers IoT nodes by wireless power transfer and,
 under that energy signal, talks covertly to a user while a Warden listens.
 
-Public contract (SPEC §5, §11): :class:`Config`, :func:`evaluate_plan` / :class:`PlanMetrics`,
-:func:`solve_beams`, and the Gymnasium environment ``uavma/CovertWPT-v0`` registered on import.
+Public contract (SPEC §5, §11, §12): :class:`Config`, :func:`evaluate_plan` / :class:`PlanMetrics`,
+:func:`solve_beams`, :func:`solve_slot`, and the Gymnasium environment ``uavma/CovertWPT-v0`` registered on import.
 """
 
 from __future__ import annotations
@@ -14,8 +14,10 @@ from uavma.errors import ConfigError
 from uavma.model.config import Config
 from uavma.model.metrics import PlanMetrics, evaluate_plan
 from uavma.solvers.beams import solve_beams
+from uavma.solvers.slot import solve_slot
 
-__all__ = ["Config", "ConfigError", "PlanMetrics", "evaluate_plan", "solve_beams", "ENV_ID", "make_env", "__version__"]
+__all__ = ["Config", "ConfigError", "PlanMetrics", "evaluate_plan", "solve_beams", "solve_slot", "ENV_ID", "make_env",
+           "__version__"]
 __version__ = "0.1.0"
 
 if ENV_ID not in _gym.registry:

@@ -1,2 +1,2 @@
-"""The per-slot solvers: the best precoders of one slot (:func:`~uavma.solvers.beams.solve_beams`);
-the antennas too (``solve_slot``) next."""
+"""The per-slot solvers: the best precoders of one slot for given antennas
+(:func:`~uavma.solvers.beams.solve_beams`), and the best antennas with them (:func:`~uavma.solvers.slot.solve_slot`)."""

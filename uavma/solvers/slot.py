@@ -1,0 +1,250 @@
+"""The best antennas and precoders of one slot (SPEC §12): :func:`solve_slot`.
+
+The antenna positions act on one slot only, like the precoders, so a slot's best value depends on
+the UAV's position alone::
+
+    g(q) = max over x, w_c, w_e of  a_E sum_m E_m / E_ref + a_R R_c / R_ref     (SPEC §11's objective)
+
+with ``x_n in [0, L]``, adjacent spacings ``>= lambda/2``, power and covertness as in §11.  For
+given antennas the precoders are :class:`~uavma.solvers.beams.BeamSolver`'s; this module searches
+the antennas (docs/slot.md derives and measures the method).
+
+**Minorize-maximize.**  Every channel is ``h_i = A[:, i]`` with ``A[n, i] = sqrt(g_i) e^{j k c_i x_n}``,
+and any precoder the solver returns lies in the span of the channels: ``w = A u``.  Hold the
+coefficients ``u`` of both beams fixed and move the antennas: ``w' = A' u`` is a beam of the new
+array, and after the energy beam is projected off the covert user (``h_c^H w_e = 0``, as the solver
+keeps it) and the power split between the two is re-chosen in closed form under the covert cap
+(:func:`~uavma.solvers._beam_families.power_split`), it is feasible.  Its value is a lower bound on
+``g`` at the new array that equals ``g`` at the current one: a model that can be maximized over the
+antennas cheaply, since moving one antenna changes one rank-one term of the Gram matrix
+``A^H A = sum_n b(x_n) b(x_n)^H``, and the model's value then costs O(number of entities) per
+candidate position.  One iteration: a coordinate search of the model (each antenna in turn over a
+grid of ``[0, L]`` away from the others, then zooms around the best), then the beams solved exactly
+at the new array; the value never decreases.
+
+**Starts.**  The landscape over the antennas is rugged near the Warden, so the search starts from
+the same :attr:`SlotSearch.starts` arrays at every position (a position's result never depends on
+its batch): the lambda/2 ULA, the full span with equal spacings, the splits of the ULA into two
+sub-arrays at both ends of ``[0, L]``, and fixed random arrays.  It runs one iteration from each,
+keeps the best :attr:`SlotSearch.keep` and iterates them until they stop improving.  Over a
+Warden's disc the model keeps the covert cap at :attr:`SlotSearch.warden_directions` directions of
+the disc (the exact solve then makes the beams covert over all of it).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from uavma.model.config import Config, Reward
+from uavma.model.physics import SystemModel, geometry, warden_disc
+from uavma.solvers.beams import BeamSolver, checked_slots
+
+__all__ = ["solve_slot", "SlotSolver", "SlotSolution", "SlotSearch"]
+
+Array = Any
+
+
+class SlotSolution(NamedTuple):
+    """The solved antennas and beams of a batch of UAV positions (leading shape ``...``)."""
+
+    antenna_x: np.ndarray  # (..., N) m, x_1 = 0
+    w_c: np.ndarray  # (..., N) complex, sqrt(W)
+    w_e: np.ndarray  # (..., N) complex, sqrt(W)
+    value: np.ndarray  # (...,) the slot's energy and rate terms of the objective (SPEC §6 normalization)
+
+
+@dataclass(frozen=True)
+class SlotSearch:
+    """Hyperparameters of the antenna search (the same for every scenario; docs/slot.md measures them)."""
+
+    starts: int = 16  # the ULA and starts - 1 fixed random arrays
+    keep: int = 4  # starts iterated after the first iteration
+    iterations: int = 6  # at most, after the first (a start stops when an iteration does not improve it)
+    grid: int = 33  # points of [0, L] per antenna and sweep
+    zooms: int = 2  # rounds of zoom_points points around the best, each 2 / (zoom_points - 1) as wide
+    zoom_points: int = 9
+    sweeps: int = 2  # passes over the antennas per iteration
+    first_sweeps: int = 2  # in the first iteration, from every start
+    warden_directions: int = 8  # directions of the Warden's disc in the model (warden_radius > 0)
+    seed: int = 0  # of the random start arrays
+
+    def __post_init__(self) -> None:
+        for name in ("starts", "keep", "grid", "zoom_points", "sweeps", "warden_directions"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name}: must be >= 1, got {getattr(self, name)!r}")
+        for name in ("iterations", "zooms"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name}: must be >= 0, got {getattr(self, name)!r}")
+
+
+def start_arrays(num_antennas: int, wavelength: float, array_length: float, count: int, seed: int = 0) -> np.ndarray:
+    """``count`` feasible arrays (count, N) with ``x_1 = 0``: the lambda/2 ULA, the full span with
+    equal spacings, the N - 1 splits of the ULA into two lambda/2 sub-arrays at both ends of
+    ``[0, L]``, then arrays drawn uniformly (seeded) from the feasible set (spacings lambda/2 plus a
+    uniform point of the simplex of the slack ``L - (N-1) lambda/2``)."""
+    n, half = num_antennas, wavelength / 2.0
+    ula = np.arange(n, dtype=np.float64) * half
+    if n == 1:
+        return ula[None]
+    slack = array_length - (n - 1) * half
+    structured = [ula, np.linspace(0.0, array_length, n)]
+    structured += [np.where(np.arange(n) < k, ula, ula + slack) for k in range(1, n)]
+    random = max(count - len(structured), 0)
+    gaps = half + np.random.default_rng(seed).dirichlet(np.ones(n), size=random)[:, : n - 1] * slack
+    drawn = np.concatenate([np.zeros((random, 1)), np.cumsum(gaps, -1)], -1)
+    return np.concatenate([np.array(structured), drawn])[:count]
+
+
+@dataclass(frozen=True)
+class SlotSolver:
+    """:func:`solve_slot` for one system model and reward weights (constants computed once)."""
+
+    beams: BeamSolver
+    starts: np.ndarray  # (S, N) the start arrays
+    search: SlotSearch
+
+    @classmethod
+    def from_config(cls, config: Config, search: SlotSearch | None = None) -> "SlotSolver":
+        return cls.from_system(SystemModel.from_config(config), config.reward, search)
+
+    @classmethod
+    def from_system(cls, system: SystemModel, weights: Reward, search: SlotSearch | None = None) -> "SlotSolver":
+        search = search or SlotSearch()
+        starts = start_arrays(system.num_antennas, system.wavelength, system.array_length, search.starts, search.seed)
+        return cls(BeamSolver.from_system(system, weights), starts, search)
+
+    def __call__(self, system: SystemModel, uav_xy: Array) -> SlotSolution:
+        """The solved antennas and beams at ``uav_xy`` (..., 2)."""
+        uav_xy = np.asarray(uav_xy, dtype=np.float64)
+        batch = uav_xy.shape[:-1]
+        xy = uav_xy.reshape(-1, 2)
+        layouts = _flat_layouts(system, batch)
+        p, n, s = len(xy), system.num_antennas, self.search
+        starts = self.starts if n > 1 else self.starts[:1]
+        k = len(starts)
+        # every start at every position: rows position-major, (P * S, ...)
+        rows = _Rows(layouts.take_rows(np.repeat(np.arange(p), k)), np.repeat(xy, k, axis=0))
+        x = np.tile(starts, (p, 1))
+        sol = self.beams(rows.system, rows.xy, x)
+        if n > 1:
+            x, sol, _ = self._iterate(rows, x, sol, 1, s.first_sweeps)
+            keep = min(s.keep, k)
+            order = np.argsort(-sol.value.reshape(p, k), axis=-1, kind="stable")[:, :keep]
+            pick = (order + k * np.arange(p)[:, None]).reshape(-1)
+            rows = _Rows(rows.system.take_rows(pick), rows.xy[pick])
+            x, sol = x[pick], _take_solution(sol, pick)
+            x, sol, _ = self._iterate(rows, x, sol, s.iterations, s.sweeps)
+            k = keep
+        best = np.argmax(sol.value.reshape(p, k), axis=-1) + k * np.arange(p)
+        out = SlotSolution(x[best], sol.w_c[best], sol.w_e[best], sol.value[best])
+        return SlotSolution(*(np.reshape(a, (*batch, *a.shape[1:])) for a in out))
+
+    def _iterate(self, rows: "_Rows", x: np.ndarray, sol: Any, iterations: int, sweeps: int
+                 ) -> tuple[np.ndarray, Any, np.ndarray]:
+        """Up to ``iterations`` model searches with an exact solve each; a row stops at its first
+        iteration without improvement (from the same array and beams it would find the same again)."""
+        active = np.ones(len(x), dtype=bool)
+        for _ in range(iterations):
+            idx = np.flatnonzero(active)
+            if not len(idx):
+                break
+            sub = _Rows(rows.system.take_rows(idx), rows.xy[idx])
+            moved = self._model_search(sub, x[idx], sol.w_c[idx], sol.w_e[idx], sweeps)
+            new = self.beams(sub.system, sub.xy, moved)
+            better = new.value > sol.value[idx]
+            take = idx[better]
+            x[take] = moved[better]
+            sol = sol._replace(**{f: _put(getattr(sol, f), take, getattr(new, f)[better]) for f in sol._fields})
+            active[idx[~better]] = False
+        return x, sol, active
+
+    def _model_search(self, rows: "_Rows", x: np.ndarray, w_c: np.ndarray, w_e: np.ndarray, sweeps: int) -> np.ndarray:
+        """The coordinate search of the lower-bound model (module docstring) from ``x`` (K, N) with
+        the beams ``w_c, w_e`` there; returns the new arrays, sorted, with ``x_1 = 0``."""
+        from uavma.solvers._slot_kernel import search_rows
+
+        system, s, beams = rows.system, self.search, self.beams
+        amp, phase, wardens = _atoms(system, rows.xy, s.warden_directions)
+        b = amp[:, None, :] * np.exp(-1j * (x[..., None] * phase[:, None, :]))  # (K, N, E'): conj(A)
+        u = _coefficients(b, np.stack([w_c, w_e], -1))
+        energy_only = beams.rate_weight == 0.0
+        to_nats, to_energy, snr = (1.0, 0.0, 1.0) if energy_only else beams._units(system)
+        moved = np.array(x, dtype=np.float64, order="C")
+        search_rows(amp, phase, np.ascontiguousarray(u), moved, system.num_iot, system.covert_index, wardens.start,
+                    wardens.stop, system.wavelength / 2.0, system.array_length, s.grid, s.zooms, s.zoom_points,
+                    sweeps, to_nats, to_energy, snr * snr, beams.rho, beams.energy_weight * system.max_power_w,
+                    energy_only)
+        moved = np.sort(moved, axis=-1)
+        return moved - moved[:, :1]
+
+
+def _coefficients(b: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """The beams' coefficients on the channels: ``u`` (K, E', 2) with ``A u = w`` of least norm,
+    ``A = conj(b)`` (K, N, E'); a tiny ridge keeps ``A A^H`` invertible where the entities span fewer
+    than N directions (fewer entities than antennas, or two at one cosine), where every solved beam
+    lies in their span anyway."""
+    a = np.conj(b)
+    gram = a @ np.swapaxes(b, -1, -2)  # A A^H (K, N, N)
+    ridge = 1e-12 * np.trace(gram, axis1=-2, axis2=-1).real / gram.shape[-1]
+    gram = gram + ridge[:, None, None] * np.eye(gram.shape[-1])
+    return np.swapaxes(b, -1, -2) @ np.linalg.solve(gram, w)
+
+
+def _atoms(system: SystemModel, xy: np.ndarray, directions: int) -> tuple[np.ndarray, np.ndarray, slice]:
+    """``sqrt(g_i)`` and ``k c_i`` (K, E') of every entity seen from ``xy`` (K, 2), the Warden's disc
+    (``warden_radius > 0``) as ``directions`` cosines across it with the disc's largest gain, and
+    the Warden's columns."""
+    gain, cosine = geometry(system, xy, xp=np)  # (K, E)
+    w = system.warden_index
+    if system.warden_radius > 0:
+        g_max, lo, hi = warden_disc(system, xy, xp=np)
+        ticks = np.linspace(0.0, 1.0, directions) if directions > 1 else np.array([0.5])
+        gain = np.concatenate([gain[:, :w], np.repeat(g_max[:, None], directions, 1)], axis=1)
+        cosine = np.concatenate([cosine[:, :w], lo[:, None] + (hi - lo)[:, None] * ticks], axis=1)
+    amp, phase = np.sqrt(gain), (2.0 * math.pi / system.wavelength) * cosine
+    return np.ascontiguousarray(amp), np.ascontiguousarray(phase), slice(w, gain.shape[1])
+
+
+# ---------------------------------------------------------------------------------------------
+# rows of a batch, with per-row layouts (a vector environment's)
+
+
+class _Rows(NamedTuple):
+    system: SystemModel  # entity positions (E, 2), or (K, E, 2) per row
+    xy: np.ndarray  # (K, 2)
+
+
+def _flat_layouts(system: SystemModel, batch: tuple[int, ...]) -> SystemModel:
+    """``system`` with its entity positions per flattened row when they carry a batch axis."""
+    if system.entity_xy.ndim == 2:
+        return system
+    xy = np.broadcast_to(system.entity_xy, (*batch, *system.entity_xy.shape[-2:]))
+    return dataclasses.replace(system, entity_xy=xy.reshape(-1, *xy.shape[-2:]))
+
+
+def _take_solution(sol: Any, rows: np.ndarray) -> Any:
+    return type(sol)(*(a[rows] for a in sol))
+
+
+def _put(a: np.ndarray, rows: np.ndarray, b: np.ndarray) -> np.ndarray:
+    out = a.copy()
+    out[rows] = b
+    return out
+
+
+def solve_slot(config: Config, uav_xy: Array) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The antennas ``antenna_x`` (..., N) m and precoders ``(w_c, w_e)`` (..., N) complex that
+    maximize each slot's objective at the UAV positions ``uav_xy`` (..., 2) m (SPEC §12).
+
+    The result is feasible (spacings ``>= lambda/2``, inside ``[0, L]`` with ``x_1 = 0``, power, covert
+    over the Warden's disc); the beams are :func:`uavma.solve_beams`' at those antennas.
+    :class:`SlotSolver` also returns each position's value."""
+    system = SystemModel.from_config(config)
+    uav_xy, _ = checked_slots(system, uav_xy)
+    sol = SlotSolver.from_system(system, config.reward)(system, uav_xy)
+    return sol.antenna_x, sol.w_c, sol.w_e
