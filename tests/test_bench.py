@@ -13,12 +13,13 @@ from uavma.cli import main
 
 
 def test_bench_all_reports_every_section_and_gives_back_the_machine(tmp_path: Path, capsys) -> None:
-    from uavma.planner import plan
+    from uavma.planner import plan_local
 
     cores_before, threads_before = os.sched_getaffinity(0), torch.get_num_threads()
     out = tmp_path / "bench" / "all.md"
     args = ["bench", "all", "--steps", "100", "--batch", "64", "--num-envs", "3", "--algos", "sac", "--threads", "1",
-            "--episodes", "1", "--together", "2", "--no-sb3", "--planner-seeds", "0", "--planner-restarts", "1",
+            "--episodes", "1", "--together", "2", "--no-sb3", "--planner-method", "local", "--planner-seeds", "0",
+            "--planner-restarts", "1",
             "--planner-iterations", "10", "--out", str(out)]
     assert main(args) == 0
     text = out.read_text()
@@ -37,8 +38,8 @@ def test_bench_all_reports_every_section_and_gives_back_the_machine(tmp_path: Pa
     assert together["fraction_of_matmul_peak"]["sac"] > 0
     # the Planner section is a real plan: the same call gives the same objective
     row = results["planner"]["rows"][0]
-    assert row["objective"] == pytest.approx(plan(restarts=1, iterations=10, seed=0, threads=1,
-                                                  progress=False).mission.objective, rel=1e-9)
+    assert row["objective"] == pytest.approx(plan_local(restarts=1, iterations=10, seed=0, threads=1,
+                                                        progress=False).mission.objective, rel=1e-9)
     # the single-core pinning of bench env is undone
     assert os.sched_getaffinity(0) == cores_before and torch.get_num_threads() == threads_before
 

@@ -18,7 +18,8 @@ from uavma.env.rollout import METRIC_COLUMNS, run_episode
 from uavma.layers.projection import VARIANTS, straight_line_velocity, ula_positions
 from uavma.model.metrics import plan_objective
 from uavma.model.physics import SystemModel, channels, max_covert_ratio
-from uavma.planner import CheckpointMismatch, PlannerSettings, PlanProblem, plan, replay_episode, save_plan
+from uavma.planner import CheckpointMismatch, PlannerSettings, PlanProblem, replay_episode, save_plan
+from uavma.planner import plan_local as plan  # the local method's tests
 from uavma.planner.problem import planning_config
 
 
@@ -302,10 +303,11 @@ def test_save_plan_outputs(tmp_path):
 def test_cli_plan_exit_codes(tmp_path, capsys, monkeypatch):
     from uavma.cli import main
 
-    base = ["plan", "--set", "scenario.slots=3", "--set", "scenario.destination=[60,60]", "--restarts", "1"]
+    base = ["plan", "--method", "local", "--set", "scenario.slots=3", "--set", "scenario.destination=[60,60]",
+            "--restarts", "1"]
     assert main([*base, "--iterations", "200", "--out", str(tmp_path / "ok")]) == 0
     assert json.loads((tmp_path / "ok" / "metrics.json").read_text())["feasible"] is True
-    from uavma.planner import run as planner_run
+    from uavma.planner import local as planner_run
 
     def hovering(config, variant, actions):  # a mission that never arrives (no layer to bring it there)
         env = CovertWPTEnv(config.with_overrides({"action.layer": "paper"}), variant)

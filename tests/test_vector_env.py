@@ -24,6 +24,8 @@ CASES = [
     ({"action.layer": "solved", "scenario.randomize_layout": True}, "fixed_trajectory"),
     # each sub-environment its own layout, and the Warden's disc: the disc solver's row subsets
     ({"action.layer": "solved", "scenario.randomize_layout": True, "scenario.warden_radius": 15.0}, "fixed_antenna"),
+    ({"action.layer": "path", "scenario.randomize_layout": True}, "full"),
+    ({"action.layer": "path"}, "fixed_antenna"),
 ]
 
 

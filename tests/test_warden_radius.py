@@ -147,9 +147,9 @@ def test_warden_radius_config_errors() -> None:
 
 @pytest.mark.slow
 def test_planner_plans_against_the_whole_disc() -> None:
-    from uavma.planner import plan
+    from uavma.planner import plan_local as plan
 
-    # a short plan of a short mission: its beams are solved over the disc at every iteration, so
+    # a short plan of the local method of a short mission: its beams are solved over the disc at every iteration, so
     # any plan must pass, and each iteration solves every slot over the disc
     config = Config().with_overrides({"scenario.warden_radius": 15.0, "scenario.slots": 12})
     result = plan(config, restarts=1, iterations=5, progress=False).mission

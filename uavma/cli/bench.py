@@ -83,7 +83,11 @@ def _planner_seeds(seeds: str, option: str = "--seeds") -> tuple[int, ...]:
 
 
 @bench.command("planner")
-@click.option("--seeds", default="0,1,2", show_default=True, help="Comma-separated seeds, one plan each.")
+@click.option("--method", type=click.Choice(["global", "local"]), default="global", show_default=True,
+              help="global: one plan from a cold start (no random part); local: one plan per seed.")
+@click.option("--grid", type=click.FloatRange(min=0, min_open=True), default=2.5, show_default=True,
+              help="Grid spacing of the global method, m.")
+@click.option("--seeds", default="0,1,2", show_default=True, help="Comma-separated seeds, one plan each (local).")
 @click.option("--restarts", type=click.IntRange(min=1), default=8, show_default=True)
 @click.option("--iterations", type=click.IntRange(min=1), default=None,
               help="Evaluations per restart (default: the Planner's).")
@@ -91,12 +95,12 @@ def _planner_seeds(seeds: str, option: str = "--seeds") -> tuple[int, ...]:
               help="Processes sharing the restarts.")
 @click.option("--threads", type=click.IntRange(min=1), default=1, show_default=True, help="Torch threads per worker.")
 @click.option("--json", "as_json", is_flag=True, help="Print the raw numbers as JSON.")
-def bench_planner_cmd(seeds: str, restarts: int, iterations: int | None, workers: int, threads: int,
-                      as_json: bool) -> None:
-    """Seconds per plan of the Planner on the preset, and the objective it reaches, per seed."""
+def bench_planner_cmd(method: str, grid: float, seeds: str, restarts: int, iterations: int | None, workers: int,
+                      threads: int, as_json: bool) -> None:
+    """Seconds per plan of the Planner on the preset, and the objective it reaches."""
     from uavma.bench.planner import bench_planner, report
 
-    result = bench_planner(_planner_seeds(seeds), restarts, iterations, threads, workers)
+    result = bench_planner(_planner_seeds(seeds), restarts, iterations, threads, workers, method, grid)
     click.echo(json.dumps(result, indent=2) if as_json else report(result))
 
 
@@ -116,14 +120,16 @@ def bench_planner_cmd(seeds: str, restarts: int, iterations: int | None, workers
 @click.option("--sb3/--no-sb3", default=True, show_default=True, help="bench train: also time Stable-Baselines3's SAC.")
 @click.option("--together", type=click.IntRange(min=0), default=3, show_default=True,
               help="bench train: seeds per agent training at once (0: skip).")
-@click.option("--planner-seeds", default="0,1,2", show_default=True, help="bench planner: seeds.")
+@click.option("--planner-method", type=click.Choice(["global", "local"]), default="global", show_default=True,
+              help="bench planner: the method.")
+@click.option("--planner-seeds", default="0,1,2", show_default=True, help="bench planner: seeds (local).")
 @click.option("--planner-restarts", type=click.IntRange(min=1), default=8, show_default=True)
 @click.option("--planner-iterations", type=click.IntRange(min=1), default=None)
 @click.option("--out", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Also write the report (Markdown) and FILE.json here, atomically.")
 def bench_all_cmd(steps: int, batch: int, num_envs: int, algos: str, threads_: str, episodes: int, repeats: int,
-                  sb3: bool, together: int, planner_seeds: str, planner_restarts: int, planner_iterations: int | None,
-                  out: Path | None) -> None:
+                  sb3: bool, together: int, planner_method: str, planner_seeds: str, planner_restarts: int,
+                  planner_iterations: int | None, out: Path | None) -> None:
     """Every benchmark in one run, side by side: environment (single, vector, batched physics),
     training vs SB3's SAC, and the Planner; each section names its threads."""
     from uavma._io import atomic_write_json, atomic_write_text
@@ -136,7 +142,7 @@ def bench_all_cmd(steps: int, batch: int, num_envs: int, algos: str, threads_: s
     results = {"env": env_bench.bench_env(steps=steps, batch=batch, num_envs=num_envs),
                "train": train_bench.bench_train(names, counts, episodes, repeats, sb3, together=together),
                "planner": planner_bench.bench_planner(seeds, planner_restarts, planner_iterations, threads=1,
-                                                      workers=max(counts))}
+                                                      workers=max(counts), method=planner_method)}
     text = "\n\n".join([
         f"## Environment and physics (`uavma bench env`)\n\n```text\n{env_bench.report(results['env'])}\n```",
         f"## Training (`uavma bench train`)\n\n```text\n{train_bench.report(results['train'])}\n```",

@@ -16,28 +16,41 @@ __all__ = ["COMMANDS"]
 @config_option
 @set_option
 @variant_option
+@click.option("--method", type=click.Choice(["global", "local"]), default="global", show_default=True,
+              help="global: the dynamic program over a position grid, each cell's slot solved (uavma.solve_slot), "
+              "then the local method from its plan; local: restarts of the gradient method alone.")
+@click.option("--grid", type=click.FloatRange(min=0, min_open=True), default=2.5, show_default=True,
+              help="Grid spacing of the global method, m (its table of solved slots is kept in OUT and reused by "
+              "a rerun and by a grid of half the spacing).")
 @click.option("--restarts", type=click.IntRange(min=1), default=8, show_default=True,
-              help="Number of restarts (restart 0 starts from the straight line).")
+              help="Restarts of the local method (restart 0 starts from the straight line; global: one, from the "
+              "program's plan).")
 @click.option("--iterations", type=click.IntRange(min=1), default=None,
-              help="Objective+gradient evaluations per restart  [default: 500].")
+              help="Objective+gradient evaluations per restart of the local method  [default: 500].")
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the random restarts.")
 @click.option("--threads", type=click.IntRange(min=1), default=1, show_default=True,
               help="torch.set_num_threads during the optimization (per worker).")
 @click.option("--workers", type=click.IntRange(min=1), default=1, show_default=True,
-              help="Processes that share the restarts (same plan, less time on more cores).")
+              help="Processes that share the slot table (global) or the restarts (local): the same plan, less "
+              "time on more cores.")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True,
-              help="Output folder (finished restarts are reused from it).")
-def plan(config_path: Path | None, overrides: tuple[str, ...], variant: str, restarts: int, iterations: int | None,
-         seed: int, threads: int, workers: int, out: Path) -> int:
-    """Optimize the velocities and antenna positions of all slots at once, each slot's precoders
-    solved (uavma.solve_beams), with gradients through the environment's own physics, and save
-    plan.npz, metrics.json, trajectory.csv, config.yaml.
+              help="Output folder (a finished table and finished restarts are reused from it).")
+def plan(config_path: Path | None, overrides: tuple[str, ...], variant: str, method: str, grid: float, restarts: int,
+         iterations: int | None, seed: int, threads: int, workers: int, out: Path) -> int:
+    """The Planner: the best plan of the mission the model finds, saved as plan.npz, metrics.json,
+    trajectory.csv, config.yaml.
+
+    By default (--method global) the mission is a shortest path over positions: a dynamic program on
+    a grid of --grid metres, with each cell's antennas and precoders solved (uavma.solve_slot; FAP: the
+    beams at the λ/2 ULA; FT: the straight line), then the local method started from its plan; the
+    better of the two. --method local runs the gradient method's restarts alone (velocities and
+    antennas of all slots at once, each slot's precoders solved).
 
     Exit code 0 when the plan is feasible (every slot covert, inside the area, arrived), 1 when it
     is not (the best plan is still saved, with feasible: false). Re-running the same command
-    reuses the restarts already finished in OUT.
+    reuses what is finished in OUT.
     """
-    from uavma.planner import CheckpointMismatch, save_plan
+    from uavma.planner import CheckpointMismatch, TableMismatch, save_plan
     from uavma.planner import plan as run_planner
 
     config = load_config(config_path, overrides)
@@ -47,14 +60,23 @@ def plan(config_path: Path | None, overrides: tuple[str, ...], variant: str, res
 
     with folder_lock(out):  # one writer per plan folder, through the save
         try:
-            result = run_planner(config, variant=variant, restarts=restarts, iterations=iterations, seed=seed,
-                                 threads=threads, workers=workers, progress=True, out_dir=out)
-        except CheckpointMismatch as exc:
+            result = run_planner(config, variant=variant, method=method, grid=grid, restarts=restarts,
+                                 iterations=iterations, seed=seed, threads=threads, workers=workers, progress=True,
+                                 out_dir=out)
+        except (CheckpointMismatch, TableMismatch) as exc:
             raise UserError(str(exc)) from None
+        except ValueError as exc:
+            if str(exc).startswith("grid:"):
+                raise UserError("--" + str(exc)) from None
+            raise
         save_plan(result, out)
     summary = result.mission.summary()
     summary.update({"wall_s": result.wall_s, "threads": result.threads, "workers": result.workers,
-                    "restarts": len(result.restarts), "best_restart": result.best_restart})
+                    "method": result.method})
+    if result.program is not None:
+        summary.update({f"program_{k}": v for k, v in result.program.items() if not isinstance(v, dict)})
+    else:
+        summary.update({"restarts": len(result.restarts), "best_restart": result.best_restart})
     print_metrics(summary)
     click.echo(f"saved plan.npz, metrics.json, trajectory.csv and config.yaml to {out}")
     if not result.mission.plan.feasible:

@@ -16,9 +16,10 @@ from typing import Any, Collection, NamedTuple
 
 import numpy as np
 
+from uavma.errors import ConfigError
 from uavma.layers.feasible import FeasibleLayer, LayerMoves
 from uavma.layers.projection import ActionProjection, check_variant, ula_positions
-from uavma.layers.solved import SolvedLayer
+from uavma.layers.solved import PathLayer, SolvedLayer
 from uavma.model.config import Config
 from uavma.model.physics import SlotMetrics, path_gain, slot_metrics, steering_phase
 from uavma.model.reward import RewardModel
@@ -28,8 +29,11 @@ __all__ = ["MissionModel", "Transition", "observation_dim"]
 
 
 def observation_dim(config: Config) -> int:
-    """``1 + 2N(M+1) + 2(3+M) + N-1`` (69 for the preset)."""
+    """``1 + 2N(M+1) + 2(3+M) + N-1`` (69 for the preset); under ``action.layer: path``
+    ``1 + 2 + 2(3+M)`` (17): no channels or spacings of antennas the agent does not choose."""
     n, m = config.radio.antennas, config.num_iot
+    if config.action.layer == "path":
+        return 1 + 2 + 2 * (3 + m)
     return 1 + 2 * n * (m + 1) + 2 * (3 + m) + n - 1
 
 
@@ -56,8 +60,9 @@ class MissionModel:
     """The constants of one environment and its transition (see the module docstring).
 
     ``layer`` is the :class:`~uavma.layers.feasible.FeasibleLayer` of ``action.layer: feasible`` (its
-    arrival step alone under ``solved``), None under ``paper``; ``solved`` is the
-    :class:`~uavma.layers.solved.SolvedLayer` of ``action.layer: solved``, None otherwise.
+    arrival step alone under ``solved`` and ``path``), None under ``paper``; ``solved`` is the
+    :class:`~uavma.layers.solved.SolvedLayer` of ``action.layer: solved`` or the
+    :class:`~uavma.layers.solved.PathLayer` of ``path``, None otherwise.
     """
 
     config: Config
@@ -65,7 +70,7 @@ class MissionModel:
     system: SystemModel  # of the config's own layout
     projection: ActionProjection
     layer: FeasibleLayer | None
-    solved: SolvedLayer | None
+    solved: SolvedLayer | PathLayer | None
     reward: RewardModel
     horizon: int  # T
     start: np.ndarray  # (2,) m
@@ -83,16 +88,22 @@ class MissionModel:
         check_variant(variant)
         system = SystemModel.from_config(config)
         action = config.action
-        solves = action.layer == "solved"
+        if action.layer == "path" and variant == "fixed_trajectory":
+            raise ConfigError("variant: fixed_trajectory has no action under action.layer: path (the trajectory is "
+                              "fixed and the layer solves the rest); use action.layer: solved for FT")
+        solves, path = action.layer in ("solved", "path"), action.layer == "path"
+        solved = (PathLayer.from_system(system, config.reward, variant) if path
+                  else SolvedLayer.from_system(system, config.reward) if solves else None)
         steps = FeasibleLayer.steps_of(config) if layer_steps is None else tuple(layer_steps)
         rows = np.array([system.covert_index, *range(system.num_iot)])
         return cls(
             config=config,
             variant=variant,
             system=system,
-            projection=ActionProjection.from_system(system, variant, action.beam_frame, precoders=not solves),
+            projection=ActionProjection.from_system(system, variant, action.beam_frame, precoders=not solves,
+                                                    antennas=not path),
             layer=FeasibleLayer.from_system(system, steps) if steps else None,
-            solved=SolvedLayer.from_system(system, config.reward) if solves else None,
+            solved=solved,
             reward=RewardModel.from_system(system, config.reward, action.projection_penalty),
             horizon=config.scenario.slots,
             start=np.asarray(system.start, dtype=np.float64),
@@ -123,16 +134,21 @@ class MissionModel:
         """The observation (docs/model.md) at slot ``t`` (...,) of a UAV at ``uav_xy`` (..., 2) with the
         previous slot's antennas (..., N), ``geom = physics.geometry(system, uav_xy)`` and the
         layout's ``targets`` (..., 3+M, 2) -> float32 (..., observation_dim)."""
+        batch = uav_xy.shape[:-1]  # the attribute: np.shape's dispatch costs microseconds on one environment
+        time = (np.asarray(t, dtype=np.float64) / self.horizon).reshape(*batch, 1)
+        offsets = ((targets - uav_xy[..., None, :]) / self.side).reshape(*batch, -1)
+        if isinstance(self.solved, PathLayer):  # where the UAV is, when, and the layout around it
+            where = 2.0 * (uav_xy - system.lo) / self.side - 1.0
+            return np.concatenate((time, where, offsets), axis=-1, dtype=np.float32)
         gain, cosine = geom
         rows = self.observed_rows
-        batch = uav_xy.shape[:-1]  # the attribute: np.shape's dispatch costs microseconds on one environment
         phase = steering_phase(antenna_x, cosine[..., rows], system.wavelength)  # (..., R, N)
         amplitude = (np.sqrt(gain[..., rows]) * self.channel_scale)[..., None]  # (z_u/d)^(alpha/2) <= 1
         parts = (  # ndarray.reshape: np.reshape's wrapper costs microseconds per call on one environment
-            (np.asarray(t, dtype=np.float64) / self.horizon).reshape(*batch, 1),
+            time,
             (amplitude * np.cos(phase)).reshape(*batch, -1),
             (amplitude * np.sin(phase)).reshape(*batch, -1),
-            ((targets - uav_xy[..., None, :]) / self.side).reshape(*batch, -1),
+            offsets,
             (antenna_x[..., 1:] - antenna_x[..., :-1]) / system.array_length,
         )
         return np.concatenate(parts, axis=-1, dtype=np.float32)
@@ -148,7 +164,7 @@ class MissionModel:
         moves = None
         if self.layer is not None:
             act, moves = self.layer(act, uav_xy, self.horizon - t - 1, *geom, xp=_NUMPY, system=system)
-        if self.solved is not None:  # action.layer: solved
+        if self.solved is not None:  # action.layer: solved or path
             act = self.solved(system, act, uav_xy)
         q_next, left_area = system.fly(uav_xy, act.velocity)
         if uav_xy.ndim == 1:  # one mission: Python floats and bools, as Gymnasium's step returns

@@ -14,7 +14,7 @@ import numpy as np
 
 from uavma.model.metrics import METRIC_COLUMNS, PlanMetrics, evaluate_plan, plan_objective
 
-__all__ = ["Episode", "run_episode", "save_episode", "METRIC_COLUMNS"]
+__all__ = ["Episode", "run_episode", "plan_episode", "save_episode", "METRIC_COLUMNS"]
 
 Policy = Callable[[np.ndarray], np.ndarray]
 
@@ -77,6 +77,29 @@ def run_episode(env: Any, policy: Policy, seed: int | None = None, options: dict
         plan=plan,
         objective=plan_objective(config, plan),
     )
+
+
+def plan_episode(config: Any, velocity: Any, w_c: Any, w_e: Any, antenna_x: Any) -> Episode:
+    """A whole plan (the arguments of :func:`uavma.evaluate_plan`) as an :class:`Episode`, scored as
+    given: its checks and objective by ``evaluate_plan``, each slot's reward by the environment's
+    reward model (objective - penalties + shaping, and the arrival bonus at the last slot), for a
+    plan that no environment executes (the global Planner's straight line under FT)."""
+    from uavma.model.metrics import EpisodeTotals
+    from uavma.model.reward import RewardModel
+
+    plan = evaluate_plan(config, velocity, w_c, w_e, antenna_x)
+    model = RewardModel.from_config(config)
+    distance = np.hypot(*(plan.position[:, :2] - np.asarray(config.scenario.destination)).T)
+    terminal = np.zeros(len(plan.covert_rate))
+    terminal[-1] = model.terminal(plan.reached)
+    rewards, _ = model.slot_reward(energy=plan.harvested_energy.sum(-1), covert_rate=plan.covert_rate,
+                                   propulsion_energy=plan.propulsion_energy, left_area=~plan.in_bounds[1:],
+                                   covert_violation=~plan.covert_ok, distance_before=distance[:-1],
+                                   distance_after=distance[1:], terminal=terminal)
+    metrics = EpisodeTotals.from_plan(plan, float(rewards.sum())).as_dict()
+    return Episode(metrics=metrics, rewards=np.asarray(rewards), velocity=np.asarray(velocity, dtype=np.float64),
+                   w_c=np.asarray(w_c), w_e=np.asarray(w_e), antenna_x=np.asarray(antenna_x, dtype=np.float64),
+                   plan=plan, objective=plan_objective(config, plan))
 
 
 def save_episode(episode: Episode, out_dir: Any, extra: dict[str, Any] | None = None) -> None:

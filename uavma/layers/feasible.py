@@ -140,8 +140,9 @@ class FeasibleLayer:
     def steps_of(config: Config) -> tuple[str, ...]:
         """The projections ``config`` asks for: none under ``action.layer: paper``; under
         ``feasible`` covert and arrival, and interference when ``action.null_energy_at_user``; under
-        ``solved`` arrival alone (the solved beams are covert and interference-free by construction)."""
-        if config.action.layer == "solved":
+        ``solved`` and ``path`` arrival alone (the solved beams are covert and interference-free by
+        construction)."""
+        if config.action.layer in ("solved", "path"):
             return ("arrival",)
         if config.action.layer != "feasible":
             return ()

@@ -89,7 +89,8 @@ class ActionProjection:
     cumsum_matrix: np.ndarray  # (N-1, N) 0/1 with (spacing @ M)[n] = sum_{j<n} spacing[j]
     beam_frame: str = "raw"
     frame_entities: tuple[int, ...] = ()  # channel frame: entity rows (covert user, IoT nodes), at most N
-    precoders: bool = True  # False under action.layer: solved (the beams come from uavma.solve_beams)
+    precoders: bool = True  # False under action.layer: solved and path (the beams come from uavma.solve_beams)
+    antennas: bool = True  # False under action.layer: path (they come from uavma.solve_slot)
 
     @classmethod
     def from_config(cls, config: Config, variant: str = "full") -> "ActionProjection":
@@ -97,9 +98,11 @@ class ActionProjection:
 
     @classmethod
     def from_system(
-        cls, system: SystemModel, variant: str = "full", beam_frame: str = "raw", precoders: bool = True
+        cls, system: SystemModel, variant: str = "full", beam_frame: str = "raw", precoders: bool = True,
+        antennas: bool = True,
     ) -> "ActionProjection":
-        """``precoders=False`` (``action.layer: solved``) drops the 4N precoder entries of the action."""
+        """``precoders=False`` (``action.layer: solved``) drops the 4N precoder entries of the action,
+        ``antennas=False`` (``action.layer: path``) its N antenna entries (the λ/2 ULA stands in for them)."""
         check_variant(variant)
         n, m = system.num_antennas, system.num_iot
         return cls(
@@ -116,6 +119,7 @@ class ActionProjection:
             # the channel frame's directions: the covert user, then IoT nodes 1..N-1 (SystemModel's rows)
             frame_entities=(system.covert_index, *range(m))[:n],
             precoders=precoders,
+            antennas=antennas,
         )
 
     @property
@@ -124,7 +128,8 @@ class ActionProjection:
 
     @property
     def has_antennas(self) -> bool:
-        return self.variant != "fixed_antenna"
+        """The action holds the antenna positions (not FAP, and not under ``action.layer: path``)."""
+        return self.antennas and self.variant != "fixed_antenna"
 
     @property
     def dim(self) -> int:
@@ -193,6 +198,22 @@ class ActionProjection:
             # x_1 = 0, x_{n+1} = x_n + delta_n: a cumulative sum, as a product with a 0/1 matrix
             return spacing @ const(xp, self.cumsum_matrix, y)
         return xp.zeros((*y.shape[:-1], n), dtype=y.dtype) + const(xp, self.fixed_antenna_x, y)
+
+    def antenna_action(self, antenna_x: np.ndarray) -> np.ndarray:
+        """The span and spacing entries (..., N) of the action whose antennas (:meth:`_antennas`) are
+        nearest to ``antenna_x`` (..., N, increasing): exact where every spacing ratio is within the
+        softmax's reach of the largest (``e^(-2 kappa)``), else with the small spacings raised to it."""
+        n = self.num_antennas
+        half = self.wavelength / 2.0
+        free = self.array_length - (n - 1) * half
+        slack = np.maximum(np.diff(np.asarray(antenna_x, dtype=np.float64), axis=-1) - half, 0.0)
+        total = slack.sum(-1, keepdims=True)
+        span = np.clip(2.0 * total / free - 1.0, -1.0, 1.0)
+        ratios = np.where(total > 0, slack / np.where(total > 0, total, 1.0), 1.0 / (n - 1))
+        with np.errstate(divide="ignore"):
+            logits = np.log(ratios) / SPACING_TEMPERATURE
+        logits = np.clip(logits - logits.max(-1, keepdims=True) + 1.0, -1.0, 1.0)
+        return np.concatenate([span, logits], axis=-1)
 
     def channel_frame(self, antenna_x: Array, cosine: Array, xp: Any = None) -> Array:
         """The ``channel`` beam frame (..., N, N): its columns are the unit channel directions

@@ -11,8 +11,8 @@ from uavma.errors import ConfigError
 if TYPE_CHECKING:  # the rules read a Config; config.py calls them (no import back at run time)
     from uavma.model.config import Action, Config, Point, Radio, Reward, Scenario, UavPower
 
-#: Values of ``action.layer`` and ``action.beam_frame`` (SPEC §10).
-ACTION_LAYERS = ("paper", "feasible", "solved")
+#: Values of ``action.layer`` (SPEC §10-§12) and ``action.beam_frame`` (SPEC §10).
+ACTION_LAYERS = ("paper", "feasible", "solved", "path")
 BEAM_FRAMES = ("raw", "channel")
 
 
@@ -111,11 +111,12 @@ def _validate_action(a: Action, s: Scenario, w: Reward) -> None:
     _require(isinstance(a.null_energy_at_user, bool), "action.null_energy_at_user", "must be true or false",
              a.null_energy_at_user)
     _require(a.projection_penalty >= 0, "action.projection_penalty", "must be >= 0", a.projection_penalty)
-    if a.layer in ("feasible", "solved"):
+    if a.layer in ("feasible", "solved", "path"):
         # a radius of 0 asks for q_T == q_d exactly, which floating-point flight cannot guarantee
         _require(s.arrival_radius > 0, "scenario.arrival_radius",
                  f"must be > 0 m with action.layer: {a.layer} (it guarantees arrival within the radius)",
                  s.arrival_radius)
-    if a.layer == "solved":  # the solved beams maximize the objective's energy and rate terms
+    if a.layer in ("solved", "path"):  # the solved beams maximize the objective's energy and rate terms
         for key in ("w_energy", "w_rate"):
-            _require(getattr(w, key) >= 0, f"reward.{key}", "must be >= 0 with action.layer: solved", getattr(w, key))
+            _require(getattr(w, key) >= 0, f"reward.{key}", f"must be >= 0 with action.layer: {a.layer}",
+                     getattr(w, key))

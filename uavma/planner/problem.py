@@ -87,9 +87,11 @@ class PlanProblem:
     solved`` and :meth:`uavma.model.reward.RewardModel.objective` on torch tensors (float64).
     """
 
-    def __init__(self, config: Config, variant: str = "full", settings: PlannerSettings | None = None) -> None:
+    def __init__(self, config: Config, variant: str = "full", settings: PlannerSettings | None = None,
+                 start: np.ndarray | None = None) -> None:
         check_variant(variant)
         self.config = config = planning_config(config)
+        self.start = None if start is None else np.asarray(start, dtype=np.float64)  # restart 0's actions
         self.variant = variant
         self.settings = settings or PlannerSettings()
         self.system = SystemModel.from_config(config)
@@ -174,10 +176,14 @@ class PlanProblem:
     def initial_point(self, restart: int, seed: int) -> torch.Tensor:
         """The starting ``z`` of restart ``restart`` (seeded by ``(seed, restart)``).
 
-        Restart 0 flies the straight line with the antennas spread evenly; restart k > 0 a random
-        via-point detour with random antenna logits.
+        Restart 0 flies the straight line with the antennas spread evenly (or starts from the
+        problem's ``start`` actions); restart k > 0 a random via-point detour with random antenna logits.
         """
         s, n, st = self.config.scenario, self.projection.num_antennas, self.settings
+        if restart == 0 and self.start is not None:
+            if self.start.shape != (self.slots, self.dim):
+                raise ValueError(f"start: expected shape {(self.slots, self.dim)}, got {self.start.shape}")
+            return torch.tensor(np.arctanh(np.clip(self.start, -0.999, 0.999)), dtype=torch.float64)
         rng = np.random.default_rng([seed, restart])
         if restart == 0:
             velocity = _polyline_velocity(s, [s.start, s.destination])
@@ -192,12 +198,13 @@ class PlanProblem:
         return torch.tensor(np.arctanh(np.clip(y, -0.999, 0.999)), dtype=torch.float64)
 
 
-def planning_config(config: Config) -> Config:
-    """``config`` with ``action.layer: solved`` and the other action keys at their defaults: the
-    Planner's actions are the velocities and antennas of the solved layer, under which its plan is
-    replayed exactly (the layer's arrival projection is the identity on a plan that arrives with
-    the Planner's margin); how a policy's precoders are read or corrected does not apply to it."""
-    return dataclasses.replace(config, action=Action(layer="solved"))
+def planning_config(config: Config, layer: str = "solved") -> Config:
+    """``config`` with ``action.layer: solved`` (or ``layer``) and the other action keys at their
+    defaults: the local Planner's actions are the velocities and antennas of the solved layer, the
+    global Planner's the velocities of the path layer, under which a plan is replayed exactly (the
+    layer's arrival projection is the identity on a plan that arrives with the Planner's margin);
+    how a policy's precoders are read or corrected does not apply to it."""
+    return dataclasses.replace(config, action=Action(layer=layer))
 
 
 def augmented_lagrangian(t: PlanTerms, multipliers: torch.Tensor, penalty: float | torch.Tensor) -> torch.Tensor:

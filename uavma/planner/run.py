@@ -1,178 +1,49 @@
-"""``uavma plan``: the model-based reference optimizer of the whole mission, run and checked.
+"""``uavma plan``: the Planner, by either method (SPEC §12; docs/planner.md).
 
-Several restarts (restart 0: the straight line; then random via-point detours; zero-forcing
-precoders as the starting beams) run in batches, each one batched problem
-(:mod:`uavma.planner.optimizer`), one batch after the other or side by side in ``workers``
-processes (the same batches either way, so the same plan bit for bit); each finished restart is
-saved in the output folder and reused when the same command runs again.  Every restart's actions
-are replayed in the environment and checked with :func:`uavma.evaluate_plan`, exactly as every
-policy is scored; the best of those missions is the result, reported feasible only if every
-constraint holds there.  See docs/planner.md.
+- ``global`` (the default): the dynamic program over a position grid (:mod:`uavma.planner.dynamic`)
+  with each cell's slot solved by :func:`uavma.solve_slot` (:mod:`uavma.planner.table`), its plan
+  replayed in the environment under ``action.layer: path``; then the local method started from that
+  plan; the better of the two missions is the result.  FAP: the same program with the beams at
+  the λ/2 ULA.  FT: the straight line, each way-point's slot solved (the trajectory is fixed).
+- ``local``: the multi-restart augmented-Lagrangian L-BFGS of :mod:`uavma.planner.local`.
+
+Either way the plan is executed in the environment (FT: evaluated as a whole) and scored by
+:func:`uavma.evaluate_plan`.
 """
 
 from __future__ import annotations
 
-import json
+import dataclasses
 import time
 from contextlib import nullcontext
-from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 import numpy as np
 
 from uavma._io import folder_lock
-from uavma._procs import torch_threads
-from uavma.env.rollout import Episode
+from uavma.env.rollout import plan_episode
+from uavma.layers.projection import ActionProjection, check_variant
 from uavma.model.config import Config
-from uavma.planner.optimizer import RestartResult, optimize_restarts
-from uavma.planner.problem import PlannerSettings, PlanProblem, planning_config
+from uavma.model.reward import RewardModel
+from uavma.model.system import SystemModel
+from uavma.planner.dynamic import DEFAULT_GRID, PositionGrid, solve_program
+from uavma.planner.local import plan_local
+from uavma.planner.problem import PlannerSettings, planning_config
+from uavma.planner.result import PlanResult, replay_episode
+from uavma.planner.table import slot_table
 
-__all__ = ["PlanResult", "plan", "save_plan", "replay_episode", "PLANNER_METHOD", "CheckpointMismatch"]
+__all__ = ["plan", "plan_global", "PLANNER_METHODS"]
 
-PLANNER_METHOD = "Planner"
-
-
-class CheckpointMismatch(ValueError):
-    """The output folder holds restarts of a different planning problem."""
-
-
-@dataclass
-class PlanResult:
-    """The best plan found, as the environment executes it (``mission``, the one source of its
-    metrics, beams, reward and :func:`uavma.evaluate_plan` check), and how it was found."""
-
-    config: Config
-    variant: str
-    actions: np.ndarray  # (T, D) normalized actions in the environment's box
-    mission: Episode  # the actions replayed: SPEC §8 totals, rewards, executed plan, evaluate_plan, objective
-    wall_s: float  # elapsed optimization time (plus the recorded time of reused restarts) + the final check
-    threads: int  # torch threads of each process
-    workers: int
-    seed: int
-    settings: PlannerSettings
-    restarts: list[RestartResult] = field(default_factory=list)
-    best_restart: int = 0
-
-    def summary(self) -> dict[str, Any]:
-        """metrics.json content besides what :func:`uavma.env.rollout.save_episode` adds."""
-        return {
-            "method": PLANNER_METHOD,
-            "variant": self.variant,
-            "feasible": self.mission.plan.feasible,
-            "violated_constraints": self.mission.plan.violated_constraints(),
-            "wall_s": self.wall_s,
-            "threads": self.threads,
-            "workers": self.workers,
-            "seed": self.seed,
-            "restarts": len(self.restarts),
-            "best_restart": self.best_restart,
-            "iterations": self.settings.iterations,
-            "restart_results": [r.summary() for r in self.restarts],
-        }
-
-
-def replay_episode(config: Config, variant: str, actions: np.ndarray) -> Episode:
-    """Run the Planner's normalized ``actions`` (T, D) open-loop in the environment, under
-    :func:`planning_config` (``action.layer: solved``) whatever ``config``'s action section says."""
-    from uavma.env import CovertWPTEnv
-    from uavma.env.rollout import run_episode
-
-    env = CovertWPTEnv(config=planning_config(config), variant=variant)
-    rows = iter(np.asarray(actions, dtype=np.float64))
-    return run_episode(env, lambda obs: next(rows))
-
-
-def _rank(mission: Episode, restart: RestartResult) -> tuple:
-    """Feasible first, then by objective; among infeasible missions the fewest failed constraints,
-    then the restart's smallest violation (larger is better)."""
-    if mission.plan.feasible:
-        return (True, mission.objective, mission.objective)
-    return (False, -len(mission.plan.violated_constraints()), -restart.max_violation)
-
-
-def _finish(problem: PlanProblem, results: list[RestartResult], seed: int, threads: int, workers: int,
-            optimize_s: float, t_check: float) -> PlanResult:
-    """Every restart's actions replayed in the environment (how every policy is scored); the best
-    mission is the result."""
-    missions = [replay_episode(problem.config, problem.variant, r.actions) for r in results]
-    best = max(range(len(results)), key=lambda k: _rank(missions[k], results[k]))
-    return PlanResult(
-        config=problem.config,
-        variant=problem.variant,
-        actions=results[best].actions,
-        mission=missions[best],
-        wall_s=optimize_s + (time.perf_counter() - t_check),
-        threads=threads,
-        workers=workers,
-        seed=seed,
-        settings=problem.settings,
-        restarts=results,
-        best_restart=results[best].restart,
-    )
-
-
-# ---------------------------------------------------------------------------------------------
-# checkpoints of finished restarts
-
-_RESTART_DIR = "restarts"
-
-
-def _fingerprint(config: Config, variant: str, seed: int, settings: PlannerSettings) -> dict[str, Any]:
-    return {"config": config.to_dict(), "variant": variant, "seed": seed, "settings": asdict(settings)}
-
-
-def _load_restart(path: Path, restart: int) -> RestartResult | None:
-    file = path / f"restart_{restart:03d}.npz"
-    if not file.exists():
-        return None
-    with np.load(file) as data:
-        return RestartResult(
-            restart=restart,
-            actions=np.array(data["actions"]),
-            objective=float(data["objective"]),
-            max_violation=float(data["max_violation"]),
-            evaluations=int(data["evaluations"]),
-            wall_s=float(data["wall_s"]),
-            reused=True,
-        )
-
-
-def _save_restart(path: Path, r: RestartResult) -> None:
-    from uavma._io import atomic_path
-
-    with atomic_path(path / f"restart_{r.restart:03d}.npz") as tmp:
-        with open(tmp, "wb") as fh:
-            np.savez(fh, actions=r.actions, objective=r.objective, max_violation=r.max_violation,
-                     evaluations=r.evaluations, wall_s=r.wall_s)
-
-
-def _checkpoint_dir(out_dir: Path, fingerprint: dict[str, Any]) -> Path:
-    from uavma._io import atomic_write_json
-
-    path = Path(out_dir) / _RESTART_DIR
-    settings_file = path / "settings.json"
-    if settings_file.exists():
-        stored = json.loads(settings_file.read_text(encoding="utf-8"))
-        if stored != json.loads(json.dumps(fingerprint)):
-            differ = sorted(k for k in fingerprint if json.loads(json.dumps(fingerprint[k])) != stored.get(k))
-            raise CheckpointMismatch(
-                f"out_dir: {str(out_dir)!r} holds restarts of a different planning problem "
-                f"(differs in: {', '.join(differ)}); use another folder or delete {str(path)!r}"
-            )
-    else:
-        path.mkdir(parents=True, exist_ok=True)
-        atomic_write_json(settings_file, fingerprint)
-    return path
-
-
-# ---------------------------------------------------------------------------------------------
-# public API
+#: ``uavma plan --method``: the first is the default.
+PLANNER_METHODS = ("global", "local")
 
 
 def plan(
     config: Config | None = None,
     variant: str = "full",
+    method: str = "global",
+    grid: float = DEFAULT_GRID,
     restarts: int = 8,
     iterations: int | None = None,
     seed: int = 0,
@@ -182,131 +53,104 @@ def plan(
     settings: PlannerSettings | None = None,
     workers: int = 1,
 ) -> PlanResult:
-    """Optimize the whole plan of ``config`` (the paper preset by default) for ``variant``.
+    """The Planner's best plan for ``config`` (the paper preset by default) and ``variant``.
 
-    The ``action`` section of ``config`` is ignored (:func:`planning_config`).
-
-    Args:
-        restarts: number of restarts (restart 0 is the straight-line warm start).
-        iterations: objective+gradient evaluations per restart (overrides ``settings.iterations``).
-        seed: seeds the random restarts; restart k depends only on ``(seed, k)``.
-        threads: ``torch.set_num_threads`` during the optimization (restored afterwards), in each
-            worker process when ``workers > 1``.
-        progress: show a tqdm bar (restart, iteration, objective, max constraint violation).
-        out_dir: if given, every finished restart is saved in ``out_dir/restarts/`` and reused by
-            a later call with the same config, variant, seed and settings (interrupt and resume).
-        workers: processes that optimize the batches of ``settings.batch`` restarts side by side
-            (the same batches as one process would, so the plan is the same bit for bit; only
-            faster, on ``workers * threads`` cores, when there are several batches).
-
-    Returns:
-        The best restart's mission as the environment executes it (``PlanResult.mission``), checked
-        with :func:`uavma.evaluate_plan`: ``mission.plan.feasible`` tells whether every constraint
-        holds, ``mission.plan.violated_constraints()`` which fail otherwise.
-    """
-
-    config = planning_config(Config.coerce(config))
-    for name, value in (("restarts", restarts), ("threads", threads), ("workers", workers)):
-        if value < 1:
-            raise ValueError(f"{name}: must be >= 1, got {value!r}")
-    settings = settings or PlannerSettings()
-    if iterations is not None:
-        settings = PlannerSettings(**{**asdict(settings), "iterations": int(iterations)})
-    problem = PlanProblem(config, variant, settings)
-    with folder_lock(out_dir) if out_dir is not None else nullcontext(), torch_threads(threads):  # one writer
-        fingerprint = _fingerprint(config, variant, seed, settings)
-        ckpt = None if out_dir is None else _checkpoint_dir(Path(out_dir), fingerprint)
-        results: list[RestartResult | None] = [ckpt and _load_restart(ckpt, k) for k in range(restarts)]
-        reused = sum(r is not None for r in results)
-        missing = [k for k in range(restarts) if results[k] is None]
-
-        def keep(r: RestartResult) -> None:
-            if ckpt is not None:
-                _save_restart(ckpt, r)
-            results[r.restart] = r
-
-        t_optimize = time.perf_counter()
-        _optimize_missing(problem, missing, keep, seed, threads, workers, progress, total=restarts, reused=reused)
-        t_check = time.perf_counter()
-        optimize_s = (t_check - t_optimize) + sum(r.wall_s for r in results if r is not None and r.reused)
-        return _finish(problem, [r for r in results if r is not None], seed, threads, workers, optimize_s, t_check)
+    ``method="global"``: :func:`plan_global` on a grid of ``grid`` m (``restarts`` does not apply: the
+    local method runs once, from the program's plan, with ``iterations``).  ``method="local"``:
+    :func:`~uavma.planner.local.plan_local` with ``restarts`` restarts.  ``workers`` processes share
+    the slot table (global) or the batches of restarts (local); ``out_dir`` keeps what is finished,
+    so that the same call resumes.  The ``action`` section of ``config`` is ignored."""
+    if method not in PLANNER_METHODS:
+        raise ValueError(f"method: must be one of {', '.join(PLANNER_METHODS)}, got {method!r}")
+    if method == "local":
+        return plan_local(config, variant, restarts, iterations, seed, threads, progress, out_dir, settings, workers)
+    return plan_global(config, variant, grid, iterations, seed, threads, progress, out_dir, settings, workers)
 
 
-def _optimize_missing(problem: PlanProblem, missing: list[int], keep: Any, seed: int, threads: int, workers: int,
-                      progress: bool, *, total: int, reused: int) -> None:
-    """The ``missing`` restarts in batches of ``settings.batch``, each batch one batched problem (in
-    worker processes when ``workers > 1``); ``keep`` takes each finished restart."""
-    from tqdm.auto import tqdm
-
-    settings = problem.settings
-    with tqdm(total=total * settings.iterations, initial=reused * settings.iterations, desc="plan", unit="it",
-              disable=not progress, dynamic_ncols=True) as bar:
-        batches = [missing[first : first + settings.batch] for first in range(0, len(missing), settings.batch)]
-        if workers == 1 or len(batches) <= 1:
-            for batch in batches:
-                for r in optimize_restarts(problem, batch, seed, bar):
-                    keep(r)
-        else:
-            for r in _optimize_in_workers(problem, batches, seed, threads, workers, bar):
-                keep(r)
-
-
-# ---------------------------------------------------------------------------------------------
-# batches of restarts in worker processes
-
-_ITERATIONS_DONE: Any = None  # a worker's handle on the parent's shared iteration counter
-
-
-class _CountingBar:
-    """What :func:`optimize_restarts` needs of a progress bar, counting into the parent's counter."""
-
-    def update(self, n: int) -> None:
-        with _ITERATIONS_DONE.get_lock():
-            _ITERATIONS_DONE.value += int(n)
-
-    def set_postfix(self, *args: Any, **kwargs: Any) -> None:
-        pass
-
-
-def _init_planner_worker(threads: int, counter: Any) -> None:
-    from uavma._procs import init_worker
-
-    global _ITERATIONS_DONE
-    init_worker(threads)  # Ctrl-C is the parent's: it terminates the pool
-    _ITERATIONS_DONE = counter
-
-
-def _optimize_batch(problem: PlanProblem, restarts: list[int], seed: int) -> list[RestartResult]:
-    return optimize_restarts(problem, restarts, seed, _CountingBar())
+def plan_global(config: Config | None = None, variant: str = "full", grid: float = DEFAULT_GRID,
+                iterations: int | None = None, seed: int = 0, threads: int = 1, progress: bool = True,
+                out_dir: str | Path | None = None, settings: PlannerSettings | None = None, workers: int = 1,
+                polish: bool = True) -> PlanResult:
+    """The global method (module docstring): the program's plan and, with ``polish``, the local
+    method started from it; the better mission (feasible first, then by objective)."""
+    config = Config.coerce(config)
+    check_variant(variant)
+    if not grid > 0:
+        raise ValueError(f"grid: must be > 0 m, got {grid!r}")
+    t0 = time.perf_counter()
+    with folder_lock(out_dir) if out_dir is not None else nullcontext():
+        if variant == "fixed_trajectory":
+            return _straight_line(config, out_dir, workers, progress, t0)
+        system = SystemModel.from_config(config)
+        cells = PositionGrid.of(system, grid)
+        wanted = cells.allowed(system)
+        wanted[cells.start_cell] = True
+        positions = cells.positions()
+        table = slot_table(config, variant, positions[wanted], out_dir, workers, progress)
+        g = np.zeros(cells.shape)
+        g[wanted] = table.value
+        program = solve_program(system, RewardModel.from_system(system, config.reward), cells, g)
+        if not np.isfinite(program.value):
+            raise ValueError(f"grid: no plan on a grid of {grid:g} m reaches the destination (no cell within the "
+                             f"arrival radius of {system.arrival_radius:g} m, or none in reach); use a finer --grid")
+        actions = program.velocity / system.max_speed  # the path layer's action: the velocity in [-1, 1]
+        t_replay = time.perf_counter()
+        mission = replay_episode(config, variant, actions, layer="path")
+        info: dict[str, Any] = {
+            "value": program.value, "grid_m": grid, "cells": int(wanted.sum()), "table_s": table.seconds,
+            "table_computed": table.computed, "table_reused": table.reused, "solve_s": program.seconds,
+            "replay_s": time.perf_counter() - t_replay, "replay_objective": mission.objective,
+            "relative_gap": abs(mission.objective - program.value) / max(abs(program.value), 1e-300),
+        }
+        result = PlanResult(planning_config(config, "path"), variant, actions, mission, 0.0, threads, workers, seed,
+                            settings or PlannerSettings(), method="global", program=info, layer="path")
+        if polish:
+            result = _polished(result, system, table, wanted, program.cells, iterations, seed, threads, progress,
+                               out_dir, settings)
+        result.wall_s = time.perf_counter() - t0
+        return result
 
 
-def _optimize_in_workers(problem: PlanProblem, batches: list[list[int]], seed: int, threads: int, workers: int,
-                         bar: Any) -> Iterator[RestartResult]:
-    """Every batch optimized in one of ``workers`` processes, exactly as the serial loop would
-    (same batches, same threads, hence the same iterates), yielded as each batch finishes.  Leaving
-    early (an error, Ctrl-C) terminates the workers at once."""
-    from uavma._procs import process_context
+def _polished(result: PlanResult, system: SystemModel, table: Any, wanted: np.ndarray, path: np.ndarray,
+              iterations: int | None, seed: int, threads: int, progress: bool, out_dir: str | Path | None,
+              settings: PlannerSettings | None) -> PlanResult:
+    """The local method from the program's plan (its antennas as near as the solved layer's action
+    reaches them); its mission replaces the program's where it is better."""
+    t0 = time.perf_counter()
+    projection = ActionProjection.from_system(system, result.variant, precoders=False)
+    velocity = result.actions  # already / v_max
+    parts = [velocity]
+    if projection.has_antennas:
+        index = np.cumsum(wanted.reshape(-1)) - 1  # the table's row of each wanted cell
+        flat = path[:-1, 0] * wanted.shape[1] + path[:-1, 1]
+        parts.append(projection.antenna_action(table.antenna_x[index[flat]]))
+    start = np.concatenate(parts, axis=-1)
+    folder = None if out_dir is None else Path(out_dir) / "polish" / f"grid_{result.program['grid_m']:g}m"
+    local = plan_local(result.config, result.variant, 1, iterations, seed, threads, progress, folder, settings,
+                       workers=1, start=start)
+    info = dict(result.program or {}, local_objective=local.mission.objective, local_s=time.perf_counter() - t0)
+    if _better(local, result):
+        return dataclasses.replace(local, method="global", program=dict(info, chosen="local"), layer="solved",
+                                   workers=result.workers)
+    return dataclasses.replace(result, program=dict(info, chosen="program"))
 
-    ctx = process_context()
-    counter = ctx.Value("q", 0)
-    start = bar.n
-    with ctx.Pool(min(workers, len(batches)), initializer=_init_planner_worker, initargs=(threads, counter)) as pool:
-        pending = [pool.apply_async(_optimize_batch, (problem, batch, seed)) for batch in batches]
-        while pending:
-            pending[0].wait(0.5)
-            bar.n = start + counter.value
-            bar.refresh()
-            for job in [j for j in pending if j.ready()]:
-                pending.remove(job)
-                yield from job.get()  # re-raises a worker's error here
+
+def _better(a: PlanResult, b: PlanResult) -> bool:
+    if a.mission.plan.feasible != b.mission.plan.feasible:
+        return a.mission.plan.feasible
+    return a.mission.objective > b.mission.objective
 
 
-def save_plan(result: PlanResult, out_dir: str | Path) -> None:
-    """Write ``plan.npz`` (the arguments of :func:`uavma.evaluate_plan`), ``metrics.json`` (the
-    SPEC §8 episode metrics plus objective, feasibility, violated constraints, wall_s),
-    ``trajectory.csv`` and ``config.yaml`` into ``out_dir``, each atomically."""
-    from uavma.env.rollout import save_episode
+def _straight_line(config: Config, out_dir: str | Path | None, workers: int, progress: bool, t0: float) -> PlanResult:
+    """FT: the straight line at constant speed, each way-point's antennas and beams solved."""
+    from uavma.layers.projection import straight_line_velocity
 
-    out = Path(out_dir)
-    result.config.save(out / "config.yaml")
-    save_episode(result.mission, out, result.summary())
+    system = SystemModel.from_config(config)
+    velocity = np.tile(straight_line_velocity(system), (system.slots, 1))
+    here = np.asarray(system.waypoints(velocity, xp=np))[:-1]
+    table = slot_table(config, "full", here, out_dir, workers, progress)
+    mission = plan_episode(config, velocity, table.w_c, table.w_e, table.antenna_x)
+    info = {"value": mission.objective, "grid_m": None, "cells": len(here), "table_s": table.seconds,
+            "table_computed": table.computed, "table_reused": table.reused}
+    return PlanResult(config, "fixed_trajectory", np.zeros((system.slots, 0)), mission, time.perf_counter() - t0, 1,
+                      workers, 0, PlannerSettings(), method="global", program=info, layer="none")

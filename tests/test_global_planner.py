@@ -1,0 +1,131 @@
+"""The global Planner (SPEC §12): the dynamic program against brute-force enumeration, its value
+against the replayed plan, the variants' order, the table kept on disk, and the command."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from uavma import Config
+from uavma.cli import main
+from uavma.model.propulsion import propulsion_energy
+from uavma.model.reward import RewardModel
+from uavma.model.system import SystemModel
+from uavma.planner import plan
+from uavma.planner.dynamic import PositionGrid, move_offsets, solve_program
+
+#: A small mission: 8 slots over a 100 m square, a 10 m grid (121 cells).
+SMALL = Config().with_overrides({
+    "scenario.area": [0, 100, 0, 100], "scenario.start": [0, 0], "scenario.destination": [90, 90],
+    "scenario.slots": 8, "scenario.max_speed": 25, "scenario.arrival_radius": 10,
+    "scenario.iot_nodes": [[20, 60], [70, 30]], "scenario.covert_user": [40, 80], "scenario.warden": [80, 60],
+})
+
+
+def _brute_force(system: SystemModel, reward: RewardModel, grid: PositionGrid, g: np.ndarray) -> float:
+    """The best plan by enumerating every sequence of moves between allowed cells."""
+    offsets = move_offsets(grid.spacing, system.max_speed * system.slot_duration)
+    velocity = offsets * (grid.spacing / system.slot_duration)
+    cost = np.asarray(reward.objective(0.0, 0.0, propulsion_energy(velocity, system.slot_duration, system.uav_power,
+                                                                   xp=np)))
+    allowed, final = grid.allowed(system), grid.final(system) & grid.allowed(system)
+    best = -np.inf
+
+    def walk(t: int, cell: tuple[int, int], total: float) -> None:
+        nonlocal best
+        if t == system.slots:
+            if final[cell]:
+                best = max(best, total)
+            return
+        for o, c in zip(offsets, cost, strict=True):
+            nxt = (cell[0] + int(o[0]), cell[1] + int(o[1]))
+            if 0 <= nxt[0] < grid.shape[0] and 0 <= nxt[1] < grid.shape[1] and allowed[nxt]:
+                walk(t + 1, nxt, total + g[cell] + c)
+
+    walk(0, grid.start_cell, 0.0)
+    return best
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_program_against_brute_force_enumeration(seed) -> None:
+    config = Config().with_overrides({
+        "scenario.area": [0, 25, 0, 25], "scenario.start": [0, 0], "scenario.destination": [20, 15],
+        "scenario.slots": 4, "scenario.max_speed": 8, "scenario.arrival_radius": 6,
+        "scenario.iot_nodes": [[10, 10]], "scenario.covert_user": [5, 20], "scenario.warden": [20, 5]})
+    system = SystemModel.from_config(config)
+    reward = RewardModel.from_system(system, config.reward)
+    grid = PositionGrid.of(system, 5.0)
+    g = np.random.default_rng(seed).uniform(0.0, 2.0, grid.shape)
+    program = solve_program(system, reward, grid, g)
+    assert program.value == pytest.approx(_brute_force(system, reward, grid, g), rel=1e-12)
+    # the extracted plan has that value: g along its cells plus its moves' objectives
+    speed = np.linalg.norm(program.velocity, axis=-1)
+    assert (speed <= system.max_speed * (1 + 1e-12)).all()
+    moves = reward.objective(0.0, 0.0, propulsion_energy(program.velocity, system.slot_duration, system.uav_power,
+                                                         xp=np))
+    along = sum(g[tuple(c)] for c in program.cells[:-1])
+    assert along + moves.sum() == pytest.approx(program.value, rel=1e-12)
+
+
+@pytest.fixture(scope="module")
+def small_plans(tmp_path_factory):
+    out = tmp_path_factory.mktemp("global")
+    full = plan(SMALL, grid=10.0, out_dir=out / "full", progress=False, iterations=40)
+    fap = plan(SMALL, variant="fixed_antenna", grid=10.0, out_dir=out / "fap", progress=False, iterations=40)
+    return out, full, fap
+
+
+def test_the_program_value_is_the_replayed_plans_objective(small_plans) -> None:
+    _, full, fap = small_plans
+    for result in (full, fap):
+        info = result.program
+        assert result.method == "global" and info["grid_m"] == 10.0
+        assert info["replay_objective"] == pytest.approx(info["value"], rel=1e-9)
+        assert info["relative_gap"] <= 1e-9
+        # the result is the better of the program's replay and the local method started from it
+        assert result.mission.objective == pytest.approx(max(info["value"], info["local_objective"]), rel=1e-12)
+        assert result.mission.plan.feasible, result.mission.plan.violated_constraints()
+
+
+def test_the_fap_program_is_never_above_the_full_one(small_plans) -> None:
+    _, full, fap = small_plans
+    # the same grid and moves; g of the fixed ULA is never above g of the solved antennas
+    assert fap.program["value"] <= full.program["value"] + 1e-12
+
+
+def test_the_table_is_reused_by_a_rerun_and_by_a_grid_of_half_the_spacing(small_plans) -> None:
+    out, full, _ = small_plans
+    again = plan(SMALL, grid=10.0, out_dir=out / "full", progress=False, iterations=40)
+    assert again.program["table_computed"] == 0 and again.program["table_reused"] == full.program["cells"]
+    assert again.mission.objective == full.mission.objective
+    finer = plan(SMALL, grid=5.0, out_dir=out / "full", progress=False, iterations=1)
+    # every cell of the 10 m grid is a cell of the 5 m grid
+    assert finer.program["table_reused"] == full.program["cells"]
+    assert finer.program["table_computed"] == finer.program["cells"] - full.program["cells"]
+    assert finer.program["value"] >= full.program["value"] - 1e-12  # the finer grid holds the coarser's plans
+
+
+def test_fixed_trajectory_flies_the_straight_line_with_solved_slots() -> None:
+    result = plan(SMALL, variant="fixed_trajectory", progress=False)
+    np.testing.assert_allclose(result.mission.velocity, (np.array([90.0, 90.0]) / (8 * 1.0))[None].repeat(8, 0))
+    assert result.mission.plan.feasible and result.layer == "none"
+
+
+def test_plan_command_global(tmp_path) -> None:
+    assert main(["plan", "--set", "scenario.slots=8", "--set", "scenario.area=[0,100,0,100]", "--set",
+                 "scenario.destination=[90,90]", "--set", "scenario.max_speed=25", "--set",
+                 "scenario.iot_nodes=[[20,60],[70,30]]", "--set", "scenario.covert_user=[40,80]", "--set",
+                 "scenario.warden=[80,60]", "--grid", "10", "--iterations", "5", "--out", str(tmp_path / "p")]) == 0
+    import json
+
+    metrics = json.loads((tmp_path / "p" / "metrics.json").read_text())
+    assert metrics["planner_method"] == "global" and metrics["program"]["grid_m"] == 10.0
+
+
+def test_a_grid_with_no_arriving_plan_is_a_user_error(tmp_path, capsys) -> None:
+    code = main(["plan", "--set", "scenario.slots=8", "--set", "scenario.area=[0,100,0,100]", "--set",
+                 "scenario.destination=[93,93]", "--set", "scenario.max_speed=20", "--set",
+                 "scenario.arrival_radius=2", "--set", "scenario.iot_nodes=[[20,60],[70,30]]", "--set",
+                 "scenario.covert_user=[40,80]", "--set", "scenario.warden=[80,60]", "--grid", "30",
+                 "--out", str(tmp_path / "p")])
+    assert code == 2 and "--grid: no plan on a grid of 30 m" in capsys.readouterr().err
