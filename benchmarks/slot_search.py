@@ -24,7 +24,7 @@ import numpy as np  # noqa: E402
 import uavma  # noqa: E402
 from uavma.model.system import SystemModel  # noqa: E402
 from uavma.solvers.beams import BeamSolver  # noqa: E402
-from uavma.solvers.slot import SlotSolver, start_arrays  # noqa: E402
+from uavma.solvers.slot import SlotSearch, SlotSolver, start_arrays  # noqa: E402
 
 SCENARIOS = {
     "preset": {},
@@ -80,26 +80,27 @@ def reference(name: str, config: uavma.Config, positions: int, seed: int, cache:
     return xy, value
 
 
-def quality(positions: int, seed: int, cache: Path | None) -> None:
-    print(f"solve_slot / best of 16 coordinate searches, {positions} random positions per scenario (seed {seed})")
+def quality(positions: int, seed: int, cache: Path | None, search: SlotSearch) -> None:
+    print(f"solve_slot / best of 16 coordinate searches, {positions} random positions per scenario (seed {seed});")
+    print(f"  {search}")
     for name, overrides in SCENARIOS.items():
         config = uavma.Config().with_overrides(overrides)
         xy, ref = reference(name, config, positions, seed, cache)
         system = SystemModel.from_config(config)
-        found = SlotSolver.from_system(system, config.reward)(system, xy).value
+        found = SlotSolver.from_system(system, config.reward, search)(system, xy).value
         r = found / ref
         print(f"  {name:45s} mean {r.mean():.4f}  worst {r.min():.4f}  5th percentile {np.percentile(r, 5):.4f}  "
               f"above the reference at {int((r > 1).sum())} of {positions}")
 
 
-def speed(repeats: int) -> None:
+def speed(repeats: int, search: SlotSearch) -> None:
     try:
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
     except (AttributeError, OSError):
         pass
     config = uavma.Config()
     system = SystemModel.from_config(config)
-    solver = SlotSolver.from_system(system, config.reward)
+    solver = SlotSolver.from_system(system, config.reward, search)
     rng = np.random.default_rng(0)
     solver(system, rng.uniform(0, 300, (4, 2)))  # compile or load the kernel
     print(f"solve_slot speed on the preset, one core, one BLAS thread ({os.cpu_count()} CPUs visible)")
@@ -120,11 +121,14 @@ def main() -> None:
     parser.add_argument("--cache", type=Path, default=None, help="folder for the reference values")
     parser.add_argument("--speed", action="store_true", help="time solve_slot instead")
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--search", nargs="*", default=[], metavar="KEY=VALUE",
+                        help="SlotSearch fields other than the defaults, e.g. starts=24")
     args = parser.parse_args()
+    search = SlotSearch(**{k: int(v) for k, v in (item.split("=") for item in args.search)})
     if args.speed:
-        speed(args.repeats)
+        speed(args.repeats, search)
     else:
-        quality(args.positions, args.seed, args.cache)
+        quality(args.positions, args.seed, args.cache, search)
 
 
 if __name__ == "__main__":

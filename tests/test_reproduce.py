@@ -21,7 +21,7 @@ from uavma.reporting.methods import METHODS
 @pytest.mark.slow
 def test_tiny_reproduction_writes_every_figure_and_table(tmp_path: Path) -> None:
     out = reproduce(tmp_path / "rep", mode="quick", episodes=3, seeds=1, jobs=2, planner_restarts=1,
-                    planner_iterations=150, progress=False)
+                    planner_iterations=150, planner_grid=10.0, progress=False)
     for name in ("approaches", "training", "trajectory"):
         for layer in DEFAULT_LAYERS:
             for ext in ("png", "pdf"):
@@ -29,18 +29,20 @@ def test_tiny_reproduction_writes_every_figure_and_table(tmp_path: Path) -> None
                 assert path.exists() and path.stat().st_size > 1000, path
     with (out / "results.csv").open() as fh:
         rows = list(csv.DictReader(fh))
-    # one row per method and layer, the Planner once
-    learned = [m.name for m in METHODS if m.name != "Planner"]
-    assert [(r["method"], r["layer"]) for r in rows] == [(n, layer) for layer in DEFAULT_LAYERS
-                                                         for n in learned] + [("Planner", "none")]
+    # one row per method and layer (FT has no action under path), each variant's Planner once
+    learned = [m for m in METHODS if m.algo != "planner"]
+    planners = [(m.name, "none") for m in METHODS if m.algo == "planner"]
+    assert [(r["method"], r["layer"]) for r in rows] == [
+        (m.name, layer) for layer in DEFAULT_LAYERS for m in learned
+        if not (layer == "path" and m.variant == "fixed_trajectory")] + planners
     for r in rows:
         for key in ("reward_mean", "harvested_energy_uJ_mean", "sum_rate_mean", "covert_sum_rate_mean",
                     "propulsion_energy_kJ_mean", "covert_violations_mean", "arrival_mean", "wall_s_mean"):
             assert math.isfinite(float(r[key])), (r["method"], key)
-    assert DEFAULT_LAYERS == ("paper", "solved")
-    # the solved layer guarantees covertness and arrival, whatever the (barely trained) policy does
+    assert DEFAULT_LAYERS == ("paper", "path")
+    # the path layer guarantees covertness and arrival, whatever the (barely trained) policy does
     for r in rows:
-        if r["layer"] == "solved":
+        if r["layer"] == "path":
             assert float(r["covert_violations_mean"]) == 0 and float(r["arrival_mean"]) == 1, r["method"]
     report = (out / "report.md").read_text()
     for layer in DEFAULT_LAYERS:
@@ -49,10 +51,17 @@ def test_tiny_reproduction_writes_every_figure_and_table(tmp_path: Path) -> None
     with (out / "optimality_gap.csv").open() as fh:
         gap = list(csv.DictReader(fh))
     assert [(r["method"], r["layer"]) for r in gap] == [(r["method"], r["layer"]) for r in rows]
-    assert float(gap[-1]["fraction_of_planner"]) == 1.0 and "reward_mean" in gap[0]
+    planner = next(r for r in gap if r["method"] == "Planner")
+    assert float(planner["fraction_of_planner"]) == 1.0 and "reward_mean" in gap[0]
+    # FAP is read against the FAP Planner, the full-variant methods against the Planner
+    fap_planner = float(next(r for r in gap if r["method"] == "Planner (FAP)")["objective_mean"])
+    fap = next(r for r in gap if r["method"] == "FAP" and r["layer"] == "path")
+    assert float(fap["fraction_of_own_optimum"]) == pytest.approx(float(fap["objective_mean"]) / fap_planner)
+    moe = next(r for r in gap if r["method"] == "MoE-SAC" and r["layer"] == "path")
+    assert float(moe["fraction_of_own_optimum"]) == pytest.approx(float(moe["fraction_of_planner"]))
     # every training run wrote the SPEC §8 columns for each episode, under its own layer
-    with (out / "runs" / "solved" / "moe_sac" / "seed0" / "config.yaml").open() as fh:
-        assert "layer: solved" in fh.read()
+    with (out / "runs" / "path" / "moe_sac" / "seed0" / "config.yaml").open() as fh:
+        assert "layer: path" in fh.read()
     with (out / "runs" / "paper" / "moe_sac" / "seed0" / "progress.csv").open() as fh:
         header = next(csv.reader(fh))
     assert header[:9] == ["episode", "reward", "harvested_energy_J", "sum_rate", "covert_sum_rate",

@@ -35,6 +35,7 @@ class Job:
     planner_restarts: int | None = None  # None: the planner's defaults
     planner_iterations: int | None = None
     tag: str = ""  # what tells this job from others of its method (a reproduction: the action layer)
+    planner_grid: float | None = None  # m, the global Planner's grid (None: its default)
 
     @property
     def label(self) -> str:
@@ -107,6 +108,8 @@ def run_job(job: Job, threads: int = 1) -> dict[str, Any]:
                                       "iterations": job.planner_iterations}
             if job.planner_restarts is not None:
                 kwargs["restarts"] = job.planner_restarts
+            if job.planner_grid is not None:
+                kwargs["grid"] = job.planner_grid
             save_plan(plan(config, variant=method.variant, **kwargs), run_dir)
         else:
             from uavma.experiments.evaluation import evaluate_random, evaluate_run

@@ -35,8 +35,8 @@ __all__ = ["Budget", "QUICK", "FULL", "reproduction_jobs", "reproduce", "LAYERS"
 
 #: The action layers a reproduction can train and evaluate every DRL method (and Random) under.
 LAYERS = ACTION_LAYERS
-#: The default: the paper's design beside the best one (SPEC §11).
-DEFAULT_LAYERS = ("paper", "solved")
+#: The default: the paper's design beside the best one (SPEC §12).
+DEFAULT_LAYERS = ("paper", "path")
 
 
 QUICK = Budget("quick", seeds=1, episodes=150, planner_restarts=2)
@@ -45,18 +45,22 @@ FULL = Budget("full", seeds=3, episodes=1000, planner_restarts=None)
 
 def reproduction_jobs(out_dir: Path, budget: Budget, config: Config, methods: tuple[str, ...] | None = None,
                       layers: tuple[str, ...] = DEFAULT_LAYERS) -> list[Job]:
-    """One job per method, layer and seed, in ``out_dir/runs/<layer>/<method>/seed<k>`` (the
-    Planner once per seed, in ``out_dir/runs/planner/seed<k>``)."""
+    """One job per method, layer and seed, in ``out_dir/runs/<layer>/<method>/seed<k>``; each
+    variant's global Planner once, in ``out_dir/runs/<planner>/seed0`` (it has no random part).  FT
+    has no action under ``path`` and is left out there."""
     names = methods or tuple(m.name for m in METHODS)
     folder = ReproductionFolder(out_dir)
     jobs = []
     for name in names:
         m = method_by_name(name)
         for layer in (None,) if m.algo == "planner" else layers:
+            if layer == "path" and m.variant == "fixed_trajectory":
+                continue
             run_config = config if layer is None else config.with_overrides({"action.layer": layer})
-            for seed in range(budget.seeds):
+            for seed in range(1 if m.algo == "planner" else budget.seeds):
                 jobs.append(Job(m.name, seed, budget.episodes, str(folder.run_dir(m, layer, seed)),
-                                run_config.to_dict(), budget.planner_restarts, budget.planner_iterations, layer or ""))
+                                run_config.to_dict(), budget.planner_restarts, budget.planner_iterations, layer or "",
+                                budget.planner_grid))
     return jobs
 
 
@@ -112,12 +116,14 @@ def reproduce(
     planner_iterations: int | None = None,
     progress: bool = True,
     layers: tuple[str, ...] = DEFAULT_LAYERS,
+    planner_grid: float | None = None,
     backend: str = "local",
     address: str | None = None,
 ) -> Path:
     """Run (or resume) the whole evaluation into ``out_dir`` and write figures, tables and the report.
 
-    ``seeds``, ``episodes``, ``planner_restarts``, ``planner_iterations``: None keeps the mode's.
+    ``seeds``, ``episodes``, ``planner_restarts``, ``planner_iterations``, ``planner_grid``: None keeps
+    the mode's.
     ``layers``: the action layers every method (but the Planner) is trained and evaluated under.
     ``backend``/``address``: local processes, or Ray tasks on the cluster at ``address`` (a local
     Ray instance when None); every node must see ``out_dir``.
@@ -126,7 +132,8 @@ def reproduce(
 
     budget = {"quick": QUICK, "full": FULL}[mode].given(seeds=seeds, episodes=episodes,
                                                         planner_restarts=planner_restarts,
-                                                        planner_iterations=planner_iterations)
+                                                        planner_iterations=planner_iterations,
+                                                        planner_grid=planner_grid)
     layers = _checked_layers(layers)
     cores = available_cores()
     n_jobs = jobs or cores

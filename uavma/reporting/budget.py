@@ -32,11 +32,17 @@ class Budget:
     planner_restarts: int | None = None
     planner_iterations: int | None = None
     layouts: int | None = None
+    planner_grid: float | None = None  # m, the global Planner's grid (None: its default)
 
-    def given(self, **values: int | None) -> "Budget":
+    def given(self, **values: float | None) -> "Budget":
         """This (a mode's) budget with every given value in place of its own; ``None``: keep it.
-        A given value must be an integer >= 1 (the error names the command's option)."""
+        A given value must be an integer >= 1, the grid a number > 0 (the error names the command's option)."""
         for key, value in values.items():
-            if value is not None and (not isinstance(value, int) or isinstance(value, bool) or value < 1):
+            if value is None:
+                continue
+            if key == "planner_grid":
+                if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0:
+                    raise ConfigError(f"--planner-grid: must be > 0 m, got {value!r}")
+            elif not isinstance(value, int) or isinstance(value, bool) or value < 1:
                 raise ConfigError(f"--{key.replace('_', '-')}: must be >= 1, got {value!r}")
         return dataclasses.replace(self, **{k: v for k, v in values.items() if v is not None})

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["Method", "METHODS", "method_by_name", "method_for_run", "DRL_ALGORITHMS", "SYSTEM_BASELINES"]
+__all__ = ["Method", "METHODS", "method_by_name", "method_for_run", "DRL_ALGORITHMS", "SYSTEM_BASELINES",
+           "VARIANT_OPTIMA"]
 
 
 @dataclass(frozen=True)
@@ -37,7 +38,13 @@ METHODS: tuple[Method, ...] = (
     Method("FT", "moe-sac", "fixed_trajectory", "#56B4E9", "P"),
     Method("Random", "random", "full", "#7F7F7F", "x"),
     Method("Planner", "planner", "full", "#000000", "*"),
+    # each variant's own optimum (the global Planner of that variant): FAP and FT are read against them
+    Method("Planner (FAP)", "planner", "fixed_antenna", "#555555", "D"),
+    Method("Planner (FT)", "planner", "fixed_trajectory", "#999999", "P"),
 )
+
+#: The Planner of each variant: what a method of that variant is read against (its own optimum).
+VARIANT_OPTIMA = {"full": "Planner", "fixed_antenna": "Planner (FAP)", "fixed_trajectory": "Planner (FT)"}
 
 #: Methods of the "training" figure (paper Fig. training): the DRL algorithms and Random.
 DRL_ALGORITHMS = ("MoE-SAC", "SAC", "TD3", "DDPG", "Random")

@@ -17,6 +17,7 @@ import numpy as np
 from uavma._io import atomic_write_text
 from uavma.model.config import Config
 from uavma.reporting.budget import sessions_wall_time
+from uavma.reporting.methods import VARIANT_OPTIMA
 from uavma.reporting.plots import plot_all
 from uavma.reporting.results import (
     PLANNER_LAYER,
@@ -54,15 +55,19 @@ def results_markdown(rows: list[dict[str, Any]]) -> str:
 
 def optimality_gap(groups: dict[str, list[RunRecord]], layer: str | None = None) -> list[dict[str, Any]]:
     """Each method's episode reward and objective (reward without shaping, penalties, bonus) against
-    the Planner's objective.  With ``layer``, rows get a ``layer`` column and the Planner's own row
-    is left out (see :func:`optimality_gap_layers`)."""
+    the Planner's objective, and against its own variant's optimum (FAP: the FAP Planner's; FT: the
+    FT Planner's; where it was run).  With ``layer``, rows get a ``layer`` column and the Planners'
+    own rows are left out (see :func:`optimality_gap_layers`)."""
     if "Planner" not in groups:
         return []
     ref, _ = mean_std(r.evaluation.get("objective", math.nan) for r in groups["Planner"])
+    optima = {variant: mean_std(r.evaluation.get("objective", math.nan) for r in groups[name])[0]
+              for variant, name in VARIANT_OPTIMA.items() if name in groups}
     rows = []
     for name, records in groups.items():
-        if layer is not None and name == "Planner":
+        if layer is not None and records[0].method.algo == "planner":
             continue
+        own = optima.get(records[0].method.variant, math.nan)
         m, s = mean_std(r.evaluation.get("objective", math.nan) for r in records)
         rm, rs = mean_std(r.evaluation.get("reward", math.nan) for r in records)
         w, ws = mean_std(r.wall_s for r in records)
@@ -75,6 +80,7 @@ def optimality_gap(groups: dict[str, list[RunRecord]], layer: str | None = None)
                 "objective_std": s,
                 "fraction_of_planner": m / ref if ref > 0 else math.nan,
                 "gap_to_planner": ref - m,
+                "fraction_of_own_optimum": m / own if own > 0 else math.nan,
                 "compute_s_mean": w,
                 "compute_s_std": ws,
             }
@@ -91,7 +97,7 @@ def optimality_gap_layers(layers: dict[str, dict[str, list[RunRecord]]]) -> list
     rows = [
         row for layer in layers if layer != PLANNER_LAYER for row in optimality_gap(layer_groups(layers, layer), layer)
     ]
-    rows.append({**optimality_gap(planner)[0], "layer": PLANNER_LAYER})
+    rows += [{**row, "layer": PLANNER_LAYER} for row in optimality_gap(planner)]
     return [
         {"method": r["method"], "layer": r["layer"], **{k: v for k, v in r.items() if k not in ("method", "layer")}}
         for r in rows
@@ -103,8 +109,9 @@ def _gap_markdown(rows: list[dict[str, Any]]) -> str:
     lines = [
         "| method |"
         + (" layer |" if layered else "")
-        + " episode reward | episode objective | fraction of Planner's | gap to Planner | compute time (s) |",
-        "|---|" + ("---|" if layered else "") + "---|---|---|---|---|",
+        + " episode reward | episode objective | fraction of Planner's | gap to Planner | fraction of own variant's"
+        " optimum | compute time (s) |",
+        "|---|" + ("---|" if layered else "") + "---|---|---|---|---|---|",
     ]
     for r in rows:
         frac = (
@@ -112,11 +119,13 @@ def _gap_markdown(rows: list[dict[str, Any]]) -> str:
             if math.isfinite(r["fraction_of_planner"])
             else "n/a (Planner's objective ≤ 0)"
         )
+        own = r.get("fraction_of_own_optimum", math.nan)
         layer = f" {r['layer']} |" if layered else ""
         lines.append(
             f"| {r['method']} |{layer} {_fmt(r['reward_mean'], r['reward_std'])} | "
             f"{_fmt(r['objective_mean'], r['objective_std'])} | {frac} | "
-            f"{r['gap_to_planner']:.4g} | {_fmt(r['compute_s_mean'], r['compute_s_std'])} |"
+            f"{r['gap_to_planner']:.4g} | {f'{own:.3f}' if math.isfinite(own) else '–'} | "
+            f"{_fmt(r['compute_s_mean'], r['compute_s_std'])} |"
         )
     return "\n".join(lines) + "\n"
 
@@ -205,6 +214,9 @@ _LAYER_TEXT = {
     "projections (SPEC §10, docs/action-layer.md)",
     "solved": "the agent chooses the velocity and the antennas (arrival projection of `feasible`); each "
     "slot's precoders are solved, `uavma.solve_beams` (SPEC §11, docs/beams.md)",
+    "path": "the agent chooses the velocity (arrival projection of `feasible`); each slot's antennas and "
+    "precoders are solved for the UAV's position, `uavma.solve_slot` (SPEC §12, docs/slot.md; FAP: the beams at "
+    "the λ/2 ULA; FT has no action and is not run)",
 }
 
 
@@ -268,8 +280,11 @@ def _report(config: Config, record: dict[str, Any], rows: list[dict[str, Any]], 
         "Action layers (`action.layer`), each method trained and evaluated under each:",
         "",
         *[f"- `{layer}`: {_LAYER_TEXT.get(layer, layer)}." for layer in claims],
-        f"- `{PLANNER_LAYER}`: the Planner optimizes the velocities and antennas of the whole mission itself, "
-        "with solved beams (the same for every layer).",
+        f"- `{PLANNER_LAYER}`: the global Planner (`uavma plan`, SPEC §12): the mission as a shortest path over "
+        "positions, solved by dynamic programming on a position grid with each slot's antennas and beams solved, "
+        "then the local gradient method started from its plan; the same for every layer. `Planner (FAP)` and "
+        "`Planner (FT)` are the same for the FAP and FT variants (the λ/2 ULA; the straight line): each variant's "
+        "own optimum.",
         "",
         "Metrics of the table and the bar chart are those of each run's **final deterministic policy** "
         "(one episode; Random: the mean of 20 random episodes), mean ± std over seeds. Training curves are per "
@@ -285,8 +300,9 @@ def _report(config: Config, record: dict[str, Any], rows: list[dict[str, Any]], 
             "",
             "Episode objective = the reward without shaping, penalties and arrival bonus "
             "(`uavma.model.metrics.plan_objective`), "
-            "the same physical quantity under every layer; the Planner optimizes the whole plan with gradients "
-            "through the model (`uavma plan`). "
+            "the same physical quantity under every layer; the Planner is the global Planner (`uavma plan`). "
+            "The fraction of the own variant's optimum reads FAP against `Planner (FAP)` and FT against "
+            "`Planner (FT)` (the other methods against the Planner). "
             "Compute time: training (or planning) wall time.",
             "",
             _gap_markdown(gap),

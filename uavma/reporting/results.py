@@ -36,7 +36,7 @@ __all__ = [
 #: ``layer`` of the Planner's rows: it optimizes the physical plan itself, through no action layer.
 PLANNER_LAYER = "none"
 #: Order of the layers in tables and figures.
-LAYER_ORDER = ("paper", "feasible", "solved", PLANNER_LAYER)
+LAYER_ORDER = ("paper", "feasible", "solved", "path", PLANNER_LAYER)
 
 #: (key in the evaluation metrics, key in the table, column title, scale) of the results table.
 TABLE_METRICS: tuple[tuple[str, str, str, float], ...] = (
