@@ -1,7 +1,7 @@
 """``uavma bench env``: environment steps/s and batched slot evaluations/s, on one core.
 
 Usage: ``uavma bench env [--steps N] [--batch B] [--num-envs K]``.  Prints steps/s of the raw
-environment (under ``action.layer: paper`` and ``solved``) and of ``gymnasium.make`` (with its
+environment (under ``action.layer: paper``, ``solved`` and ``path``) and of ``gymnasium.make`` (with its
 default wrappers), the time split of one step, env-steps/s of the vector environment
 (``make_vec(..., vectorization_mode="vector_entry_point")``, K missions per call) under every
 action layer beside Stable-Baselines3's ``DummyVecEnv`` over the single environment (the
@@ -167,18 +167,20 @@ def _bench_env(steps: int, batch: int, seed: int, num_envs: int) -> dict[str, An
     raw = _rate(lambda: run(env), steps)
     wrapped_env = gym.make(uavma.ENV_ID)
     wrapped = _rate(lambda: run(wrapped_env), steps)
-    solved_env = uavma.make_env({"action": {"layer": "solved"}})
-    solved_actions = rng.uniform(-1, 1, size=(max(200, steps // 10), solved_env.action_space.shape[0])).astype(
-        np.float32
-    )
+    def layer_rate(layer: str, count: int) -> float:
+        layered = uavma.make_env({"action": {"layer": layer}})
+        layer_actions = rng.uniform(-1, 1, size=(count, layered.action_space.shape[0])).astype(np.float32)
 
-    def run_solved() -> None:
-        solved_env.reset(seed=seed)
-        for a in solved_actions:
-            if solved_env.step(a)[2]:
-                solved_env.reset()
+        def run_layer() -> None:
+            layered.reset(seed=seed)
+            for a in layer_actions:
+                if layered.step(a)[2]:
+                    layered.reset()
 
-    raw_solved = _rate(run_solved, len(solved_actions))
+        return _rate(run_layer, len(layer_actions))
+
+    raw_solved = layer_rate("solved", max(200, steps // 10))
+    raw_path = layer_rate("path", max(80, steps // 100))  # a solve_slot per step: about 10 ms
 
     split = _step_split(env, actions)
     batched = _batched_rates(env, batch, rng)
@@ -186,6 +188,7 @@ def _bench_env(steps: int, batch: int, seed: int, num_envs: int) -> dict[str, An
     beams = _beam_times(num_envs, seed)
     return {"num_envs": num_envs, "vector_env_steps_per_s": vector, "machine": machine_line(), "cores": cores,
             "threads": 1, "env_steps_per_s": raw, "env_steps_per_s_solved": raw_solved,
+            "env_steps_per_s_path": raw_path,
             "env_steps_per_s_gym_make": wrapped, **beams, "step_us": 1e6 / raw, "split_us": split, "batch": batch,
             **batched}
 
@@ -195,7 +198,8 @@ def report(result: dict[str, Any]) -> str:
         f"machine: {result['machine']}; pinned to core(s) {result['cores']}; {result['threads']} thread",
         f"single environment (raw CovertWPTEnv): {result['env_steps_per_s']:,.0f} steps/s "
         f"({result['step_us']:.1f} us/step); "
-        f"under action.layer: solved {result['env_steps_per_s_solved']:,.0f} steps/s",
+        f"under action.layer: solved {result['env_steps_per_s_solved']:,.0f} steps/s, "
+        f"path {result.get('env_steps_per_s_path', float('nan')):,.0f} steps/s",
         f"solve_beams: {result['solve_beams_us_per_slot_alone']:,.0f} us per slot one slot per call, "
         f"{result['solve_beams_us_per_slot_batched']:,.1f} us per slot in batches of {result['num_envs']}",
         f"through gymnasium.make (default wrappers): {result['env_steps_per_s_gym_make']:,.0f} steps/s",
