@@ -42,3 +42,11 @@ def test_variant_and_set_options(capsys) -> None:
     out = capsys.readouterr().out
     assert "antennas: 4" in out and "observation dim 58" in out
     assert main(["evaluate", "--policy", "random", "--variant", "nope"]) == 2
+
+
+def test_reproduce_command_defaults_to_the_drivers_layers() -> None:
+    from uavma.cli.reproduce import reproduce
+    from uavma.experiments.reproduce import DEFAULT_LAYERS
+
+    layers = next(p for p in reproduce.params if p.name == "layers")
+    assert tuple(layers.default.split(",")) == DEFAULT_LAYERS

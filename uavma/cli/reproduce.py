@@ -19,9 +19,9 @@ __all__ = ["COMMANDS"]
     episodes="Training episodes per run (default: 150 quick, 1000 full).",
     own=[click.option("--methods", default=None,
                       help="Comma-separated subset, e.g. MoE-SAC,SAC,Random (default: all)."),
-         click.option("--layers", default="paper,solved", show_default=True,
-                      help="Action layers (action.layer: paper, feasible, solved) to train and evaluate every "
-                      "method under.")],
+         click.option("--layers", default="paper,path", show_default=True,
+                      help="Action layers (action.layer: paper, feasible, solved, path) to train and evaluate every "
+                      "method under (FT has no action under path).")],
     jobs="Parallel training processes (default: one per core; torch threads are split between them).",
     out="Output folder; re-running reuses finished runs and resumes interrupted ones.",
 )

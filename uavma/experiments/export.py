@@ -10,7 +10,8 @@ copies the first kind and of runs only the finished ones, so that
   finished when its evaluation is there, :func:`uavma.experiments.jobs.job_status`) and trains only
   the rest — how a run of many hours continues on a machine that does not keep its disk.
 
-Left out: checkpoints, policies and anything else not in :data:`SUFFIXES`; PDF copies of the
+Left out: checkpoints, policies, the global Planner's table of solved slots and anything else not in
+:data:`SUFFIXES`; PDF copies of the
 figures (their PNGs are kept); and every unfinished job, i.e. a training run (``run.json``) without
 ``eval/metrics.json`` or a plan with saved restarts but no ``metrics.json`` — without its checkpoint
 it could not resume anyway.  (Of a ``generalize`` folder this keeps the tables, figures and
@@ -30,8 +31,9 @@ __all__ = ["SUFFIXES", "SKIPPED_DIRS", "export_results", "unfinished"]
 
 #: File types that are exported: tables, text, configs, figures and the small plan arrays.
 SUFFIXES = frozenset({".csv", ".md", ".json", ".yaml", ".png", ".gif", ".npz"})
-#: Folders of resume state only (training checkpoints; the Planner's finished restarts).
-SKIPPED_DIRS = frozenset({"checkpoints", "restarts"})
+#: Folders of resume state only (training checkpoints; the Planner's finished restarts; the global
+#: Planner's table of solved slots, megabytes that a rerun reuses).
+SKIPPED_DIRS = frozenset({"checkpoints", "restarts", "slot_table"})
 
 
 def unfinished(folder: Path) -> bool:

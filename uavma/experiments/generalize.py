@@ -256,7 +256,9 @@ def generalize(
         record: dict[str, Any] = {"budget": budget.__dict__, "config": config.to_dict(), "layout_set": HELDOUT_NAME}
 
         def ready(old: dict[str, Any]) -> None:
-            if old and (old.get("budget") != record["budget"] or old.get("config") != record["config"]):
+            # a budget key added since the folder was made (None: its default) is the same budget
+            earlier = {**{k: None for k in record["budget"]}, **(old.get("budget") or {})} if old else {}
+            if old and (earlier != record["budget"] or old.get("config") != record["config"]):
                 raise ConfigError(f"--out: {out} holds a generalization run with another budget or config; "
                                   "use a new --out")
 

@@ -39,7 +39,7 @@ LAYERS = ACTION_LAYERS
 DEFAULT_LAYERS = ("paper", "path")
 
 
-QUICK = Budget("quick", seeds=1, episodes=150, planner_restarts=2)
+QUICK = Budget("quick", seeds=1, episodes=125, planner_restarts=2)
 FULL = Budget("full", seeds=3, episodes=1000, planner_restarts=None)
 
 
