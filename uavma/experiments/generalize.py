@@ -159,12 +159,14 @@ def _evaluate(out: Path, budget: Budget, config: Config, progress: bool) -> list
     with torch_threads(1), tqdm(total=len(cases) * len(layouts), desc="evaluate", unit="mission",
                                 disable=not progress, dynamic_ncols=True) as bar:  # decision times: one core
         for policy, seed in cases:
-            random = policy.method == "Random"
-            variant, act = ("full", None) if random else load_policy(folder.run_dir(policy.name, seed))[1:]
-            env = CovertWPTEnv(randomized, variant)
+            env = act = None  # the policy is loaded only for missions not saved yet (an export keeps no policies)
             for i, layout in enumerate(layouts):
                 where = folder.mission_dir(policy.name, seed, i)
                 if not (where / "metrics.json").exists():
+                    if env is None:
+                        random = policy.method == "Random"
+                        variant, act = ("full", None) if random else load_policy(folder.run_dir(policy.name, seed))[1:]
+                        env = CovertWPTEnv(randomized, variant)
                     _evaluate_mission(env, act, policy, seed, i, layout, where)
                 metrics = json.loads((where / "metrics.json").read_text())
                 ref = float(planner[i]["objective"])

@@ -12,6 +12,7 @@ import numpy as np
 from uavma._io import atomic_write_text
 from uavma.model.config import Config
 from uavma.model.layout import HELDOUT_NAME
+from uavma.planner.dynamic import DEFAULT_GRID
 from uavma.reporting.budget import Budget, sessions_wall_time
 from uavma.reporting.tables import markdown_table, write_csv
 
@@ -133,9 +134,9 @@ def write_outputs(out: Path, config: Config, budget: Budget, record: dict[str, A
         "",
         f"Mode `--{budget.mode}`: {budget.seeds} seed(s) × {budget.episodes} training episodes per policy under "
         f"the `{layer}` action layer; "
-        f"{budget.layouts} held-out layouts (`{HELDOUT_NAME}`, never drawn in training); the Planner with "
-        f"{budget.planner_restarts or 'its default'} restart(s) per layout. All SAC variants with the SPEC §7 "
-        "defaults.",
+        f"{budget.layouts} held-out layouts (`{HELDOUT_NAME}`, never drawn in training); on each the global "
+        f"Planner (`uavma plan`, a {budget.planner_grid or DEFAULT_GRID:g} m grid; SPEC §12). All SAC variants "
+        "with the SPEC §7 defaults.",
         f"Machine: {record.get('machine', '?')}; measured wall time {sessions_wall_time(record)}.",
         "",
         "Policies: **MoE-SAC**, **SAC** and **FT** (MoE-SAC on the fixed straight trajectory) trained on a new "

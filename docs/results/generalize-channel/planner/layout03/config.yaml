@@ -32,4 +32,4 @@ uav_power: {P0: 79.86, Pi: 88.63, U_tip: 120.0, v0: 4.03, d0: 0.6, rho: 1.225, s
   A: 0.503}
 reward: {w_energy: 1.0, w_rate: 1.0, w_propulsion: 1.0, w_shaping: 0.02, boundary_penalty: 2.0,
   covert_penalty: 2.0, arrival_bonus: 10.0}
-action: {layer: paper, null_energy_at_user: true, projection_penalty: 1.0, beam_frame: raw}
+action: {layer: solved, null_energy_at_user: true, projection_penalty: 1.0, beam_frame: raw}
