@@ -13,8 +13,8 @@ __all__ = ["COMMANDS"]
 
 @click.command()
 @experiment_options(
-    quick="150 episodes per policy, 1 Planner restart per layout (default).",
-    full="1000 episodes per policy, 4 Planner restarts per layout.",
+    quick="150 episodes per policy, the global Planner on each layout (default).",
+    full="1000 episodes per policy, the global Planner on each layout.",
     seeds="Training seeds per policy (default 1).",
     episodes="Training episodes per policy.",
     own=[click.option("--layouts", type=click.IntRange(min=1, max=100), default=None,

@@ -13,10 +13,10 @@ __all__ = ["COMMANDS"]
 
 @click.command()
 @experiment_options(
-    quick="Every method, 1 seed, 150 episodes (default; about 12 min on 2 cores of an AMD EPYC).",
+    quick="Every method, 1 seed, 125 episodes (default; about 14 min on 2 cores of an AMD EPYC).",
     full="The paper's budget: 3 seeds, 1000 episodes per run.",
     seeds="Seeds per method (default: 1 quick, 3 full).",
-    episodes="Training episodes per run (default: 150 quick, 1000 full).",
+    episodes="Training episodes per run (default: 125 quick, 1000 full).",
     own=[click.option("--methods", default=None,
                       help="Comma-separated subset, e.g. MoE-SAC,SAC,Random (default: all)."),
          click.option("--layers", default="paper,path", show_default=True,
