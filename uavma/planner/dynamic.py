@@ -30,7 +30,8 @@ from uavma.model.propulsion import propulsion_energy
 from uavma.model.reward import RewardModel
 from uavma.model.system import SystemModel
 
-__all__ = ["PositionGrid", "Program", "solve_program", "move_offsets", "DEFAULT_GRID"]
+__all__ = ["PositionGrid", "Program", "ValueTables", "solve_program", "value_tables", "move_offsets",
+           "DEFAULT_GRID"]
 
 #: The default grid spacing of ``uavma plan --method global``, m.
 DEFAULT_GRID = 2.5
@@ -99,9 +100,25 @@ class Program(NamedTuple):
     seconds: float
 
 
-def solve_program(system: SystemModel, reward: RewardModel, grid: PositionGrid, g: np.ndarray) -> Program:
-    """The dynamic program of the module docstring over ``g`` (H, W), and its optimal plan."""
-    t0 = time.perf_counter()
+class ValueTables(NamedTuple):
+    """``V_t`` of the module docstring on a grid, and the moves it maximizes over."""
+
+    tables: np.ndarray  # (T+1, H, W): V_t of every cell (-inf: the destination is out of reach)
+    offsets: np.ndarray  # (O, 2) int: the moves' cell offsets
+    cost: np.ndarray  # (O,) each move's objective (its propulsion term)
+    grid: PositionGrid
+    g: np.ndarray  # (H, W) the slot values the tables were made from
+
+    def best_move(self, t: int, cell: np.ndarray) -> tuple[int, float]:
+        """The index of the best move from ``cell`` in slot ``t`` (into the tables of slot ``t + 1``)
+        and its score ``cost + V_{t+1}`` (-inf when no move reaches the destination in time)."""
+        scores = _successors(self.tables[t + 1], cell, self.offsets) + self.cost
+        best = int(np.argmax(scores))
+        return best, float(scores[best])
+
+
+def value_tables(system: SystemModel, reward: RewardModel, grid: PositionGrid, g: np.ndarray) -> ValueTables:
+    """The backward recursion of the module docstring over ``g`` (H, W)."""
     delta, slots = system.slot_duration, system.slots
     offsets = move_offsets(grid.spacing, system.max_speed * delta)
     velocity = offsets * (grid.spacing / delta)
@@ -118,16 +135,22 @@ def solve_program(system: SystemModel, reward: RewardModel, grid: PositionGrid, 
         best = ndimage.grey_dilation(tables[t + 1], footprint=footprint, structure=structure, mode="constant",
                                      cval=-np.inf)
         tables[t] = np.where(allowed, g + best, -np.inf)
+    return ValueTables(tables, offsets, cost, grid, g)
+
+
+def solve_program(system: SystemModel, reward: RewardModel, grid: PositionGrid, g: np.ndarray) -> Program:
+    """The dynamic program of the module docstring over ``g`` (H, W), and its optimal plan."""
+    t0 = time.perf_counter()
+    v = value_tables(system, reward, grid, g)
     # the start may lie on the area's edge: it is never moved, so its own value comes from V_1
     s = grid.start_cell
     cells = [np.array(s)]
-    value = _step_value(tables[1], cells[0], offsets, cost, g[s])
-    for t in range(slots):
-        here = cells[-1]
-        scores = _successors(tables[t + 1], here, offsets) + cost
-        cells.append(here + offsets[int(np.argmax(scores))])
+    value = float(g[s] + v.best_move(0, cells[0])[1])
+    for t in range(system.slots):
+        cells.append(cells[-1] + v.offsets[v.best_move(t, cells[-1])[0]])
     cells = np.array(cells)
-    return Program(value, cells, np.diff(cells, axis=0) * (grid.spacing / delta), time.perf_counter() - t0)
+    return Program(value, cells, np.diff(cells, axis=0) * (grid.spacing / system.slot_duration),
+                   time.perf_counter() - t0)
 
 
 def _successors(table: np.ndarray, cell: np.ndarray, offsets: np.ndarray) -> np.ndarray:
@@ -137,7 +160,3 @@ def _successors(table: np.ndarray, cell: np.ndarray, offsets: np.ndarray) -> np.
     out = np.full(len(offsets), -np.inf)
     out[inside] = table[target[inside, 0], target[inside, 1]]
     return out
-
-
-def _step_value(next_table: np.ndarray, cell: np.ndarray, offsets: np.ndarray, cost: np.ndarray, g: float) -> float:
-    return float(g + np.max(_successors(next_table, cell, offsets) + cost))
