@@ -28,9 +28,22 @@ def cli() -> None:
 
 
 def _register() -> None:
-    from uavma.cli import animate, bench, evaluate, export, generalize, info, plan, plot, reproduce, sweep, train
+    from uavma.cli import (
+        animate,
+        bench,
+        evaluate,
+        export,
+        generalize,
+        imitate,
+        info,
+        plan,
+        plot,
+        reproduce,
+        sweep,
+        train,
+    )
 
-    for module in (train, evaluate, reproduce, generalize, plot, export, animate, plan, sweep, bench, info):
+    for module in (train, evaluate, reproduce, generalize, imitate, plot, export, animate, plan, sweep, bench, info):
         for command in module.COMMANDS:
             cli.add_command(command)
 

@@ -120,6 +120,11 @@ class CovertWPTVectorEnv(VectorEnv):
         self._autoreset = terminated.copy()
         return self._observation(), reward, terminated, np.zeros(self.num_envs, dtype=bool), infos
 
+    @property
+    def uav_xy(self) -> np.ndarray:
+        """(K, 2) m: every sub-environment's UAV position now (a copy)."""
+        return self._q.copy()
+
     # -- helpers ------------------------------------------------------------------------------
     def _reset_envs(self, mask: np.ndarray) -> None:
         """Start new missions in the sub-environments of ``mask`` (a new layout each, if random)."""

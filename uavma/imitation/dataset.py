@@ -1,0 +1,108 @@
+"""The dataset of the imitation learners: each random training layout's slot-value table ``g`` on a
+position grid (the costly part of the global Planner, :mod:`uavma.planner.table`), one file per
+layout, so that a run resumes where it stopped and a larger dataset reuses a smaller one.
+
+Training layout ``k`` is the one :class:`~uavma.env.vector.CovertWPTVectorEnv` draws for a
+sub-environment seeded with ``k`` (``draw_layout`` with ``gymnasium``'s ``np_random(k)``), never a
+held-out one (:func:`uavma.model.layout.draw_layout` excludes them).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from gymnasium.utils import seeding
+
+from uavma._io import atomic_path, atomic_write_json
+from uavma.model.config import Config
+from uavma.model.layout import Layout, draw_layout, with_layout
+from uavma.model.system import SystemModel
+from uavma.planner.dynamic import PositionGrid
+from uavma.planner.table import slot_table
+
+__all__ = ["ExpertData", "expert_data", "training_layout", "DEFAULT_DATA_GRID"]
+
+#: The dataset's grid, m: a quarter of the cells of the Planner's 2.5 m (docs/generalization.md).
+DEFAULT_DATA_GRID = 5.0
+
+
+def training_layout(config: Config, k: int) -> Layout:
+    """Training layout ``k`` (module docstring)."""
+    return draw_layout(config, seeding.np_random(int(k))[0])
+
+
+@dataclass(frozen=True)
+class ExpertData:
+    """``g`` of every training layout ``0 .. len(layouts) - 1``."""
+
+    config: Config  # the randomized config the layouts were drawn for
+    grid: float  # m
+    layouts: list[Layout]
+    g: list[np.ndarray]  # (H, W) each, 0 where a cell is not allowed
+    seconds: list[float]  # each layout's table time when it was computed
+
+    def layout_config(self, k: int) -> Config:
+        return with_layout(self.config, self.layouts[k])
+
+
+def _fingerprint(config: Config, grid: float) -> dict[str, Any]:
+    d = config.to_dict()
+    d.pop("action", None)  # the table does not depend on the action layer
+    return {"config": d, "grid_m": grid}
+
+
+def _layout_g(config: Config, grid: float, workers: int) -> tuple[np.ndarray, float]:
+    system = SystemModel.from_config(config)
+    cells = PositionGrid.of(system, grid)
+    wanted = cells.allowed(system)
+    wanted[cells.start_cell] = True
+    t0 = time.perf_counter()
+    table = slot_table(config, "full", cells.positions()[wanted], None, workers, progress=False)
+    g = np.zeros(cells.shape)
+    g[wanted] = table.value
+    return g, time.perf_counter() - t0
+
+
+def expert_data(config: Config, layouts: int, out_dir: str | Path, grid: float = DEFAULT_DATA_GRID,
+                workers: int = 1, progress: bool = True) -> ExpertData:
+    """The tables of training layouts ``0 .. layouts - 1`` in ``out_dir`` (``layout<k>.npz``),
+    computing the missing ones with ``workers`` processes; ``dataset.json`` states the cost."""
+    from tqdm.auto import tqdm
+
+    if layouts < 1:
+        raise ValueError(f"layouts: must be >= 1, got {layouts!r}")
+    if not grid > 0:
+        raise ValueError(f"grid: must be > 0 m, got {grid!r}")
+    config = config.with_overrides({"scenario.randomize_layout": True})
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    fingerprint = _fingerprint(config, grid)
+    meta_path = out / "dataset.json"
+    if meta_path.exists():
+        import json
+
+        old = json.loads(meta_path.read_text())
+        if old.get("fingerprint") != fingerprint:
+            raise ValueError(f"--out: {out} holds the dataset of another config or grid; use a new folder")
+    found, g, seconds = [training_layout(config, k) for k in range(layouts)], [], []
+    with tqdm(total=layouts, desc="expert data", unit="layout", disable=not progress, dynamic_ncols=True) as bar:
+        for k, layout in enumerate(found):
+            path = out / f"layout{k:05d}.npz"
+            if path.exists():
+                with np.load(path) as f:
+                    table, s = f["g"], float(f["seconds"])
+            else:
+                table, s = _layout_g(with_layout(config, layout), grid, workers)
+                with atomic_path(path, suffix=".npz") as tmp:
+                    np.savez(tmp, g=table, seconds=s, layout=layout.as_array())
+            g.append(table)
+            seconds.append(s)
+            bar.update(1)
+            bar.set_postfix(s_per_layout=f"{np.mean(seconds):.1f}")
+    atomic_write_json(meta_path, {"fingerprint": fingerprint, "layouts": layouts, "workers": workers,
+                                  "table_s_mean": float(np.mean(seconds)), "table_s_total": float(np.sum(seconds))})
+    return ExpertData(config, float(grid), found, g, seconds)
