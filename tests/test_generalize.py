@@ -12,7 +12,7 @@ import pytest
 
 from uavma import Config, ConfigError
 from uavma.cli import main
-from uavma.experiments.generalize import POLICIES, generalize
+from uavma.experiments.generalize import generalize, policies_of
 from uavma.model.layout import heldout_layouts
 from uavma.reporting.folders import GeneralizationFolder
 from uavma.reporting.maps import beam_maps, load_mission
@@ -22,7 +22,7 @@ from uavma.reporting.maps import beam_maps, load_mission
 def tiny(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("gen") / "g"
     generalize(out, mode="quick", episodes=2, layouts=2, planner_restarts=1, planner_iterations=40, jobs=2,
-               progress=False)
+               progress=False, imitation_layouts=2)
     return out
 
 
@@ -30,7 +30,8 @@ def tiny(tmp_path_factory) -> Path:
 def test_tiny_generalization_writes_tables_figures_and_report(tiny: Path) -> None:
     with (tiny / "layouts.csv").open() as fh:
         rows = list(csv.DictReader(fh))
-    names = [p.name for p in POLICIES] + ["Planner"]
+    names = [p.name for p in policies_of("path")] + ["Planner"]
+    assert {"Straight line", "BC", "DAgger"} <= set(names) and "FT" not in names  # FT has no action under path
     assert sorted({(r["policy"], r["layout"]) for r in rows}) == sorted((n, str(i)) for n in names for i in range(2))
     layouts = heldout_layouts(Config().with_overrides({"scenario.randomize_layout": True}), 2)
     for r in rows:
@@ -44,8 +45,8 @@ def test_tiny_generalization_writes_tables_figures_and_report(tiny: Path) -> Non
             assert float(r["covert_violations"]) == 0 and float(r["reached"]) == 1
             saved = json.loads((GeneralizationFolder(tiny).mission_dir(r["policy"], 0, i) / "metrics.json").read_text())
             assert saved["layout_positions"]["warden"] == list(layouts[i].warden)
-        if r["policy"] not in ("Random", "Planner"):
-            # solved layer: the decisions plus one batched beam solve, and with one solve per slot
+        if r["policy"] not in ("Random", "Planner", "Straight line"):
+            # path layer: the decisions plus one batched slot solve, and with one solve per slot
             assert 0 < float(r["decision_ms"]) < 1000 and saved["decision_ms"] == float(r["decision_ms"])
             assert 0 < saved["decision_per_slot_ms"] < 1000
     for name in ("objective_vs_planner", "trajectories"):
@@ -60,13 +61,15 @@ def test_generalization_resumes_without_redoing_work(tiny: Path) -> None:
     before = (marker.stat().st_mtime_ns, (tiny / "runs" / "sac" / "seed0" / "progress.csv").stat().st_mtime_ns)
     report = (tiny / "report.md").read_text().split("## Summary")[1]
     generalize(
-        tiny, mode="quick", episodes=2, layouts=2, planner_restarts=1, planner_iterations=40, jobs=2, progress=False
+        tiny, mode="quick", episodes=2, layouts=2, planner_restarts=1, planner_iterations=40, jobs=2, progress=False,
+        imitation_layouts=2,
     )
     assert (marker.stat().st_mtime_ns, (tiny / "runs" / "sac" / "seed0" / "progress.csv").stat().st_mtime_ns) == before
     assert (tiny / "report.md").read_text().split("## Summary")[1] == report
     with pytest.raises(ConfigError, match="another budget or config"):
         generalize(
-            tiny, mode="quick", episodes=3, layouts=2, planner_restarts=1, planner_iterations=40, jobs=2, progress=False
+            tiny, mode="quick", episodes=3, layouts=2, planner_restarts=1, planner_iterations=40, jobs=2,
+            progress=False, imitation_layouts=2,
         )
 
 

@@ -20,23 +20,28 @@ __all__ = ["COMMANDS"]
     own=[click.option("--layouts", type=click.IntRange(min=1, max=100), default=None,
                       help="How many of the held-out layouts to evaluate on (default 20)."),
          click.option("--planner-restarts", type=click.IntRange(min=1), default=None,
-                      help="Planner restarts per layout.")],
+                      help="Planner restarts per layout."),
+         click.option("--imitation-layouts", type=click.IntRange(min=1), default=None,
+                      help="Training layouts of the experts' dataset for BC and DAgger under path (default 40 "
+                      "quick, 200 full).")],
     jobs="Parallel processes (default: one per core).",
     out="Output folder; re-running reuses finished work and resumes interrupted runs.",
 )
 def generalize(mode: str, seeds: int | None, episodes: int | None, layouts: int | None, planner_restarts: int | None,
-               jobs: int | None, backend: str, address: str | None, config_path: Path | None,
-               overrides: tuple[str, ...], out: Path) -> None:
-    """Train MoE-SAC, SAC and FT on random layouts (and MoE-SAC on the config's own layout), all under
-    the solved action layer (or feasible, with --set action.layer=feasible); evaluate every final policy, FT and Random
-    on the held-out layouts
-    against the Planner run on each; write layouts.csv, summary.{csv,md}, report.md and figures."""
+               imitation_layouts: int | None, jobs: int | None, backend: str, address: str | None,
+               config_path: Path | None, overrides: tuple[str, ...], out: Path) -> None:
+    """Train MoE-SAC and SAC on random layouts (and MoE-SAC on the config's own layout) under the path
+    action layer, and BC and DAgger from the global Planner's experts of random training layouts; fly
+    the straight line; evaluate every final policy and Random on the held-out layouts against the global
+    Planner on each.  With --set action.layer=solved or feasible: that layer, with FT in place of the
+    straight line and the learners from the optimum.  Writes layouts.csv, summary.{csv,md}, report.md
+    and figures."""
     from uavma.experiments.generalize import generalize as run
 
     config = load_config(config_path, overrides)
     path = run(out, mode=mode, config=config, seeds=seeds, episodes=episodes, layouts=layouts, jobs=jobs,
-               planner_restarts=planner_restarts, backend=backend,
-               address=address)
+               planner_restarts=planner_restarts, backend=backend, address=address,
+               imitation_layouts=imitation_layouts)
     click.echo(f"report: {path / 'report.md'}")
     click.echo((path / "summary.md").read_text().rstrip())
 

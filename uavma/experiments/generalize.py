@@ -34,6 +34,7 @@ import numpy as np
 from uavma._io import folder_lock
 from uavma.errors import ConfigError
 from uavma.experiments.jobs import Job
+from uavma.layers.solved import PathLayer
 from uavma.model.config import Config
 from uavma.model.layout import HELDOUT_NAME, heldout_layouts, with_layout
 from uavma.reporting.budget import Budget
@@ -44,20 +45,26 @@ from uavma.reporting.methods import method_by_name
 __all__ = ["QUICK", "FULL", "POLICIES", "generalize", "Policy"]
 
 
-QUICK = Budget("quick", seeds=1, episodes=150, layouts=20, planner_restarts=1, planner_iterations=500)
-FULL = Budget("full", seeds=1, episodes=1000, layouts=20, planner_restarts=4)
+QUICK = Budget("quick", seeds=1, episodes=150, layouts=20, planner_restarts=1, planner_iterations=500,
+               imitation_layouts=40)
+FULL = Budget("full", seeds=1, episodes=1000, layouts=20, planner_restarts=4, imitation_layouts=200)
 
 
 @dataclass(frozen=True)
 class Policy:
     name: str  # as in the tables
-    method: str  # the method of uavma.reporting.methods that trains it
+    method: str  # the method of uavma.reporting.methods that trains it (a plan: the Planner of its variant)
     randomized: bool  # trained on random layouts (else on the config's own layout)
+    kind: str = "trained"  # "trained" (uavma.training), "imitation" (uavma.imitation) or "plan" (one per layout)
+    layers: tuple[str, ...] = ("feasible", "solved", "path")  # the benchmark's layers it is a row of
+    color: str = ""  # the figures' colour when it has no method of its own (imitation)
 
     @property
     def style(self) -> tuple[str, str, str]:
         """Colour, marker and line style in the figures: its method's, the preset-trained one dashed
-        with diamonds."""
+        with diamonds, the learners from the optimum their own colour with triangles."""
+        if self.kind == "imitation":
+            return self.color, ">" if self.name == "BC" else "<", "-."
         m = method_by_name(self.method)
         return (m.color, m.marker, "-") if self.randomized else (m.color, "D", "--")
 
@@ -66,17 +73,25 @@ POLICIES: tuple[Policy, ...] = (
     Policy("MoE-SAC", "MoE-SAC", True),
     Policy("SAC", "SAC", True),
     Policy("MoE-SAC (preset)", "MoE-SAC", False),
-    Policy("FT", "FT", True),
+    Policy("FT", "FT", True, layers=("feasible", "solved")),  # FT has no action under path
+    Policy("Straight line", "Planner (FT)", True, kind="plan", layers=("path",)),
+    Policy("BC", "", True, kind="imitation", layers=("path",), color="#009E73"),
+    Policy("DAgger", "", True, kind="imitation", layers=("path",), color="#CC79A7"),
     Policy("Random", "Random", True),
 )
+
+
+def policies_of(layer: str) -> tuple[Policy, ...]:
+    """The rows of the benchmark under ``layer``."""
+    return tuple(p for p in POLICIES if layer in p.layers)
 #: Random episodes per held-out layout (Random has no deterministic policy).
 RANDOM_EPISODES = 5
 
 
 def layer_of(config: Config) -> str:
-    """The action layer of the benchmark: ``solved`` unless the config asks for ``feasible`` (the
-    paper's layer never arrives on a new layout, so it is not offered here)."""
-    return "feasible" if config.action.layer == "feasible" else "solved"
+    """The action layer of the benchmark: ``path`` unless the config asks for ``feasible`` or
+    ``solved`` (the paper's layer never arrives on a new layout, so it is not offered here)."""
+    return config.action.layer if config.action.layer in ("feasible", "solved") else "path"
 
 
 def _configs(config: Config) -> tuple[Config, Config]:
@@ -91,8 +106,8 @@ def _jobs(out: Path, budget: Budget, config: Config) -> list[Job]:
     randomized, preset = _configs(config)
     folder = GeneralizationFolder(out)
     jobs = []
-    for policy in POLICIES:
-        if policy.method == "Random":
+    for policy in policies_of(layer_of(config)):
+        if policy.method == "Random" or policy.kind != "trained":
             continue
         cfg = randomized if policy.randomized else preset
         for seed in range(budget.seeds):
@@ -120,14 +135,35 @@ def _jobs(out: Path, budget: Budget, config: Config) -> list[Job]:
                 tag=f"layout{i:02d}",
             )
         )
+        for policy in policies_of(layer_of(config)):
+            if policy.kind == "plan":  # the straight line with solve_slot, FT's own optimum
+                jobs.append(Job(policy.method, 0, 0, str(folder.mission_dir(policy.name, 0, i)), cfg.to_dict(),
+                                tag=f"layout{i:02d}"))
     return jobs
+
+
+def _imitation(out: Path, budget: Budget, config: Config, workers: int, progress: bool) -> None:
+    """Under ``path``: the experts' dataset of training layouts (``DIR/expert_data``, reused) and
+    behaviour cloning and DAgger on it, into the BC and DAgger run folders (uavma.imitation)."""
+    from uavma._procs import torch_threads
+    from uavma.imitation import expert_data, imitate
+
+    randomized, _ = _configs(config)
+    folder = GeneralizationFolder(out)
+    for seed in range(budget.seeds):
+        if all((folder.run_dir(p.name, seed) / "policy.pt").exists() for p in POLICIES if p.kind == "imitation"):
+            continue
+        data = expert_data(randomized, budget.imitation_layouts or 1, out / "expert_data", workers=workers,
+                           progress=progress)
+        with torch_threads(workers):
+            imitate(data, out / "runs", seed=seed, progress=progress)
 
 
 def _decision_ms(policy: Any, observations: list[np.ndarray], beams: Any = None, per_slot: bool = False,
                  repeats: int = 3) -> float:
     """Wall time (ms) the policy takes to decide a whole mission, best of ``repeats``: one call per
-    slot and, under ``action.layer: solved``, the beams of every slot, ``beams(t)`` for slot ``t``
-    after its decision (``per_slot``) or ``beams(None)`` for all slots at once after the last."""
+    slot and, under ``action.layer: solved`` or ``path``, the solves of every slot, ``beams(t)`` for
+    slot ``t`` after its decision (``per_slot``) or ``beams(None)`` for all slots at once after the last."""
     best = math.inf
     for _ in range(repeats):
         t0 = time.perf_counter()
@@ -154,7 +190,8 @@ def _evaluate(out: Path, budget: Budget, config: Config, progress: bool) -> list
     folder = GeneralizationFolder(out)
     planner = [json.loads((folder.mission_dir("Planner", 0, i) / "metrics.json").read_text())
                for i in range(len(layouts))]
-    cases = [(p, s) for p in POLICIES for s in range(budget.seeds)]
+    policies = policies_of(layer_of(config))
+    cases = [(p, s) for p in policies if p.kind != "plan" for s in range(budget.seeds)]
     rows: list[dict[str, Any]] = []
     with torch_threads(1), tqdm(total=len(cases) * len(layouts), desc="evaluate", unit="mission",
                                 disable=not progress, dynamic_ncols=True) as bar:  # decision times: one core
@@ -172,6 +209,11 @@ def _evaluate(out: Path, budget: Budget, config: Config, progress: bool) -> list
                 ref = float(planner[i]["objective"])
                 rows.append(_row(i, policy.name, seed, metrics, ref, float(metrics.get("decision_ms", math.nan))))
                 bar.update(1)
+    for policy in policies:
+        if policy.kind == "plan":
+            for i in range(len(layouts)):
+                p = json.loads((folder.mission_dir(policy.name, 0, i) / "metrics.json").read_text())
+                rows.append(_row(i, policy.name, 0, p, float(planner[i]["objective"]), 1e3 * float(p["wall_s"])))
     rows += [_row(i, "Planner", 0, p, float(p["objective"]), 1e3 * float(p["wall_s"])) for i, p in enumerate(planner)]
     return rows
 
@@ -182,7 +224,7 @@ def _evaluate_mission(env: Any, act: Any, policy: Policy, seed: int, i: int, lay
     from uavma.env.rollout import run_episode, save_episode
     from uavma.experiments.evaluation import random_episodes
 
-    options, per_slot = {"layout": layout}, math.nan
+    options, per_slot, slot = {"layout": layout}, math.nan, math.nan
     if act is None:
         episodes, mean = random_episodes(env, 1000 * seed + i, RANDOM_EPISODES, options=options)
         episode, decision = episodes[0], math.nan
@@ -190,22 +232,32 @@ def _evaluate_mission(env: Any, act: Any, policy: Policy, seed: int, i: int, lay
         observations: list[np.ndarray] = []
         episode = run_episode(env, lambda obs: (observations.append(obs), act(obs))[1], options=options)
         solve = None
-        if env.model.solved is not None:  # the mission's own beam solves
-            xy, x = episode.trajectory[:-1, :2], episode.antenna_x
+        if env.model.solved is not None:  # the mission's own solves: beams (solved), antennas and beams (path)
+            xy, x, layer = episode.trajectory[:-1, :2], episode.antenna_x, env.model.solved
 
             def solve(t: int | None, system: Any = env.system) -> Any:
-                beams = env.model.solved.solver
+                if isinstance(layer, PathLayer) and layer.slot is not None:
+                    return layer.slot(system, xy) if t is None else layer.slot(system, xy[t])
+                beams = layer.solver if not isinstance(layer, PathLayer) else layer.beams.solver
                 return beams(system, xy, x) if t is None else beams(system, xy[t], x[t])
 
             # the observation does not depend on the beams: a mission's decisions can come first and
             # its beams in one batched solve (the same beams bit for bit); online, one solve per slot
             per_slot = _decision_ms(act, observations, solve, per_slot=True)
+            slot = per_slot / len(observations)
         decision = _decision_ms(act, observations, solve)
         mean = {**episode.metrics, "objective": episode.objective}
     extra = {"policy": policy.name, "seed": seed, "layout": i, "layout_set": HELDOUT_NAME,
              "layout_positions": layout.to_dict(), "decision_ms": decision, "decision_per_slot_ms": per_slot,
-             **mean}
+             "decision_slot_ms": slot, **mean}
     save_episode(episode, where, extra)
+
+
+def _then(out: Path, budget: Budget, config: Config, workers: int, progress: bool) -> list[dict[str, Any]]:
+    """After the jobs: the learners from the optimum (under ``path``), then every evaluation."""
+    if any(p.kind == "imitation" for p in policies_of(layer_of(config))):
+        _imitation(out, budget, config, workers, progress)
+    return _evaluate(out, budget, config, progress)
 
 
 def _row(layout: int, policy: str, seed: int, metrics: dict[str, Any], planner_objective: float,
@@ -226,6 +278,8 @@ def _row(layout: int, policy: str, seed: int, metrics: dict[str, Any], planner_o
         "covert_violations": float(metrics["covert_violations"]),
         "reached": float(metrics["reached"]),
         "decision_ms": decision_ms,
+        # one slot's decision and solve, online (policy, then solve_slot or the beams, per slot)
+        "decision_slot_ms": float(metrics.get("decision_slot_ms", math.nan)),
     }
 
 
@@ -242,15 +296,18 @@ def generalize(
     progress: bool = True,
     backend: str = "local",
     address: str | None = None,
+    imitation_layouts: int | None = None,
 ) -> Path:
-    """Train, plan, evaluate on the held-out layouts and write tables, figures and the report."""
+    """Train, plan, evaluate on the held-out layouts and write tables, figures and the report;
+    ``imitation_layouts``: the training layouts of BC and DAgger (None: the mode's)."""
     import platform
 
     from uavma.experiments.jobs import available_cores, run_experiment, threads_per_job
 
     budget = {"quick": QUICK, "full": FULL}[mode].given(seeds=seeds, episodes=episodes, layouts=layouts,
                                                         planner_restarts=planner_restarts,
-                                                        planner_iterations=planner_iterations)
+                                                        planner_iterations=planner_iterations,
+                                                        imitation_layouts=imitation_layouts)
     config = config or Config()
     _configs(config)  # the layer must be valid for this config (e.g. arrival_radius > 0)
     out = Path(out_dir)
@@ -269,7 +326,7 @@ def generalize(
         record["machine"] = f"{platform.processor() or platform.machine()}, {cores} cores"
         rows = run_experiment(out / "generalize.json", record, ready, _jobs(out, budget, config), n_jobs,
                               threads_per_job(n_jobs, backend), backend=backend, address=address, progress=progress,
-                              desc=f"generalize --{mode}", then=lambda: _evaluate(out, budget, config, progress))
+                              desc=f"generalize --{mode}", then=lambda: _then(out, budget, config, n_jobs, progress))
         write_outputs(out, config, budget, record, rows, layer=layer_of(config), random_episodes=RANDOM_EPISODES,
-                      styles={p.name: p.style for p in POLICIES})
+                      styles={p.name: p.style for p in policies_of(layer_of(config))})
         return out

@@ -33,6 +33,7 @@ class Budget:
     planner_iterations: int | None = None
     layouts: int | None = None
     planner_grid: float | None = None  # m, the global Planner's grid (None: its default)
+    imitation_layouts: int | None = None  # training layouts of the learners from the optimum (generalize)
 
     def given(self, **values: float | None) -> "Budget":
         """This (a mode's) budget with every given value in place of its own; ``None``: keep it.
