@@ -144,6 +144,10 @@ def test_a_failed_write_keeps_the_previous_checkpoint_and_says_so_in_one_line(tm
     ckpt = torch.load(out / "checkpoints" / "last.pt", weights_only=True)
     assert ckpt["episodes_done"] == 25 and json.loads((out / "run.json").read_text())["episodes_done"] == 25
     assert not [p for p in out.rglob(".*") if p.name != ".lock"]  # no temporary file left behind
+    # a progress bar over this run starts from the checkpoint's 25, not from the 50 rows logged
+    from uavma.experiments.jobs import checkpointed_episodes, episodes_done
+
+    assert (checkpointed_episodes(out), episodes_done(out)) == (25, 50)
     assert main(["train", "--resume", str(out), "--episodes", "60"]) == 0
     reference = tmp_path / "reference"
     assert main([*base, "--episodes", "60", "--out", str(reference)]) == 0

@@ -20,8 +20,8 @@ from uavma._procs import init_worker, process_context
 from uavma.model.config import Config
 from uavma.reporting.methods import method_by_name
 
-__all__ = ["Job", "job_status", "folder_finished", "episodes_done", "run_job", "execute", "available_cores",
-           "threads_per_job", "SessionClock", "run_experiment"]
+__all__ = ["Job", "job_status", "folder_finished", "episodes_done", "checkpointed_episodes", "run_job", "execute",
+           "available_cores", "threads_per_job", "SessionClock", "run_experiment"]
 
 
 @dataclass(frozen=True)
@@ -68,6 +68,15 @@ def episodes_done(run_dir: str | Path) -> int:
         return 0
     with path.open("rb") as fh:
         return max(0, sum(1 for _ in fh) - 1)
+
+
+def checkpointed_episodes(run_dir: str | Path) -> int:
+    """The episodes of the run's last checkpoint (``run.json``), where a resumed run starts again
+    (its ``progress.csv`` may hold a few more rows, which the resume drops)."""
+    try:
+        return int(json.loads((Path(run_dir) / "run.json").read_text()).get("episodes_done", 0))
+    except (OSError, ValueError):
+        return 0
 
 
 def folder_finished(run_dir: str | Path, trains: bool) -> bool:
@@ -178,9 +187,11 @@ def execute(
         return {j.run_dir: j.episodes if j.run_dir in finished else min(episodes_done(j.run_dir), j.episodes)
                 for j in job_list if j.trains}
 
-    # `initial`: the rate and ETA count only the episodes trained by this call, not those reused
-    bar = tqdm(total=total, initial=sum(episode_counts().values()), unit="ep", desc=desc, disable=not progress,
-               dynamic_ncols=True)
+    # `initial`: the rate and ETA count only the episodes trained by this call, not those reused or
+    # resumed (from the checkpoint's count: the rows after it are trained again)
+    initial = sum(j.episodes if j.run_dir in finished else min(checkpointed_episodes(j.run_dir), j.episodes)
+                  for j in job_list if j.trains)
+    bar = tqdm(total=total, initial=initial, unit="ep", desc=desc, disable=not progress, dynamic_ncols=True)
 
     started: set[str] = set()
 
