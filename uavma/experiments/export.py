@@ -32,8 +32,9 @@ __all__ = ["SUFFIXES", "SKIPPED_DIRS", "export_results", "unfinished"]
 #: File types that are exported: tables, text, configs, figures and the small plan arrays.
 SUFFIXES = frozenset({".csv", ".md", ".json", ".yaml", ".png", ".gif", ".npz"})
 #: Folders of resume state only (training checkpoints; the Planner's finished restarts; the global
-#: Planner's table of solved slots, megabytes that a rerun reuses).
-SKIPPED_DIRS = frozenset({"checkpoints", "restarts", "slot_table"})
+#: Planner's table of solved slots and the imitation learners' dataset of them, megabytes that a
+#: rerun reuses).
+SKIPPED_DIRS = frozenset({"checkpoints", "restarts", "slot_table", "expert_data"})
 
 
 def unfinished(folder: Path) -> bool:

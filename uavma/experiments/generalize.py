@@ -41,6 +41,7 @@ from uavma.reporting.budget import Budget
 from uavma.reporting.folders import GeneralizationFolder
 from uavma.reporting.generalize_report import write_outputs
 from uavma.reporting.methods import method_by_name
+from uavma.reporting.tables import write_csv
 
 __all__ = ["QUICK", "FULL", "POLICIES", "generalize", "Policy"]
 
@@ -157,6 +158,14 @@ def _imitation(out: Path, budget: Budget, config: Config, workers: int, progress
                            progress=progress)
         with torch_threads(workers):
             imitate(data, out / "runs", seed=seed, progress=progress)
+    rows = []  # what the learners cost and how DAgger's rounds went, for the report (the runs are not exported)
+    for seed in range(budget.seeds):
+        meta = json.loads((folder.run_dir("DAgger", seed) / "run.json").read_text())
+        dataset = json.loads((out / "expert_data" / "dataset.json").read_text())
+        for h in meta["imitation"]["history"]:
+            rows.append({"seed": seed, "layouts": dataset["layouts"], "table_s_per_layout": dataset["table_s_mean"],
+                         **{k: h[k] for k in ("round", "samples", "flown_objective_mean", "loss", "round_s")}})
+    write_csv(out / "imitation.csv", rows)
 
 
 def _decision_ms(policy: Any, observations: list[np.ndarray], beams: Any = None, per_slot: bool = False,

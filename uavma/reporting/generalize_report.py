@@ -105,6 +105,37 @@ def _targets(summary: list[dict[str, Any]], layouts: int) -> list[tuple[str, boo
     return checks
 
 
+_IMITATION_COLUMNS = [
+    ("seed", "seed", ""),
+    ("round", "round (0: BC)", ""),
+    ("samples", "states labelled", ""),
+    ("flown_objective_mean", "its policy's missions on the training layouts (mean objective)", ".4g"),
+    ("loss", "squared error at the end", ".3g"),
+    ("round_s", "round (s)", ".3g"),
+]
+
+
+def _imitation_section(out: Path) -> list[str]:
+    """The learners from the optimum (``imitation.csv``): the dataset's cost and DAgger's rounds;
+    round r's missions are flown by the policy fitted in round r - 1 (round 0: the experts)."""
+    path = out / "imitation.csv"
+    if not path.exists():
+        return []
+    import csv
+
+    with path.open() as fh:
+        rows = [{k: (float(v) if k not in ("seed", "round", "samples", "layouts") else int(v)) for k, v in r.items()}
+                for r in csv.DictReader(fh)]
+    if not rows:
+        return []
+    return ["## Learning from the optimum", "",
+            f"The experts' dataset: {rows[0]['layouts']} random training layouts, each one's slot table on a 5 m "
+            f"grid in {rows[0]['table_s_per_layout']:.1f} s (mean, one process). Round 0 flies the experts "
+            "(behaviour cloning's data, the BC policy); each later round flies the previous round's policy and "
+            "labels its states with the experts (DAgger).", "",
+            markdown_table(rows, _IMITATION_COLUMNS)]
+
+
 def write_outputs(out: Path, config: Config, budget: Budget, record: dict[str, Any],
                   rows: list[dict[str, Any]], *, layer: str, random_episodes: int,
                   styles: dict[str, tuple[str, str, str]]) -> None:
@@ -149,6 +180,7 @@ def write_outputs(out: Path, config: Config, budget: Budget, record: dict[str, A
         "|---|---|---|",
         *[f"| {text} | {'yes' if ok else '**no**'} | {value} |" for text, ok, value in checks],
         "",
+        *_imitation_section(out),
         "## Figures",
         "",
         "![objective vs Planner](figures/objective_vs_planner.png)",
