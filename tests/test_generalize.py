@@ -43,12 +43,17 @@ def test_tiny_generalization_writes_tables_figures_and_report(tiny: Path) -> Non
         if r["policy"] != "Planner":
             # the feasible layer: every mission covert and arriving, whatever the (untrained) policy does
             assert float(r["covert_violations"]) == 0 and float(r["reached"]) == 1
-            saved = json.loads((GeneralizationFolder(tiny).mission_dir(r["policy"], 0, i) / "metrics.json").read_text())
-            assert saved["layout_positions"]["warden"] == list(layouts[i].warden)
+            where = GeneralizationFolder(tiny).mission_dir(r["policy"], 0, i)
+            saved = json.loads((where / "metrics.json").read_text())
+            if r["policy"] == "Straight line":  # a plan of the layout's own config
+                assert list(Config.from_file(where / "config.yaml").scenario.warden) == list(layouts[i].warden)
+            else:
+                assert saved["layout_positions"]["warden"] == list(layouts[i].warden)
         if r["policy"] not in ("Random", "Planner", "Straight line"):
             # path layer: the decisions plus one batched slot solve, and with one solve per slot
             assert 0 < float(r["decision_ms"]) < 1000 and saved["decision_ms"] == float(r["decision_ms"])
             assert 0 < saved["decision_per_slot_ms"] < 1000
+            assert saved["decision_slot_ms"] == pytest.approx(saved["decision_per_slot_ms"] / 40)
     for name in ("objective_vs_planner", "trajectories"):
         assert (tiny / "figures" / f"{name}.png").stat().st_size > 1000
     report = (tiny / "report.md").read_text()
