@@ -157,13 +157,7 @@ def plan_local(
         holds, ``mission.plan.violated_constraints()`` which fail otherwise.
     """
 
-    config = planning_config(Config.coerce(config))
-    for name, value in (("restarts", restarts), ("threads", threads), ("workers", workers)):
-        if value < 1:
-            raise ValueError(f"{name}: must be >= 1, got {value!r}")
-    settings = settings or PlannerSettings()
-    if iterations is not None:
-        settings = PlannerSettings(**{**asdict(settings), "iterations": int(iterations)})
+    config, settings = _checked(config, settings, iterations, restarts=restarts, threads=threads, workers=workers)
     problem = PlanProblem(config, variant, settings, start)
     with folder_lock(out_dir) if out_dir is not None else nullcontext(), torch_threads(threads):  # one writer
         fingerprint = _fingerprint(config, variant, seed, settings)
@@ -184,6 +178,18 @@ def plan_local(
         t_check = time.perf_counter()
         optimize_s = (t_check - t_optimize) + sum(r.wall_s for r in results if r is not None and r.reused)
         return _finish(problem, [r for r in results if r is not None], seed, threads, workers, optimize_s, t_check)
+
+
+def _checked(config: Config | None, settings: PlannerSettings | None, iterations: int | None,
+             **counts: int) -> tuple[Config, PlannerSettings]:
+    """The planning config and the settings with ``iterations`` in them; every count must be >= 1."""
+    for name, value in counts.items():
+        if value < 1:
+            raise ValueError(f"{name}: must be >= 1, got {value!r}")
+    settings = settings or PlannerSettings()
+    if iterations is not None:
+        settings = PlannerSettings(**{**asdict(settings), "iterations": int(iterations)})
+    return planning_config(Config.coerce(config)), settings
 
 
 def _optimize_missing(problem: PlanProblem, missing: list[int], keep: Any, seed: int, threads: int, workers: int,

@@ -43,102 +43,33 @@ def search_rows(amp, phase, u, x, nodes, user, w0, w1, spacing, length, grid, zo
     g = np.linspace(0.0, length, grid)
     b = np.empty((n, e), np.complex128)
     bg = np.empty((grid, e), np.complex128)
-    cand = np.empty(e, np.complex128)
-    step_rot = np.empty(e, np.complex128)
-    start = np.empty(e, np.complex128)
     beta = np.empty((n, 2), np.complex128)
     betag = np.empty((grid, 2), np.complex128)
     s = np.empty((e, 2), np.complex128)
     kcol = np.empty(e, np.complex128)
     base = np.empty((e, 2), np.complex128)
     base_k = np.empty(e, np.complex128)
+    scratch = np.empty((3, e), np.complex128)  # the zoom's candidate, its start and its step
+    model = (nodes, user, w0, w1, to_nats, to_energy, per_unit, rho, energy_scale, energy_only)
     for k in range(rows):
         gain_sum = 0.0
         for i in range(nodes):
             gain_sum += amp[k, i] * amp[k, i]
         user_gram = n * amp[k, user] * amp[k, user]
-        # atoms of the array and of the grid, their inner products with both beams
-        for j in range(n):
-            _atom(amp[k], phase[k], x[k, j], b[j])
-        for q in range(grid):
-            _atom(amp[k], phase[k], g[q], bg[q])
-            for r in range(2):
-                acc = 0j
-                for i in range(e):
-                    acc += bg[q, i].conjugate() * u[k, i, r]
-                betag[q, r] = acc
-        for j in range(n):
-            for r in range(2):
-                acc = 0j
-                for i in range(e):
-                    acc += b[j, i].conjugate() * u[k, i, r]
-                beta[j, r] = acc
-        for i in range(e):
-            kcol[i] = 0j
-            for r in range(2):
-                s[i, r] = 0j
-            for j in range(n):
-                for r in range(2):
-                    s[i, r] += b[j, i] * beta[j, r]
-                kcol[i] += b[j, i] * b[j, user].conjugate()
+        _row_products(amp[k], phase[k], u[k], x[k], g, user, b, bg, beta, betag, s, kcol)
         for _ in range(sweeps):
             for j in range(n):
-                # everything but antenna j's part
-                for i in range(e):
-                    for r in range(2):
-                        base[i, r] = s[i, r] - b[j, i] * beta[j, r]
-                    base_k[i] = kcol[i] - b[j, i] * b[j, user].conjugate()
-                pc0 = 0.0
-                ue_be = 0j
-                ue_bk = 0j
-                for i in range(e):
-                    pc0 += (u[k, i, 0].conjugate() * base[i, 0]).real
-                    ue_be += u[k, i, 1].conjugate() * base[i, 1]
-                    ue_bk += u[k, i, 1].conjugate() * base_k[i]
-                q_cc = 0.0
-                q_ee = 0.0
-                q_kk = 0.0
-                q_ke = 0j
-                for i in range(nodes):
-                    q_cc += _abs2(base[i, 0])
-                    q_ee += _abs2(base[i, 1])
-                    q_kk += _abs2(base_k[i])
-                    q_ke += base_k[i].conjugate() * base[i, 1]
-                consts = (pc0, ue_be, ue_bk, q_cc, q_ee, q_kk, q_ke, gain_sum, user_gram)
-                current = _value(b[j], beta[j, 0], beta[j, 1], base, base_k, consts, nodes, user, w0, w1,
-                                 to_nats, to_energy, per_unit, rho, energy_scale, energy_only)
+                consts = _leave_out(u[k], b, beta, s, kcol, j, nodes, user, base, base_k, gain_sum, user_gram)
+                current = _value(b[j], beta[j, 0], beta[j, 1], base, base_k, consts, *model)
                 best, best_value = x[k, j], -np.inf
                 for q in range(grid):
                     if not _spaced(x[k], j, g[q], spacing):
                         continue
-                    v = _value(bg[q], betag[q, 0], betag[q, 1], base, base_k, consts, nodes, user, w0, w1,
-                               to_nats, to_energy, per_unit, rho, energy_scale, energy_only)
+                    v = _value(bg[q], betag[q, 0], betag[q, 1], base, base_k, consts, *model)
                     if v > best_value:
                         best, best_value = g[q], v
-                width = length / (grid - 1)
-                for _z in range(zooms):
-                    centre = best
-                    first = centre - width
-                    delta = 2.0 * width / (zoom_points - 1)
-                    _atom(amp[k], phase[k], first, start)
-                    _atom(np.ones(e), phase[k], delta, step_rot)
-                    for i in range(e):
-                        cand[i] = start[i]
-                    for q in range(zoom_points):
-                        y = first + q * delta
-                        if 0.0 <= y <= length and _spaced(x[k], j, y, spacing):
-                            bc = 0j
-                            be = 0j
-                            for i in range(e):
-                                bc += cand[i].conjugate() * u[k, i, 0]
-                                be += cand[i].conjugate() * u[k, i, 1]
-                            v = _value(cand, bc, be, base, base_k, consts, nodes, user, w0, w1,
-                                       to_nats, to_energy, per_unit, rho, energy_scale, energy_only)
-                            if v > best_value:
-                                best, best_value = y, v
-                        for i in range(e):
-                            cand[i] *= step_rot[i]
-                    width = delta
+                best, best_value = _zoom(amp[k], phase[k], u[k], x[k], j, best, best_value, length / (grid - 1),
+                                         zooms, zoom_points, spacing, length, base, base_k, consts, scratch, model)
                 if best_value > current:
                     x[k, j] = best
                     _atom(amp[k], phase[k], best, b[j])
@@ -151,6 +82,95 @@ def search_rows(amp, phase, u, x, nodes, user, w0, w1, spacing, length, grid, zo
                         for r in range(2):
                             s[i, r] = base[i, r] + b[j, i] * beta[j, r]
                         kcol[i] = base_k[i] + b[j, i] * b[j, user].conjugate()
+
+
+@njit(cache=True)
+def _row_products(amp_k, phase_k, u_k, x_k, g, user, b, bg, beta, betag, s, kcol):
+    """The atoms of row k's array (``b``) and of the grid (``bg``), their inner products with both
+    beams (``beta``, ``betag``), the beams' sums over the array ``s`` and the user's column ``kcol``."""
+    e = amp_k.shape[0]
+    n = x_k.shape[0]
+    for j in range(n):
+        _atom(amp_k, phase_k, x_k[j], b[j])
+    for q in range(g.shape[0]):
+        _atom(amp_k, phase_k, g[q], bg[q])
+        for r in range(2):
+            acc = 0j
+            for i in range(e):
+                acc += bg[q, i].conjugate() * u_k[i, r]
+            betag[q, r] = acc
+    for j in range(n):
+        for r in range(2):
+            acc = 0j
+            for i in range(e):
+                acc += b[j, i].conjugate() * u_k[i, r]
+            beta[j, r] = acc
+    for i in range(e):
+        kcol[i] = 0j
+        for r in range(2):
+            s[i, r] = 0j
+        for j in range(n):
+            for r in range(2):
+                s[i, r] += b[j, i] * beta[j, r]
+            kcol[i] += b[j, i] * b[j, user].conjugate()
+
+
+@njit(cache=True)
+def _leave_out(u_k, b, beta, s, kcol, j, nodes, user, base, base_k, gain_sum, user_gram):
+    """Everything but antenna j's part (into ``base``, ``base_k``) and the model's constants of that."""
+    e = base.shape[0]
+    for i in range(e):
+        for r in range(2):
+            base[i, r] = s[i, r] - b[j, i] * beta[j, r]
+        base_k[i] = kcol[i] - b[j, i] * b[j, user].conjugate()
+    pc0 = 0.0
+    ue_be = 0j
+    ue_bk = 0j
+    for i in range(e):
+        pc0 += (u_k[i, 0].conjugate() * base[i, 0]).real
+        ue_be += u_k[i, 1].conjugate() * base[i, 1]
+        ue_bk += u_k[i, 1].conjugate() * base_k[i]
+    q_cc = 0.0
+    q_ee = 0.0
+    q_kk = 0.0
+    q_ke = 0j
+    for i in range(nodes):
+        q_cc += _abs2(base[i, 0])
+        q_ee += _abs2(base[i, 1])
+        q_kk += _abs2(base_k[i])
+        q_ke += base_k[i].conjugate() * base[i, 1]
+    return (pc0, ue_be, ue_bk, q_cc, q_ee, q_kk, q_ke, gain_sum, user_gram)
+
+
+@njit(cache=True)
+def _zoom(amp_k, phase_k, u_k, x_k, j, best, best_value, width, zooms, zoom_points, spacing, length, base, base_k,
+          consts, scratch, model):
+    """Refine antenna j's best grid position ``zooms`` times on ``zoom_points`` around it."""
+    e = amp_k.shape[0]
+    cand, start, step_rot = scratch[0], scratch[1], scratch[2]
+    for _z in range(zooms):
+        centre = best
+        first = centre - width
+        delta = 2.0 * width / (zoom_points - 1)
+        _atom(amp_k, phase_k, first, start)
+        _atom(np.ones(e), phase_k, delta, step_rot)
+        for i in range(e):
+            cand[i] = start[i]
+        for q in range(zoom_points):
+            y = first + q * delta
+            if 0.0 <= y <= length and _spaced(x_k, j, y, spacing):
+                bc = 0j
+                be = 0j
+                for i in range(e):
+                    bc += cand[i].conjugate() * u_k[i, 0]
+                    be += cand[i].conjugate() * u_k[i, 1]
+                v = _value(cand, bc, be, base, base_k, consts, *model)
+                if v > best_value:
+                    best, best_value = y, v
+            for i in range(e):
+                cand[i] *= step_rot[i]
+        width = delta
+    return best, best_value
 
 
 @njit(cache=True)
