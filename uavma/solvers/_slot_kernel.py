@@ -73,11 +73,7 @@ def search_rows(amp, phase, u, x, nodes, user, w0, w1, spacing, length, grid, zo
                 if best_value > current:
                     x[k, j] = best
                     _atom(amp[k], phase[k], best, b[j])
-                    for r in range(2):
-                        acc = 0j
-                        for i in range(e):
-                            acc += b[j, i].conjugate() * u[k, i, r]
-                        beta[j, r] = acc
+                    _beam_products(b[j], u[k], beta[j])
                     for i in range(e):
                         for r in range(2):
                             s[i, r] = base[i, r] + b[j, i] * beta[j, r]
@@ -94,17 +90,9 @@ def _row_products(amp_k, phase_k, u_k, x_k, g, user, b, bg, beta, betag, s, kcol
         _atom(amp_k, phase_k, x_k[j], b[j])
     for q in range(g.shape[0]):
         _atom(amp_k, phase_k, g[q], bg[q])
-        for r in range(2):
-            acc = 0j
-            for i in range(e):
-                acc += bg[q, i].conjugate() * u_k[i, r]
-            betag[q, r] = acc
+        _beam_products(bg[q], u_k, betag[q])
     for j in range(n):
-        for r in range(2):
-            acc = 0j
-            for i in range(e):
-                acc += b[j, i].conjugate() * u_k[i, r]
-            beta[j, r] = acc
+        _beam_products(b[j], u_k, beta[j])
     for i in range(e):
         kcol[i] = 0j
         for r in range(2):
@@ -113,6 +101,16 @@ def _row_products(amp_k, phase_k, u_k, x_k, g, user, b, bg, beta, betag, s, kcol
             for r in range(2):
                 s[i, r] += b[j, i] * beta[j, r]
             kcol[i] += b[j, i] * b[j, user].conjugate()
+
+
+@njit(cache=True)
+def _beam_products(atom, u_k, out):
+    """``out[r] = atom^H u_k[:, r]`` for both beams."""
+    for r in range(2):
+        acc = 0j
+        for i in range(atom.shape[0]):
+            acc += atom[i].conjugate() * u_k[i, r]
+        out[r] = acc
 
 
 @njit(cache=True)
