@@ -9,6 +9,7 @@ held-out one (:func:`uavma.model.layout.draw_layout` excludes them).
 
 from __future__ import annotations
 
+import json
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,9 +21,7 @@ from gymnasium.utils import seeding
 from uavma._io import atomic_path, atomic_write_json
 from uavma.model.config import Config
 from uavma.model.layout import Layout, draw_layout, with_layout
-from uavma.model.system import SystemModel
-from uavma.planner.dynamic import PositionGrid
-from uavma.planner.table import slot_table
+from uavma.planner.table import grid_table
 
 __all__ = ["ExpertData", "expert_data", "training_layout", "DEFAULT_DATA_GRID"]
 
@@ -56,14 +55,8 @@ def _fingerprint(config: Config, grid: float) -> dict[str, Any]:
 
 
 def _layout_g(config: Config, grid: float, workers: int) -> tuple[np.ndarray, float]:
-    system = SystemModel.from_config(config)
-    cells = PositionGrid.of(system, grid)
-    wanted = cells.allowed(system)
-    wanted[cells.start_cell] = True
     t0 = time.perf_counter()
-    table = slot_table(config, "full", cells.positions()[wanted], None, workers, progress=False)
-    g = np.zeros(cells.shape)
-    g[wanted] = table.value
+    g = grid_table(config, "full", grid, None, workers, progress=False).g
     return g, time.perf_counter() - t0
 
 
@@ -83,8 +76,6 @@ def expert_data(config: Config, layouts: int, out_dir: str | Path, grid: float =
     fingerprint = _fingerprint(config, grid)
     meta_path = out / "dataset.json"
     if meta_path.exists():
-        import json
-
         old = json.loads(meta_path.read_text())
         if old.get("fingerprint") != fingerprint:
             raise ValueError(f"--out: {out} holds the dataset of another config or grid; use a new folder")

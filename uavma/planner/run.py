@@ -27,11 +27,11 @@ from uavma.layers.projection import ActionProjection, check_variant
 from uavma.model.config import Config
 from uavma.model.reward import RewardModel
 from uavma.model.system import SystemModel
-from uavma.planner.dynamic import DEFAULT_GRID, PositionGrid, solve_program
+from uavma.planner.dynamic import DEFAULT_GRID, solve_program
 from uavma.planner.local import plan_local
 from uavma.planner.problem import PlannerSettings, planning_config
 from uavma.planner.result import PlanResult, replay_episode
-from uavma.planner.table import slot_table
+from uavma.planner.table import grid_table, slot_table
 
 __all__ = ["plan", "plan_global", "PLANNER_METHODS"]
 
@@ -82,13 +82,7 @@ def plan_global(config: Config | None = None, variant: str = "full", grid: float
         if variant == "fixed_trajectory":
             return _straight_line(config, out_dir, workers, progress, t0)
         system = SystemModel.from_config(config)
-        cells = PositionGrid.of(system, grid)
-        wanted = cells.allowed(system)
-        wanted[cells.start_cell] = True
-        positions = cells.positions()
-        table = slot_table(config, variant, positions[wanted], out_dir, workers, progress)
-        g = np.zeros(cells.shape)
-        g[wanted] = table.value
+        cells, wanted, table, g = grid_table(config, variant, grid, out_dir, workers, progress)
         program = solve_program(system, RewardModel.from_system(system, config.reward), cells, g)
         if not np.isfinite(program.value):
             raise ValueError(f"grid: no plan on a grid of {grid:g} m reaches the destination (no cell within the "

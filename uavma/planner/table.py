@@ -22,10 +22,11 @@ from uavma.model.config import Config
 from uavma.model.physics import slot_metrics
 from uavma.model.reward import RewardModel
 from uavma.model.system import SystemModel
+from uavma.planner.dynamic import PositionGrid
 from uavma.solvers.beams import BeamSolver
 from uavma.solvers.slot import SlotSearch, SlotSolver
 
-__all__ = ["SlotTable", "slot_table", "solve_cells", "TableMismatch"]
+__all__ = ["SlotTable", "GridTable", "slot_table", "grid_table", "solve_cells", "TableMismatch"]
 
 #: Positions per chunk: one batched solve, one file.
 CHUNK = 512
@@ -98,6 +99,28 @@ def slot_table(config: Config, variant: str, positions: np.ndarray, out_dir: str
     seconds = time.perf_counter() - t0
     return SlotTable(out_x.reshape(*shape, n), out_c.reshape(*shape, n), out_e.reshape(*shape, n),
                      out_v.reshape(shape), len(missing), len(q) - len(missing), seconds)
+
+
+class GridTable(NamedTuple):
+    """The solved slots of a position grid's cells, and the slot values ``g`` the program takes."""
+
+    cells: PositionGrid
+    wanted: np.ndarray  # (H, W) bool: the cells solved (those a way-point may take, and the start)
+    table: SlotTable  # of the wanted cells, in row-major order
+    g: np.ndarray  # (H, W): each wanted cell's slot value, 0 elsewhere
+
+
+def grid_table(config: Config, variant: str, spacing: float, out_dir: str | Path | None = None, workers: int = 1,
+               progress: bool = True) -> GridTable:
+    """:func:`slot_table` of every cell of the ``spacing`` m grid that a plan may visit."""
+    system = SystemModel.from_config(config)
+    cells = PositionGrid.of(system, spacing)
+    wanted = cells.allowed(system)
+    wanted[cells.start_cell] = True
+    table = slot_table(config, variant, cells.positions()[wanted], out_dir, workers, progress)
+    g = np.zeros(cells.shape)
+    g[wanted] = table.value
+    return GridTable(cells, wanted, table, g)
 
 
 def _solved_chunks(config: Config, variant: str, parts: list[np.ndarray], rows: list[np.ndarray], workers: int,
