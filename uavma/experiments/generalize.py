@@ -34,7 +34,6 @@ import numpy as np
 from uavma._io import folder_lock
 from uavma.errors import ConfigError
 from uavma.experiments.jobs import Job
-from uavma.layers.solved import PathLayer
 from uavma.model.config import Config
 from uavma.model.layout import HELDOUT_NAME, heldout_layouts, with_layout
 from uavma.reporting.budget import Budget
@@ -245,10 +244,7 @@ def _evaluate_mission(env: Any, act: Any, policy: Policy, seed: int, i: int, lay
             xy, x, layer = episode.trajectory[:-1, :2], episode.antenna_x, env.model.solved
 
             def solve(t: int | None, system: Any = env.system) -> Any:
-                if isinstance(layer, PathLayer) and layer.slot is not None:
-                    return layer.slot(system, xy) if t is None else layer.slot(system, xy[t])
-                beams = layer.solver if not isinstance(layer, PathLayer) else layer.beams.solver
-                return beams(system, xy, x) if t is None else beams(system, xy[t], x[t])
+                return layer.solve(system, xy, x) if t is None else layer.solve(system, xy[t], x[t])
 
             # the observation does not depend on the beams: a mission's decisions can come first and
             # its beams in one batched solve (the same beams bit for bit); online, one solve per slot

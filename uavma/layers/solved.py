@@ -29,8 +29,13 @@ class SolvedLayer:
 
     def __call__(self, system: SystemModel, act: PhysicalAction, uav_xy: Any) -> PhysicalAction:
         """``act`` of a UAV at ``uav_xy`` (..., 2) with the beams solved for its antennas."""
-        beams = self.solver(system, uav_xy, act.antenna_x)
-        return act._replace(w_c=beams.w_c, w_e=beams.w_e)
+        x, w_c, w_e = self.solve(system, uav_xy, act.antenna_x)
+        return act._replace(w_c=w_c, w_e=w_e)
+
+    def solve(self, system: SystemModel, uav_xy: Any, antenna_x: Any) -> tuple[Any, Any, Any]:
+        """``(antenna_x, w_c, w_e)`` of the slots at ``uav_xy`` with these antennas."""
+        beams = self.solver(system, uav_xy, antenna_x)
+        return antenna_x, beams.w_c, beams.w_e
 
 
 @dataclass(frozen=True)
@@ -49,7 +54,13 @@ class PathLayer:
 
     def __call__(self, system: SystemModel, act: PhysicalAction, uav_xy: Any) -> PhysicalAction:
         """``act`` (its velocity) of a UAV at ``uav_xy`` (..., 2) with the antennas and beams solved there."""
+        x, w_c, w_e = self.solve(system, uav_xy, act.antenna_x)
+        return act._replace(antenna_x=x, w_c=w_c, w_e=w_e)
+
+    def solve(self, system: SystemModel, uav_xy: Any, antenna_x: Any) -> tuple[Any, Any, Any]:
+        """``(antenna_x, w_c, w_e)`` of the slots at ``uav_xy``: ``solve_slot``'s, or FAP's beams at
+        ``antenna_x`` (the ULA)."""
         if self.slot is None:
-            return self.beams(system, act, uav_xy)
+            return self.beams.solve(system, uav_xy, antenna_x)
         sol = self.slot(system, uav_xy)
-        return act._replace(antenna_x=sol.antenna_x, w_c=sol.w_c, w_e=sol.w_e)
+        return sol.antenna_x, sol.w_c, sol.w_e
