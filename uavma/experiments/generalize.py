@@ -60,6 +60,11 @@ class Policy:
     color: str = ""  # the figures' colour when it has no method of its own (imitation)
 
     @property
+    def learned(self) -> bool:
+        """A policy learned for the whole task (not the straight line, FT's fixed path or Random)."""
+        return self.kind != "plan" and self.method not in ("FT", "Random")
+
+    @property
     def style(self) -> tuple[str, str, str]:
         """Colour, marker and line style in the figures: its method's, the preset-trained one dashed
         with diamonds, the learners from the optimum their own colour with triangles."""
@@ -158,9 +163,9 @@ def _imitation(out: Path, budget: Budget, config: Config, workers: int, progress
         with torch_threads(workers):
             imitate(data, out / "runs", seed=seed, progress=progress)
     rows = []  # what the learners cost and how DAgger's rounds went, for the report (the runs are not exported)
+    dataset = json.loads((out / "expert_data" / "dataset.json").read_text())
     for seed in range(budget.seeds):
         meta = json.loads((folder.run_dir("DAgger", seed) / "run.json").read_text())
-        dataset = json.loads((out / "expert_data" / "dataset.json").read_text())
         for h in meta["imitation"]["history"]:
             rows.append({"seed": seed, "layouts": dataset["layouts"], "table_s_per_layout": dataset["table_s_mean"],
                          **{k: h[k] for k in ("round", "samples", "flown_objective_mean", "loss", "round_s")}})
@@ -332,6 +337,7 @@ def generalize(
         rows = run_experiment(out / "generalize.json", record, ready, _jobs(out, budget, config), n_jobs,
                               threads_per_job(n_jobs, backend), backend=backend, address=address, progress=progress,
                               desc=f"generalize --{mode}", then=lambda: _then(out, budget, config, n_jobs, progress))
+        policies = policies_of(layer_of(config))
         write_outputs(out, config, budget, record, rows, layer=layer_of(config), random_episodes=RANDOM_EPISODES,
-                      styles={p.name: p.style for p in policies_of(layer_of(config))})
+                      styles={p.name: p.style for p in policies}, learned=tuple(p.name for p in policies if p.learned))
         return out

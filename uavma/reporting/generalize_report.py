@@ -74,14 +74,12 @@ _LAYOUT_COLUMNS = [
 ]
 
 
-#: Rows that are not learned policies: the yardstick, the fixed straight line, the random baseline.
-_NOT_LEARNED = ("Planner", "Straight line", "FT", "Random")
-
-
-def _targets(summary: list[dict[str, Any]], layouts: int) -> list[tuple[str, bool, str]]:
-    """The targets of the best learned policy (the highest mean fraction of the Planner's)."""
+def _targets(summary: list[dict[str, Any]], layouts: int,
+             learned_names: tuple[str, ...]) -> list[tuple[str, bool, str]]:
+    """The targets of the best of the learned policies ``learned_names`` (the highest mean fraction
+    of the Planner's)."""
     by = {r["policy"]: r for r in summary}
-    learned = [r for r in summary if r["policy"] not in _NOT_LEARNED and math.isfinite(r["fraction_of_planner_mean"])]
+    learned = [r for r in summary if r["policy"] in learned_names and math.isfinite(r["fraction_of_planner_mean"])]
     if not learned:
         return []
     best = max(learned, key=lambda r: r["fraction_of_planner_mean"])
@@ -138,7 +136,7 @@ def _imitation_section(out: Path) -> list[str]:
 
 def write_outputs(out: Path, config: Config, budget: Budget, record: dict[str, Any],
                   rows: list[dict[str, Any]], *, layer: str, random_episodes: int,
-                  styles: dict[str, tuple[str, str, str]]) -> None:
+                  styles: dict[str, tuple[str, str, str]], learned: tuple[str, ...]) -> None:
     """layouts.csv, summary.{csv,md}, the figures (``styles``: each policy's, ``Policy.style``) and
     report.md of a generalization folder."""
     from uavma.reporting.plots import plot_generalization
@@ -148,7 +146,7 @@ def write_outputs(out: Path, config: Config, budget: Budget, record: dict[str, A
     write_csv(out / "summary.csv", summary)
     atomic_write_text(out / "summary.md", markdown_table(summary, _SUMMARY_COLUMNS))
     plot_generalization(out, rows, config, budget.layouts, layer=layer, styles=styles)
-    checks = _targets(summary, budget.layouts)
+    checks = _targets(summary, budget.layouts, learned)
     lines = [
         "# Generalization report",
         "",
