@@ -81,6 +81,9 @@ def test_the_dataset_is_reused_and_refuses_another_grid(data, tmp_path) -> None:
     np.testing.assert_array_equal(again.g[1], first.g[1])
     np.testing.assert_array_equal(again.g[2], data.g[2])  # as computed in another folder: a pure function
     assert json.loads((folder / "dataset.json").read_text())["layouts"] == 3
+    fewer = expert_data(SMALL, 1, folder, grid=10.0, progress=False)  # the set's start, read back
+    np.testing.assert_array_equal(fewer.g[0], first.g[0])
+    assert json.loads((folder / "dataset.json").read_text())["layouts"] == 3  # still the record of the whole set
     with pytest.raises(ValueError, match="another config or grid"):
         expert_data(SMALL, 2, folder, grid=20.0, progress=False)
 
@@ -118,11 +121,13 @@ def test_the_imitate_command_runs_resumes_and_rejects_bad_input(tmp_path, capsys
     path.write_text(yaml.safe_dump({"scenario": scenario}))
     out = tmp_path / "im"
     args = ["imitate", "--config", str(path), "--layouts", "2", "--grid", "10", "--rounds", "1", "--steps", "50",
-            "--out", str(out)]
+            "--slot-model-steps", "20", "--out", str(out)]
     assert main(args) == 0
     assert {p.name for p in (out / "expert_data").glob("layout*.npz")} == {"layout00000.npz", "layout00001.npz"}
     meta = json.loads((out / "runs" / "dagger" / "seed0" / "run.json").read_text())
     assert meta["trained_by"] == "dagger" and len(meta["imitation"]["history"]) == 2
+    meta = json.loads((out / "runs" / "learned_g_dp" / "seed0" / "run.json").read_text())
+    assert meta["trained_by"] == "slot_model" and meta["slot_model"]["history"][-1]["step"] == 20
     assert main(args) == 0  # everything reused
     assert main(["imitate", "--layouts", "0", "--out", str(out)]) == 2
     assert "--layouts" in capsys.readouterr().err

@@ -75,6 +75,7 @@ def expert_data(config: Config, layouts: int, out_dir: str | Path, grid: float =
     out.mkdir(parents=True, exist_ok=True)
     fingerprint = _fingerprint(config, grid)
     meta_path = out / "dataset.json"
+    old: dict[str, Any] = {}
     if meta_path.exists():
         old = json.loads(meta_path.read_text())
         if old.get("fingerprint") != fingerprint:
@@ -94,6 +95,7 @@ def expert_data(config: Config, layouts: int, out_dir: str | Path, grid: float =
             seconds.append(s)
             bar.update(1)
             bar.set_postfix(s_per_layout=f"{np.mean(seconds):.1f}")
-    atomic_write_json(meta_path, {"fingerprint": fingerprint, "layouts": layouts, "workers": workers,
-                                  "table_s_mean": float(np.mean(seconds)), "table_s_total": float(np.sum(seconds))})
+    if layouts >= old.get("layouts", 0):  # the record describes the largest set computed (a smaller one is its start)
+        atomic_write_json(meta_path, {"fingerprint": fingerprint, "layouts": layouts, "workers": workers,
+                                      "table_s_mean": float(np.mean(seconds)), "table_s_total": float(np.sum(seconds))})
     return ExpertData(config, float(grid), found, g, seconds)
