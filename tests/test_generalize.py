@@ -22,7 +22,7 @@ from uavma.reporting.maps import beam_maps, load_mission
 def tiny(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("gen") / "g"
     generalize(out, mode="quick", episodes=2, layouts=2, planner_restarts=1, planner_iterations=40, jobs=2,
-               progress=False, imitation_layouts=2)
+               progress=False, imitation_layouts=2, slot_model_steps=50)
     return out
 
 
@@ -31,7 +31,7 @@ def test_tiny_generalization_writes_tables_figures_and_report(tiny: Path) -> Non
     with (tiny / "layouts.csv").open() as fh:
         rows = list(csv.DictReader(fh))
     names = [p.name for p in policies_of("path")] + ["Planner"]
-    assert {"Straight line", "BC", "DAgger"} <= set(names) and "FT" not in names  # FT has no action under path
+    assert {"Straight line", "BC", "DAgger", "Learned g + DP"} <= set(names) and "FT" not in names  # FT: no action
     assert sorted({(r["policy"], r["layout"]) for r in rows}) == sorted((n, str(i)) for n in names for i in range(2))
     layouts = heldout_layouts(Config().with_overrides({"scenario.randomize_layout": True}), 2)
     for r in rows:
@@ -54,10 +54,14 @@ def test_tiny_generalization_writes_tables_figures_and_report(tiny: Path) -> Non
             assert 0 < float(r["decision_ms"]) < 1000 and saved["decision_ms"] == float(r["decision_ms"])
             assert 0 < saved["decision_per_slot_ms"] < 1000
             assert saved["decision_slot_ms"] == pytest.approx(saved["decision_per_slot_ms"] / 40)
+            # the program over the slot model plans on the layout's first slot, inside its decision time
+            planning = saved["planning_ms"]
+            assert (0 < planning < saved["decision_ms"]) if r["policy"] == "Learned g + DP" else math.isnan(planning)
     for name in ("objective_vs_planner", "trajectories"):
         assert (tiny / "figures" / f"{name}.png").stat().st_size > 1000
     report = (tiny / "report.md").read_text()
     assert "## Targets" in report and "| policy | missions |" in report
+    assert "RMSE of g, validation layouts" in report  # the slot model's fit (slot_model.csv)
 
 
 @pytest.mark.slow
@@ -67,14 +71,14 @@ def test_generalization_resumes_without_redoing_work(tiny: Path) -> None:
     report = (tiny / "report.md").read_text().split("## Summary")[1]
     generalize(
         tiny, mode="quick", episodes=2, layouts=2, planner_restarts=1, planner_iterations=40, jobs=2, progress=False,
-        imitation_layouts=2,
+        imitation_layouts=2, slot_model_steps=50,
     )
     assert (marker.stat().st_mtime_ns, (tiny / "runs" / "sac" / "seed0" / "progress.csv").stat().st_mtime_ns) == before
     assert (tiny / "report.md").read_text().split("## Summary")[1] == report
     with pytest.raises(ConfigError, match="another budget or config"):
         generalize(
             tiny, mode="quick", episodes=3, layouts=2, planner_restarts=1, planner_iterations=40, jobs=2,
-            progress=False, imitation_layouts=2,
+            progress=False, imitation_layouts=2, slot_model_steps=50,
         )
 
 

@@ -23,15 +23,19 @@ __all__ = ["COMMANDS"]
                       help="Planner restarts per layout."),
          click.option("--imitation-layouts", type=click.IntRange(min=1), default=None,
                       help="Training layouts of the experts' dataset for BC and DAgger under path (default 40 "
-                      "quick, 200 full).")],
+                      "quick, 200 full)."),
+         click.option("--slot-model-steps", type=click.IntRange(min=1), default=None,
+                      help="Gradient steps of the slot model of 'Learned g + DP' (default 4000 quick, 20000 full).")],
     jobs="Parallel processes (default: one per core).",
     out="Output folder; re-running reuses finished work and resumes interrupted runs.",
 )
 def generalize(mode: str, seeds: int | None, episodes: int | None, layouts: int | None, planner_restarts: int | None,
-               imitation_layouts: int | None, jobs: int | None, backend: str, address: str | None,
+               imitation_layouts: int | None, slot_model_steps: int | None, jobs: int | None, backend: str,
+               address: str | None,
                config_path: Path | None, overrides: tuple[str, ...], out: Path) -> None:
     """Train MoE-SAC and SAC on random layouts (and MoE-SAC on the config's own layout) under the path
-    action layer, and BC and DAgger from the global Planner's experts of random training layouts; fly
+    action layer, BC and DAgger from the global Planner's experts of random training layouts, and the
+    program over a slot model fitted to their slot tables (Learned g + DP); fly
     the straight line; evaluate every final policy and Random on the held-out layouts against the global
     Planner on each.  With --set action.layer=solved or feasible: that layer, with FT in place of the
     straight line and the learners from the optimum.  Writes layouts.csv, summary.{csv,md}, report.md
@@ -41,7 +45,7 @@ def generalize(mode: str, seeds: int | None, episodes: int | None, layouts: int 
     config = load_config(config_path, overrides)
     path = run(out, mode=mode, config=config, seeds=seeds, episodes=episodes, layouts=layouts, jobs=jobs,
                planner_restarts=planner_restarts, backend=backend, address=address,
-               imitation_layouts=imitation_layouts)
+               imitation_layouts=imitation_layouts, slot_model_steps=slot_model_steps)
     click.echo(f"report: {path / 'report.md'}")
     click.echo((path / "summary.md").read_text().rstrip())
 

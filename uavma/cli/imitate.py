@@ -1,4 +1,5 @@
-"""``uavma imitate``: behaviour cloning and DAgger from the global Planner's experts (docs/generalization.md)."""
+"""``uavma imitate``: behaviour cloning, DAgger and the slot model of "Learned g + DP" from the global
+Planner's experts (docs/generalization.md)."""
 
 from __future__ import annotations
 
@@ -22,24 +23,30 @@ __all__ = ["COMMANDS"]
               help="DAgger rounds after behaviour cloning.")
 @click.option("--steps", type=click.IntRange(min=1), default=3000, show_default=True,
               help="Gradient steps of the fit per round.")
+@click.option("--slot-model-steps", type=click.IntRange(min=1), default=20000, show_default=True,
+              help="Gradient steps of the slot model's fit.")
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the network's initialization.")
 @click.option("--workers", type=click.IntRange(min=1), default=1, show_default=True,
               help="Processes that compute the dataset's tables (and torch threads of the fit).")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True,
-              help="Output folder: expert_data/ (reused, extended by a larger --layouts) and runs/{bc,dagger}/seed<k>.")
+              help="Output folder: expert_data/ (reused, extended by a larger --layouts) and "
+              "runs/{bc,dagger,learned_g_dp}/seed<k>.")
 def imitate(config_path: Path | None, overrides: tuple[str, ...], layouts: int, grid: float, rounds: int, steps: int,
-            seed: int, workers: int, out: Path) -> None:
+            slot_model_steps: int, seed: int, workers: int, out: Path) -> None:
     """Compute the experts' dataset of random training layouts (each one's slot table on the grid,
-    cached), then fit behaviour cloning (round 0) and DAgger (the later rounds) under the path layer.
-    Interrupted, the same command resumes: finished layouts and rounds are reused."""
+    cached), then fit behaviour cloning (round 0) and DAgger (the later rounds) under the path layer,
+    and the slot model whose program is "Learned g + DP".  Interrupted, the same command resumes:
+    finished layouts, rounds and fits are reused."""
     from uavma._procs import torch_threads
-    from uavma.imitation import ImitationHP, expert_data
+    from uavma.imitation import ImitationHP, SlotModelHP, expert_data, fit_slot_model
     from uavma.imitation import imitate as run
 
     config = load_config(config_path, overrides)
     data = expert_data(config, layouts, out / "expert_data", grid=grid, workers=workers)
     with torch_threads(workers):
         runs = run(data, out / "runs", ImitationHP(rounds=rounds, steps=steps), seed=seed)
+        runs["learned_g_dp"] = fit_slot_model(data, out / "runs" / "learned_g_dp" / f"seed{seed}",
+                                              SlotModelHP(steps=slot_model_steps), seed=seed)
     for name, path in runs.items():
         click.echo(f"{name}: {path}")
 

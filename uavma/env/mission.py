@@ -153,6 +153,17 @@ class MissionModel:
         )
         return np.concatenate(parts, axis=-1, dtype=np.float32)
 
+    def path_state(self, obs: np.ndarray, system: SystemModel) -> tuple[int, np.ndarray, np.ndarray]:
+        """The inverse of :meth:`observe` under ``action.layer: path`` for one observation: the slot
+        ``t``, the UAV position (2,) m and the targets (3+M, 2) m (to float32's precision)."""
+        if not isinstance(self.solved, PathLayer):
+            raise ValueError("path_state: the observation carries the layout only under action.layer: path")
+        o = np.asarray(obs, dtype=np.float64)
+        if o.shape != (self.observation_dim,):
+            raise ValueError(f"obs: expected shape ({self.observation_dim},), got {o.shape}")
+        uav_xy = system.lo + 0.5 * (o[1:3] + 1.0) * self.side
+        return int(round(o[0] * self.horizon)), uav_xy, uav_xy + o[3:].reshape(-1, 2) * self.side
+
     def step(self, system: SystemModel, y: np.ndarray, uav_xy: np.ndarray, t: Any, distance: Any,
              geom: tuple[np.ndarray, np.ndarray]) -> Transition:
         """Slot ``t`` of a UAV at ``uav_xy`` (``distance`` from the destination, ``geom`` its geometry)

@@ -13,10 +13,21 @@ from uavma.env import CovertWPTEnv
 from uavma.env.rollout import METRIC_COLUMNS, Episode, run_episode, save_episode
 from uavma.model.config import Config
 
-__all__ = ["evaluate_run", "evaluate_random", "random_episodes", "RANDOM_EVAL_EPISODES"]
+__all__ = ["evaluate_run", "evaluate_random", "random_episodes", "run_policy", "RANDOM_EVAL_EPISODES"]
 
 #: Random has no deterministic policy: its "final policy" metrics are the mean over this many episodes.
 RANDOM_EVAL_EPISODES = 20
+
+
+def run_policy(run_dir: str | Path) -> tuple[Config, str, Any]:
+    """``(config, variant, policy)`` of any run folder: a trained agent's (:func:`uavma.training.load_policy`)
+    or a slot model's program (:func:`uavma.imitation.load_slot_policy`)."""
+    from uavma.imitation.slot_model import SLOT_MODEL_ALGO, load_slot_policy
+    from uavma.training import RunDir, load_policy
+
+    if RunDir(run_dir).read_meta().get("algo") == SLOT_MODEL_ALGO:
+        return load_slot_policy(run_dir)
+    return load_policy(run_dir)
 
 
 def evaluate_run(run_dir: str | Path, out_dir: str | Path | None = None,
@@ -27,9 +38,7 @@ def evaluate_run(run_dir: str | Path, out_dir: str | Path | None = None,
     actions, hence the metrics, would otherwise differ in the last bits between ``uavma evaluate``
     on a many-core machine and a reproduction's one-thread jobs.
     """
-    from uavma.training import load_policy
-
-    config, variant, policy = load_policy(run_dir)
+    config, variant, policy = run_policy(run_dir)
     env = CovertWPTEnv(config=config, variant=variant)
     with torch_threads(1):
         episode = run_episode(env, policy)

@@ -46,8 +46,12 @@ __all__ = ["QUICK", "FULL", "POLICIES", "generalize", "Policy"]
 
 
 QUICK = Budget("quick", seeds=1, episodes=150, layouts=20, planner_restarts=1, planner_iterations=500,
-               imitation_layouts=40)
+               imitation_layouts=40, slot_model_steps=4000)
 FULL = Budget("full", seeds=1, episodes=1000, layouts=20, planner_restarts=4, imitation_layouts=200)
+
+
+#: The row of the slot model's program (uavma.imitation.slot_model).
+MODEL_POLICY = "Learned g + DP"
 
 
 @dataclass(frozen=True)
@@ -55,7 +59,7 @@ class Policy:
     name: str  # as in the tables
     method: str  # the method of uavma.reporting.methods that trains it (a plan: the Planner of its variant)
     randomized: bool  # trained on random layouts (else on the config's own layout)
-    kind: str = "trained"  # "trained" (uavma.training), "imitation" (uavma.imitation) or "plan" (one per layout)
+    kind: str = "trained"  # "trained" (uavma.training), "imitation" or "model" (uavma.imitation), "plan" (per layout)
     layers: tuple[str, ...] = ("feasible", "solved", "path")  # the benchmark's layers it is a row of
     color: str = ""  # the figures' colour when it has no method of its own (imitation)
 
@@ -68,8 +72,8 @@ class Policy:
     def style(self) -> tuple[str, str, str]:
         """Colour, marker and line style in the figures: its method's, the preset-trained one dashed
         with diamonds, the learners from the optimum their own colour with triangles."""
-        if self.kind == "imitation":
-            return self.color, ">" if self.name == "BC" else "<", "-."
+        if self.kind in ("imitation", "model"):
+            return self.color, {"BC": ">", "DAgger": "<"}.get(self.name, "p"), "-."
         m = method_by_name(self.method)
         return (m.color, m.marker, "-") if self.randomized else (m.color, "D", "--")
 
@@ -82,6 +86,7 @@ POLICIES: tuple[Policy, ...] = (
     Policy("Straight line", "Planner (FT)", True, kind="plan", layers=("path",)),
     Policy("BC", "", True, kind="imitation", layers=("path",), color="#009E73"),
     Policy("DAgger", "", True, kind="imitation", layers=("path",), color="#CC79A7"),
+    Policy(MODEL_POLICY, "", True, kind="model", layers=("path",), color="#882255"),
     Policy("Random", "Random", True),
 )
 
@@ -148,20 +153,25 @@ def _jobs(out: Path, budget: Budget, config: Config) -> list[Job]:
 
 
 def _imitation(out: Path, budget: Budget, config: Config, workers: int, progress: bool) -> None:
-    """Under ``path``: the experts' dataset of training layouts (``DIR/expert_data``, reused) and
-    behaviour cloning and DAgger on it, into the BC and DAgger run folders (uavma.imitation)."""
+    """Under ``path``: the experts' dataset of training layouts (``DIR/expert_data``, reused), and on
+    it behaviour cloning, DAgger and the slot model, into their run folders (uavma.imitation)."""
     from uavma._procs import torch_threads
-    from uavma.imitation import expert_data, imitate
+    from uavma.imitation import SlotModelHP, expert_data, fit_slot_model, imitate
 
     randomized, _ = _configs(config)
     folder = GeneralizationFolder(out)
     for seed in range(budget.seeds):
-        if all((folder.run_dir(p.name, seed) / "policy.pt").exists() for p in POLICIES if p.kind == "imitation"):
+        done = {p.kind: (folder.run_dir(p.name, seed) / "policy.pt").exists() for p in POLICIES
+                if p.kind in ("imitation", "model")}  # BC's and DAgger's are written together
+        if all(done.values()):
             continue
         data = expert_data(randomized, budget.imitation_layouts or 1, out / "expert_data", workers=workers,
                            progress=progress)
         with torch_threads(workers):
-            imitate(data, out / "runs", seed=seed, progress=progress)
+            if not done["imitation"]:
+                imitate(data, out / "runs", seed=seed, progress=progress)
+            hp = SlotModelHP(**({"steps": budget.slot_model_steps} if budget.slot_model_steps else {}))
+            fit_slot_model(data, folder.run_dir(MODEL_POLICY, seed), hp, seed=seed, progress=progress)
     rows = []  # what the learners cost and how DAgger's rounds went, for the report (the runs are not exported)
     dataset = json.loads((out / "expert_data" / "dataset.json").read_text())
     for seed in range(budget.seeds):
@@ -170,6 +180,12 @@ def _imitation(out: Path, budget: Budget, config: Config, workers: int, progress
             rows.append({"seed": seed, "layouts": dataset["layouts"], "table_s_per_layout": dataset["table_s_mean"],
                          **{k: h[k] for k in ("round", "samples", "flown_objective_mean", "loss", "round_s")}})
     write_csv(out / "imitation.csv", rows)
+    fits = []  # the slot model's fit, every checkpoint
+    for seed in range(budget.seeds):
+        fit = json.loads((folder.run_dir(MODEL_POLICY, seed) / "run.json").read_text())["slot_model"]
+        fits += [{"seed": seed, "layouts": fit["layouts"], "validation_layouts": fit["validation_layouts"],
+                  "samples": fit["samples"], "g_std": fit["g_std"], **h} for h in fit["history"]]
+    write_csv(out / "slot_model.csv", fits)
 
 
 def _decision_ms(policy: Any, observations: list[np.ndarray], beams: Any = None, per_slot: bool = False,
@@ -179,6 +195,8 @@ def _decision_ms(policy: Any, observations: list[np.ndarray], beams: Any = None,
     slot ``t`` after its decision (``per_slot``) or ``beams(None)`` for all slots at once after the last."""
     best = math.inf
     for _ in range(repeats):
+        if hasattr(policy, "reset"):  # a policy that plans on a layout's first slot plans in every repeat
+            policy.reset()
         t0 = time.perf_counter()
         for t, obs in enumerate(observations):
             policy(obs)
@@ -196,7 +214,7 @@ def _evaluate(out: Path, budget: Budget, config: Config, progress: bool) -> list
 
     from uavma._procs import torch_threads
     from uavma.env import CovertWPTEnv
-    from uavma.training import load_policy
+    from uavma.experiments.evaluation import run_policy
 
     randomized, _ = _configs(config)
     layouts = heldout_layouts(randomized, budget.layouts)
@@ -215,7 +233,7 @@ def _evaluate(out: Path, budget: Budget, config: Config, progress: bool) -> list
                 if not (where / "metrics.json").exists():
                     if env is None:
                         random = policy.method == "Random"
-                        variant, act = ("full", None) if random else load_policy(folder.run_dir(policy.name, seed))[1:]
+                        variant, act = ("full", None) if random else run_policy(folder.run_dir(policy.name, seed))[1:]
                         env = CovertWPTEnv(randomized, variant)
                     _evaluate_mission(env, act, policy, seed, i, layout, where)
                 metrics = json.loads((where / "metrics.json").read_text())
@@ -259,13 +277,13 @@ def _evaluate_mission(env: Any, act: Any, policy: Policy, seed: int, i: int, lay
         mean = {**episode.metrics, "objective": episode.objective}
     extra = {"policy": policy.name, "seed": seed, "layout": i, "layout_set": HELDOUT_NAME,
              "layout_positions": layout.to_dict(), "decision_ms": decision, "decision_per_slot_ms": per_slot,
-             "decision_slot_ms": slot, **mean}
+             "decision_slot_ms": slot, "planning_ms": float(getattr(act, "last_planning_ms", math.nan)), **mean}
     save_episode(episode, where, extra)
 
 
 def _then(out: Path, budget: Budget, config: Config, workers: int, progress: bool) -> list[dict[str, Any]]:
     """After the jobs: the learners from the optimum (under ``path``), then every evaluation."""
-    if any(p.kind == "imitation" for p in policies_of(layer_of(config))):
+    if any(p.kind in ("imitation", "model") for p in policies_of(layer_of(config))):
         _imitation(out, budget, config, workers, progress)
     return _evaluate(out, budget, config, progress)
 
@@ -307,9 +325,11 @@ def generalize(
     backend: str = "local",
     address: str | None = None,
     imitation_layouts: int | None = None,
+    slot_model_steps: int | None = None,
 ) -> Path:
     """Train, plan, evaluate on the held-out layouts and write tables, figures and the report;
-    ``imitation_layouts``: the training layouts of BC and DAgger (None: the mode's)."""
+    ``imitation_layouts``: the training layouts of the learners from the optimum, ``slot_model_steps``
+    the slot model's gradient steps (None: the mode's)."""
     import platform
 
     from uavma.experiments.jobs import available_cores, run_experiment, threads_per_job
@@ -317,7 +337,8 @@ def generalize(
     budget = {"quick": QUICK, "full": FULL}[mode].given(seeds=seeds, episodes=episodes, layouts=layouts,
                                                         planner_restarts=planner_restarts,
                                                         planner_iterations=planner_iterations,
-                                                        imitation_layouts=imitation_layouts)
+                                                        imitation_layouts=imitation_layouts,
+                                                        slot_model_steps=slot_model_steps)
     config = config or Config()
     _configs(config)  # the layer must be valid for this config (e.g. arrival_radius > 0)
     out = Path(out_dir)

@@ -34,6 +34,7 @@ class Budget:
     layouts: int | None = None
     planner_grid: float | None = None  # m, the global Planner's grid (None: its default)
     imitation_layouts: int | None = None  # training layouts of the learners from the optimum (generalize)
+    slot_model_steps: int | None = None  # the slot model's gradient steps (generalize; None: SlotModelHP's)
 
     def given(self, **values: float | None) -> "Budget":
         """This (a mode's) budget with every given value in place of its own; ``None``: keep it.

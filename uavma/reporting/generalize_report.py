@@ -113,6 +113,35 @@ _IMITATION_COLUMNS = [
 ]
 
 
+_SLOT_MODEL_COLUMNS = [
+    ("seed", "seed", ""),
+    ("step", "step", ""),
+    ("train_rmse", "RMSE of g, batch", ".3g"),
+    ("validation_rmse", "RMSE of g, validation layouts", ".3g"),
+    ("seconds", "fit time (s)", ".3g"),
+]
+
+
+def _slot_model_section(out: Path) -> list[str]:
+    """The slot model's fit (``slot_model.csv``), checkpoint by checkpoint."""
+    path = out / "slot_model.csv"
+    if not path.exists():
+        return []
+    import csv
+
+    with path.open() as fh:
+        rows = [{k: (int(float(v)) if k in ("seed", "step", "layouts", "validation_layouts", "samples") else float(v))
+                 for k, v in r.items()} for r in csv.DictReader(fh)]
+    if not rows:
+        return []
+    r = rows[0]
+    return [f"**Learned g + DP**: a network fitted to the slot values g of {r['layouts'] - r['validation_layouts']} "
+            f"training layouts ({r['samples']} cells; the last {r['validation_layouts']} layouts held back to "
+            f"measure the fit; g's standard deviation {r['g_std']:.3g}), then the dynamic program over its "
+            "prediction on each new layout (uavma.imitation.slot_model).", "",
+            markdown_table(rows, _SLOT_MODEL_COLUMNS)]
+
+
 def _imitation_section(out: Path) -> list[str]:
     """The learners from the optimum (``imitation.csv``): the dataset's cost and DAgger's rounds;
     round r's missions are flown by the policy fitted in round r - 1 (round 0: the experts)."""
@@ -131,7 +160,25 @@ def _imitation_section(out: Path) -> list[str]:
             f"grid in {rows[0]['table_s_per_layout']:.1f} s (mean, one process). Round 0 flies the experts "
             "(behaviour cloning's data, the BC policy); each later round flies the previous round's policy and "
             "labels its states with the experts (DAgger).", "",
-            markdown_table(rows, _IMITATION_COLUMNS)]
+            markdown_table(rows, _IMITATION_COLUMNS), *_slot_model_section(out)]
+
+
+def _policies_text(budget: Budget, layer: str, random_episodes: int) -> str:
+    """The report's paragraph on what each row is and how its decision time is measured."""
+    rows = ("**BC** (behaviour cloning) and **DAgger** learned from the global Planner's value tables of "
+            f"{budget.imitation_layouts} random training layouts (uavma.imitation, docs/generalization.md); "
+            "**Learned g + DP**: the dynamic program over a network's prediction of the slot values of a new "
+            "layout, the network fitted to the same layouts' slot tables (its planning on a layout's first slot "
+            "is in its decision time); **Straight line**: the fixed straight line with `solve_slot` in every slot "
+            "(FT's own optimum); " if layer == "path" else
+            "**FT** (MoE-SAC on the fixed straight trajectory) on random layouts; ")
+    return ("Policies: **MoE-SAC** and **SAC** trained on a new random layout every episode, as the paper trains "
+            "them; **MoE-SAC (preset)** trained on the config's own layout only; " + rows
+            + f"**Random** (mean of {random_episodes} random missions per layout). Decision time per mission: the "
+            "deterministic policy's decisions of one mission, one torch thread, with the solves of its slots "
+            "(`solve_slot` under `path`, the beams under `solved`) in one batched call after the decisions (the "
+            "observation does not depend on them); online, per slot: one decision and one solve per slot, the "
+            "mission's time over its slots; the Planner's and the straight line's: their planning time.")
 
 
 def write_outputs(out: Path, config: Config, budget: Budget, record: dict[str, Any],
@@ -157,17 +204,7 @@ def write_outputs(out: Path, config: Config, budget: Budget, record: dict[str, A
         "with the SPEC §7 defaults.",
         f"Machine: {record.get('machine', '?')}; measured wall time {sessions_wall_time(record)}.",
         "",
-        "Policies: **MoE-SAC** and **SAC** trained on a new random layout every episode, as the paper trains "
-        "them; **MoE-SAC (preset)** trained on the config's own layout only; "
-        + (f"**BC** (behaviour cloning) and **DAgger** learned from the global Planner's value tables of "
-           f"{budget.imitation_layouts} random training layouts (uavma.imitation, docs/generalization.md); "
-           "**Straight line**: the fixed straight line with `solve_slot` in every slot (FT's own optimum); "
-           if layer == "path" else "**FT** (MoE-SAC on the fixed straight trajectory) on random layouts; ")
-        + f"**Random** (mean of {random_episodes} random missions per layout). Decision time per mission: the "
-        "deterministic policy's decisions of one mission, one torch thread, with the solves of its slots "
-        "(`solve_slot` under `path`, the beams under `solved`) in one batched call after the decisions (the "
-        "observation does not depend on them); online, per slot: one decision and one solve per slot, the "
-        "mission's time over its slots; the Planner's and the straight line's: their planning time.",
+        _policies_text(budget, layer, random_episodes),
         "",
         "## Summary",
         "",

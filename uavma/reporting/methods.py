@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
 __all__ = ["Method", "METHODS", "method_by_name", "method_for_run", "DRL_ALGORITHMS", "SYSTEM_BASELINES",
@@ -24,7 +25,7 @@ class Method:
 
 def slug(name: str) -> str:
     """The folder name of a method or policy: ``MoE-SAC (preset)`` -> ``moe_sac_preset``."""
-    return name.lower().replace("-", "_").replace(" ", "_").replace("(", "").replace(")", "")
+    return re.sub(r"[^a-z0-9]+", "_", name.lower()).strip("_")
 
 
 
