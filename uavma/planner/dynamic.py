@@ -77,6 +77,12 @@ class PositionGrid:
         return ((q[..., 0] >= x0 + margin) & (q[..., 0] <= x1 - margin)
                 & (q[..., 1] >= y0 + margin) & (q[..., 1] <= y1 - margin))
 
+    def visited(self, system: SystemModel) -> np.ndarray:
+        """(H, W) bool: the cells a plan may visit: the allowed ones and the start."""
+        cells = self.allowed(system)
+        cells[self.start_cell] = True
+        return cells
+
     def final(self, system: SystemModel) -> np.ndarray:
         """(H, W) bool: the cells within the arrival radius (with the arrival projection's margin)."""
         d = self.positions() - np.asarray(system.destination)

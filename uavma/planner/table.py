@@ -115,8 +115,7 @@ def grid_table(config: Config, variant: str, spacing: float, out_dir: str | Path
     """:func:`slot_table` of every cell of the ``spacing`` m grid that a plan may visit."""
     system = SystemModel.from_config(config)
     cells = PositionGrid.of(system, spacing)
-    wanted = cells.allowed(system)
-    wanted[cells.start_cell] = True
+    wanted = cells.visited(system)
     table = slot_table(config, variant, cells.positions()[wanted], out_dir, workers, progress)
     g = np.zeros(cells.shape)
     g[wanted] = table.value
