@@ -17,7 +17,7 @@ from uavma.env.mission import MissionModel
 from uavma.env.rollout import run_episode
 from uavma.imitation import SlotModel, SlotModelHP, expert_data, fit_slot_model, load_slot_policy
 from uavma.imitation.slot_model import ProgramPolicy, slot_features
-from uavma.model.layout import heldout_layouts
+from uavma.model.layout import Layout, heldout_layouts, with_layout
 from uavma.model.physics import geometry
 from uavma.model.reward import RewardModel
 from uavma.model.system import SystemModel
@@ -33,18 +33,19 @@ def data(tmp_path_factory):
 
 @settings(max_examples=40, deadline=None)
 @given(t=st.integers(0, 7), x=st.floats(0, 100), y=st.floats(0, 100),
-       layout=st.lists(st.floats(0, 100), min_size=8, max_size=8))
-def test_path_state_inverts_the_path_observation(t, x, y, layout) -> None:
+       points=st.lists(st.floats(0, 100), min_size=8, max_size=8))
+def test_path_state_inverts_the_path_observation(t, x, y, points) -> None:
     config = SMALL.with_overrides({"action.layer": "path", "scenario.randomize_layout": False})
     mission = MissionModel.from_config(config)
     system = mission.system
     q = np.array([x, y])
-    targets = np.vstack([mission.destination, np.reshape(layout, (4, 2))])
+    layout = Layout.from_array(np.reshape(points, (4, 2)))  # 2 nodes, the covert user, the Warden
+    targets = mission.targets(with_layout(config, layout))
     obs = mission.observe(t, q, mission.initial_antennas, geometry(system, q, xp=np), targets, system)
-    t_back, q_back, targets_back = mission.path_state(obs, system)
+    t_back, q_back, layout_back = mission.path_state(obs, system)
     assert t_back == t
     np.testing.assert_allclose(q_back, q, atol=1e-4)  # float32 of a 100 m area: ~1e-5 m
-    np.testing.assert_allclose(targets_back, targets, atol=2e-4)
+    np.testing.assert_allclose(layout_back.as_array(), layout.as_array(), atol=2e-4)
 
 
 def test_path_state_refuses_another_layer() -> None:

@@ -21,6 +21,7 @@ from uavma.layers.feasible import FeasibleLayer, LayerMoves
 from uavma.layers.projection import ActionProjection, check_variant, ula_positions
 from uavma.layers.solved import PathLayer, SolvedLayer
 from uavma.model.config import Config
+from uavma.model.layout import Layout
 from uavma.model.physics import SlotMetrics, path_gain, slot_metrics, steering_phase
 from uavma.model.reward import RewardModel
 from uavma.model.system import SystemModel
@@ -153,16 +154,17 @@ class MissionModel:
         )
         return np.concatenate(parts, axis=-1, dtype=np.float32)
 
-    def path_state(self, obs: np.ndarray, system: SystemModel) -> tuple[int, np.ndarray, np.ndarray]:
+    def path_state(self, obs: np.ndarray, system: SystemModel) -> tuple[int, np.ndarray, Layout]:
         """The inverse of :meth:`observe` under ``action.layer: path`` for one observation: the slot
-        ``t``, the UAV position (2,) m and the targets (3+M, 2) m (to float32's precision)."""
+        ``t``, the UAV position (2,) m and the layout of the :meth:`targets` (to float32's precision)."""
         if not isinstance(self.solved, PathLayer):
             raise ValueError("path_state: the observation carries the layout only under action.layer: path")
         o = np.asarray(obs, dtype=np.float64)
         if o.shape != (self.observation_dim,):
             raise ValueError(f"obs: expected shape ({self.observation_dim},), got {o.shape}")
         uav_xy = system.lo + 0.5 * (o[1:3] + 1.0) * self.side
-        return int(round(o[0] * self.horizon)), uav_xy, uav_xy + o[3:].reshape(-1, 2) * self.side
+        targets = uav_xy + o[3:].reshape(-1, 2) * self.side  # destination, covert user, Warden, IoT nodes
+        return int(round(o[0] * self.horizon)), uav_xy, Layout.from_array(np.vstack([targets[3:], targets[1:3]]))
 
     def step(self, system: SystemModel, y: np.ndarray, uav_xy: np.ndarray, t: Any, distance: Any,
              geom: tuple[np.ndarray, np.ndarray]) -> Transition:

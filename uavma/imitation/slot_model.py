@@ -94,7 +94,7 @@ def _network(inputs: int, hidden: tuple[int, ...], gen: torch.Generator | None =
     net = nn.Sequential(*layers, nn.Linear(inputs, 1))
     if gen is not None:
         with torch.no_grad():
-            for p in net.parameters():  # PyTorch's default init, from our generator
+            for p in net.parameters():  # uniform in 1/sqrt(fan-in) for weights, 1/sqrt(fan-out) for biases
                 bound = 1.0 / np.sqrt(p.shape[-1] if p.ndim > 1 else len(p))
                 p.uniform_(-bound, bound, generator=gen)
     return net
@@ -122,8 +122,7 @@ class SlotModel:
         config = with_layout(self.config, layout)
         system = SystemModel.from_config(config)
         cells = PositionGrid.of(system, self.hp.grid)
-        wanted = cells.allowed(system)
-        wanted[cells.start_cell] = True
+        wanted = cells.visited(system)
         g = np.zeros(cells.shape)
         g[wanted] = self.predict(layout, cells.positions()[wanted])
         return Expert(config, g, self.hp.grid)
@@ -149,13 +148,12 @@ class ProgramPolicy:
         obs = np.asarray(obs)
         if obs.ndim == 2:
             return np.stack([self(o) for o in obs])
-        t, q, targets = self.mission.path_state(obs, self.mission.system)
-        layout = np.vstack([targets[3:], targets[1], targets[2]])  # nodes, covert user, Warden
-        key = np.round(layout, 2).tobytes()  # the observation's float32 digits vary below a centimetre
+        t, q, layout = self.mission.path_state(obs, self.mission.system)
+        key = np.round(layout.as_array(), 2).tobytes()  # the observation's float32 digits vary below a centimetre
         expert = self._experts.get(key)
         if expert is None:
             t0 = time.perf_counter()
-            expert = self._experts[key] = self.model.expert(Layout.from_array(layout))
+            expert = self._experts[key] = self.model.expert(layout)
             self.last_planning_ms = 1e3 * (time.perf_counter() - t0)
         return expert.action(min(t, self.mission.horizon - 1), q).astype(np.float32)
 
@@ -164,8 +162,7 @@ def _samples(data: ExpertData, layouts: range, side: float) -> tuple[torch.Tenso
     """Every allowed cell of the given layouts: features and g."""
     system = SystemModel.from_config(data.layout_config(0))
     cells = PositionGrid.of(system, data.grid)
-    wanted = cells.allowed(system)
-    wanted[cells.start_cell] = True
+    wanted = cells.visited(system)
     q = cells.positions()[wanted]
     x = [slot_features(data.layouts[k].as_array(), q, side) for k in layouts]
     y = [data.g[k][wanted].astype(np.float32) for k in layouts]
