@@ -122,16 +122,20 @@ _SLOT_MODEL_COLUMNS = [
 ]
 
 
-def _slot_model_section(out: Path) -> list[str]:
-    """The slot model's fit (``slot_model.csv``), checkpoint by checkpoint."""
-    path = out / "slot_model.csv"
+def _read_numbers(path: Path, integers: tuple[str, ...]) -> list[dict[str, Any]]:
+    """The rows of a CSV of numbers written by the driver (none if it is missing): the ``integers``
+    columns as int, the others as float."""
     if not path.exists():
         return []
     import csv
 
     with path.open() as fh:
-        rows = [{k: (int(float(v)) if k in ("seed", "step", "layouts", "validation_layouts", "samples") else float(v))
-                 for k, v in r.items()} for r in csv.DictReader(fh)]
+        return [{k: (int(float(v)) if k in integers else float(v)) for k, v in r.items()} for r in csv.DictReader(fh)]
+
+
+def _slot_model_section(out: Path) -> list[str]:
+    """The slot model's fit (``slot_model.csv``), checkpoint by checkpoint."""
+    rows = _read_numbers(out / "slot_model.csv", ("seed", "step", "layouts", "validation_layouts", "samples"))
     if not rows:
         return []
     r = rows[0]
@@ -145,14 +149,7 @@ def _slot_model_section(out: Path) -> list[str]:
 def _imitation_section(out: Path) -> list[str]:
     """The learners from the optimum (``imitation.csv``): the dataset's cost and DAgger's rounds;
     round r's missions are flown by the policy fitted in round r - 1 (round 0: the experts)."""
-    path = out / "imitation.csv"
-    if not path.exists():
-        return []
-    import csv
-
-    with path.open() as fh:
-        rows = [{k: (float(v) if k not in ("seed", "round", "samples", "layouts") else int(v)) for k, v in r.items()}
-                for r in csv.DictReader(fh)]
+    rows = _read_numbers(out / "imitation.csv", ("seed", "round", "samples", "layouts"))
     if not rows:
         return []
     return ["## Learning from the optimum", "",
