@@ -9,8 +9,9 @@ Usage::
 ``GEN_DIR`` is a ``uavma generalize`` folder under ``path`` with its experts' dataset
 (``expert_data/``), its fitted model (``runs/learned_g_dp/seed0``) and its Planner missions (or,
 with ``--planner-csv``, a committed ``layouts.csv`` for the Planner's objectives). The fits for
-``--layouts`` go to ``DIR/layouts<K>/`` (reused when run again); the dataset is only read. One torch
-thread; the table goes to ``DIR/slot_model_settings.csv`` and stdout.
+``--layouts`` go to ``DIR/layouts<K>/`` (reused when run again); the dataset's first K layouts are
+read, not recomputed (``expert_data`` keeps the record of the whole set). One torch thread; the table
+goes to ``DIR/slot_model_settings.csv`` and stdout.
 """
 
 from __future__ import annotations
@@ -27,8 +28,7 @@ import torch
 
 from uavma.env import CovertWPTEnv
 from uavma.env.rollout import run_episode
-from uavma.imitation import ExpertData, SlotModel, fit_slot_model, load_slot_policy
-from uavma.imitation.dataset import training_layout
+from uavma.imitation import SlotModel, expert_data, fit_slot_model, load_slot_policy
 from uavma.model.config import Config
 from uavma.model.layout import heldout_layouts
 
@@ -55,20 +55,6 @@ def score(policy, config: Config, planner: list[float]) -> dict[str, float]:
             "planning_ms": float(np.mean(planning))}
 
 
-def first_layouts(gen: Path, k: int) -> ExpertData:
-    """The first ``k`` layouts of the folder's dataset, read only (never computed or re-recorded)."""
-    data_dir = gen / "expert_data"
-    meta = json.loads((data_dir / "dataset.json").read_text())
-    config = Config().with_overrides(meta["fingerprint"]["config"])
-    g, seconds, layouts = [], [], []
-    for i in range(k):
-        with np.load(data_dir / f"layout{i:05d}.npz") as f:
-            g.append(np.array(f["g"]))
-            seconds.append(float(f["seconds"]))
-        layouts.append(training_layout(config, i))
-    return ExpertData(config, float(meta["fingerprint"]["grid_m"]), layouts, g, seconds)
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("gen", type=Path)
@@ -89,7 +75,8 @@ def main(argv: list[str] | None = None) -> int:
         print(rows[-1], flush=True)
     for k in [int(x) for x in args.layouts.split(",") if x]:
         t0 = time.perf_counter()
-        run = fit_slot_model(first_layouts(args.gen, k), args.out / f"layouts{k}", progress=False)
+        data = expert_data(config, k, args.gen / "expert_data", progress=False)  # the dataset's first k layouts
+        run = fit_slot_model(data, args.out / f"layouts{k}", progress=False)
         fit_s = time.perf_counter() - t0
         _, _, policy = load_slot_policy(run)
         rows.append({"layouts": k, "grid_m": policy.model.hp.grid, **score(policy, config, planner), "fit_s": fit_s})

@@ -38,14 +38,16 @@ def imitate(config_path: Path | None, overrides: tuple[str, ...], layouts: int, 
     and the slot model whose program is "Learned g + DP".  Interrupted, the same command resumes:
     finished layouts, rounds and fits are reused."""
     from uavma._procs import torch_threads
+    from uavma.experiments.generalize import MODEL_POLICY
     from uavma.imitation import ImitationHP, SlotModelHP, expert_data, fit_slot_model
     from uavma.imitation import imitate as run
+    from uavma.reporting.folders import GeneralizationFolder
 
     config = load_config(config_path, overrides)
     data = expert_data(config, layouts, out / "expert_data", grid=grid, workers=workers)
     with torch_threads(workers):
         runs = run(data, out / "runs", ImitationHP(rounds=rounds, steps=steps), seed=seed)
-        runs["learned_g_dp"] = fit_slot_model(data, out / "runs" / "learned_g_dp" / f"seed{seed}",
+        runs["learned_g_dp"] = fit_slot_model(data, GeneralizationFolder(out).run_dir(MODEL_POLICY, seed),
                                               SlotModelHP(steps=slot_model_steps), seed=seed)
     for name, path in runs.items():
         click.echo(f"{name}: {path}")
