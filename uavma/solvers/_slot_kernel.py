@@ -13,8 +13,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from uavma.solvers._jit import njit
 from uavma.solvers._split import split_value
 
 
