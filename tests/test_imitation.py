@@ -131,3 +131,19 @@ def test_the_imitate_command_runs_resumes_and_rejects_bad_input(tmp_path, capsys
     assert main(args) == 0  # everything reused
     assert main(["imitate", "--layouts", "0", "--out", str(out)]) == 2
     assert "--layouts" in capsys.readouterr().err
+
+
+def test_daggers_checkpoint_is_read_weights_only(data, tmp_path) -> None:
+    """DAgger resumes from a checkpoint of tensors only; a rounds.pt holding a pickled object (here a
+    NumPy array, which unpickling rebuilds by calling NumPy) is refused in one line naming it."""
+    from uavma.training import RunError
+
+    hp = ImitationHP(hidden=(16,), steps=20, rounds=1, envs=3)
+    runs = imitate(data, tmp_path / "runs", hp, seed=0, progress=False)
+    state_path = runs["dagger"] / "checkpoints" / "rounds.pt"
+    state = torch.load(state_path, weights_only=True)
+    assert isinstance(state["obs"], torch.Tensor)
+    torch.save({**state, "obs": state["obs"].numpy()}, state_path)
+    with pytest.raises(RunError) as refused:
+        imitate(data, tmp_path / "runs", hp, seed=0, progress=False)
+    assert str(state_path) in str(refused.value) and len(str(refused.value).splitlines()) == 1

@@ -178,3 +178,34 @@ def test_a_broken_checkpoint_is_one_line(tmp_path, capsys, content) -> None:
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "last.pt" in err and "corrupt" in err, err
     assert "weights_only" not in err  # torch's advice on its own loader is not about the file
+
+
+class _Payload:
+    """A pickled object whose unpickling would run code (touch a file)."""
+
+    def __init__(self, marker: Path) -> None:
+        self.marker = marker
+
+    def __reduce__(self):
+        return (Path.touch, (self.marker,))
+
+
+def test_a_checkpoint_holding_a_pickled_object_is_refused_unrun(tmp_path, capsys) -> None:
+    """Checkpoints are read weights-only: one holding any other pickled object (a run folder from
+    someone else) is refused in one line naming the file, exit 2, and its code never runs."""
+    import torch
+
+    out = tmp_path / "run"
+    args = ["train", "--algo", "random", "--episodes", "30", "--set", "scenario.slots=5", "--set",
+            "scenario.destination=[60,60]", "--out", str(out)]
+    assert main(args) == 0
+    checkpoint = out / "checkpoints" / "last.pt"
+    state = torch.load(checkpoint, weights_only=True)
+    marker = tmp_path / "ran"
+    torch.save({**state, "extra": _Payload(marker)}, checkpoint)
+    (out / "run.json").write_text(json.dumps({**json.loads((out / "run.json").read_text()), "status": "running"}))
+    capsys.readouterr()
+    assert main(["train", "--resume", str(out), "--episodes", "40"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and str(checkpoint) in err, err
+    assert not marker.exists()

@@ -30,7 +30,7 @@ from uavma.imitation.dataset import ExpertData
 from uavma.imitation.expert import Expert
 from uavma.model.reward import RewardModel
 from uavma.model.system import SystemModel
-from uavma.training.rundir import POLICY_FORMAT, RunDir
+from uavma.training.rundir import POLICY_FORMAT, RunDir, read_checkpoint
 
 __all__ = ["ImitationHP", "imitate", "rollout"]
 
@@ -133,11 +133,11 @@ def imitate(data: ExpertData, out_dir: str | Path, hp: ImitationHP | None = None
     labels = np.zeros((0, 2), np.float32)
     history: list[dict[str, Any]] = []
     if state_path.exists():
-        state = torch.load(state_path, weights_only=False)
+        state = read_checkpoint(state_path)
         actor.load_state_dict(state["actor"])
         opt.load_state_dict(state["opt"])
         gen.set_state(state["gen"])
-        obs, labels, history = state["obs"], state["labels"], state["history"]
+        obs, labels, history = state["obs"].numpy(), state["labels"].numpy(), state["history"]
     n = len(data.layouts)
     batches = [range(k, min(k + hp.envs, n)) for k in range(0, n, hp.envs)]
     with tqdm(total=hp.rounds + 1, initial=len(history), desc="imitate", unit="round", disable=not progress,
@@ -156,8 +156,8 @@ def imitate(data: ExpertData, out_dir: str | Path, hp: ImitationHP | None = None
             history.append({"round": r, "flown_objective_mean": float(flown.mean()), "samples": len(obs),
                             "loss": loss, "round_s": time.perf_counter() - t0})
             with atomic_path(state_path) as tmp:
-                torch.save({"actor": actor.state_dict(), "opt": opt.state_dict(), "gen": gen.get_state(), "obs": obs,
-                            "labels": labels, "history": history}, tmp)
+                torch.save({"actor": actor.state_dict(), "opt": opt.state_dict(), "gen": gen.get_state(),
+                            "obs": torch.from_numpy(obs), "labels": torch.from_numpy(labels), "history": history}, tmp)
             if r == 0:
                 _save_run(runs["bc"], data, actor, hp, seed, {"method": "bc", "history": list(history)})
             bar.update(1)

@@ -35,7 +35,7 @@ from uavma.model.config import Config
 from uavma.model.layout import Layout, with_layout
 from uavma.model.system import SystemModel
 from uavma.planner.dynamic import PositionGrid
-from uavma.training.rundir import RunDir, RunError
+from uavma.training.rundir import RunDir, RunError, read_checkpoint
 
 __all__ = ["SlotModelHP", "SlotModel", "ProgramPolicy", "fit_slot_model", "load_slot_policy", "slot_features",
            "SLOT_MODEL_ALGO"]
@@ -193,7 +193,7 @@ def fit_slot_model(data: ExpertData, out_dir: str | Path, hp: SlotModelHP | None
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, hp.steps)
     state_path, step, history = run.path / "checkpoints" / "last.pt", 0, []
     if state_path.exists():
-        state = torch.load(state_path, weights_only=True)
+        state = read_checkpoint(state_path)
         for obj, key in ((net, "net"), (opt, "opt"), (sched, "sched")):
             obj.load_state_dict(state[key])
         gen.set_state(state["gen"])

@@ -26,7 +26,7 @@ import torch
 from uavma._io import atomic_path, atomic_write_json
 from uavma.errors import RunError
 
-__all__ = ["RunError", "RunDir", "run_status"]
+__all__ = ["RunError", "RunDir", "read_checkpoint", "run_status"]
 
 CHECKPOINT_FORMAT = "uavma-checkpoint-1"
 POLICY_FORMAT = "uavma-policy-1"
@@ -63,18 +63,25 @@ class RunDir:
             torch.save(obj, tmp)
 
     def load(self, path: Path, expected_format: str) -> dict[str, Any]:
-        try:
-            obj = torch.load(path, map_location="cpu", weights_only=True)
-        except FileNotFoundError:
-            raise RunError(f"{path}: not found") from None
-        except Exception as exc:  # a truncated or foreign file: say which one, in one line (torch's hints run to many)
-            # torch's own message is advice about weights_only, not about the file: only its first sentence
-            first = (str(exc).strip().splitlines() or [""])[0].split(". ")[0].rstrip(".")
-            raise RunError(f"{path}: not a readable uavma checkpoint, corrupt or not written by uavma "
-                           f"({type(exc).__name__}: {first})") from None
+        obj = read_checkpoint(path)
         if not isinstance(obj, dict) or obj.get("format") != expected_format:
             raise RunError(f"{path}: not a {expected_format} file")
         return obj
+
+
+def read_checkpoint(path: str | Path) -> Any:
+    """A ``torch.save`` file of tensors and plain Python values, read with ``weights_only=True`` (a file
+    holding any other pickled object is refused: reading one never runs its code), else a one-line
+    :class:`RunError` naming the file."""
+    try:
+        return torch.load(path, map_location="cpu", weights_only=True)
+    except FileNotFoundError:
+        raise RunError(f"{path}: not found") from None
+    except Exception as exc:  # a truncated, foreign or pickled-code file: say which one, in one line
+        # torch's own message is advice about weights_only, not about the file: only its first sentence
+        first = (str(exc).strip().splitlines() or [""])[0].split(". ")[0].rstrip(".")
+        raise RunError(f"{path}: not a readable uavma checkpoint, corrupt or not written by uavma "
+                       f"({type(exc).__name__}: {first})") from None
 
 
 def run_status(run_dir: str | Path) -> str:
