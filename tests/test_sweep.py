@@ -67,3 +67,22 @@ def test_warden_radius_sweep_draws_the_tradeoff(tmp_path: Path) -> None:
     by = {float(r["scenario.warden_radius"]): r for r in rows}
     assert float(by[40.0]["covert_violations_mean"]) == 0 and float(by[0.0]["covert_violations_mean"]) == 0
     assert float(by[40.0]["covert_sum_rate_mean"]) < float(by[0.0]["covert_sum_rate_mean"])
+
+
+def test_keys_that_move_together() -> None:
+    """``a+b=...`` gives both keys one value per point (the same, or one each with ``:``), and the
+    grid's other keys combine with them as usual."""
+    g = parse_grid(["reward.covert_penalty+reward.boundary_penalty=0.5,8", "reward.w_energy+reward.w_rate=0.5:2,1:1"])
+    points = grid_points(Config(), g)
+    assert points == [
+        {"reward.covert_penalty": 0.5, "reward.boundary_penalty": 0.5, "reward.w_energy": 0.5, "reward.w_rate": 2},
+        {"reward.covert_penalty": 0.5, "reward.boundary_penalty": 0.5, "reward.w_energy": 1, "reward.w_rate": 1},
+        {"reward.covert_penalty": 8, "reward.boundary_penalty": 8, "reward.w_energy": 0.5, "reward.w_rate": 2},
+        {"reward.covert_penalty": 8, "reward.boundary_penalty": 8, "reward.w_energy": 1, "reward.w_rate": 1},
+    ]
+    with pytest.raises(ConfigError, match="gives 3 values for 2 keys"):
+        parse_grid(["reward.w_energy+reward.w_rate=1:2:3"])
+    with pytest.raises(ConfigError, match="given twice"):
+        parse_grid(["reward.w_energy+reward.w_rate=1", "reward.w_rate=2"])
+    with pytest.raises(ConfigError, match="penalty: must be >= 0"):
+        grid_points(Config(), parse_grid(["reward.covert_penalty+reward.boundary_penalty=-1"]))

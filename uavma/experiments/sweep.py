@@ -38,21 +38,28 @@ __all__ = ["parse_grid", "grid_points", "sweep_jobs", "sweep", "summarize_sweep"
 
 def parse_grid(items: list[str] | tuple[str, ...]) -> dict[str, list[Any]]:
     """``["radio.covertness=0.01,0.05", "radio.antennas=2..8"]`` -> ``{key: [values]}`` (values
-    parsed as YAML; ``a..b`` is an integer range)."""
+    parsed as YAML; ``a..b`` is an integer range).  Keys joined by ``+`` move together, one value
+    for all (``reward.covert_penalty+reward.boundary_penalty=0.5,2,8``) or one each, separated by
+    ``:`` (``reward.w_energy+reward.w_rate=0.5:2,1:1,2:0.5``)."""
     import yaml
 
     grid: dict[str, list[Any]] = {}
     for item in items:
         key, text = split_assignment(item, "--grid", "KEY=V1,V2,...")
+        keys = key.split("+")
         if ".." in text and "," not in text:
             lo, hi = text.split("..", 1)
             try:
                 values: list[Any] = list(range(int(lo), int(hi) + 1))
             except ValueError:
                 raise ConfigError(f"--grid {key}: a range must be two integers a..b, got {text!r}") from None
+            if len(keys) > 1:
+                values = [[v] * len(keys) for v in values]
+        elif len(keys) > 1:  # split before YAML reads them: it takes 1:1 for a base-60 number
+            values = [_joint(key, keys, v) for v in text.split(",")]
         else:
             values = [yaml.safe_load(v) for v in text.split(",")]
-        if key in grid:
+        if key in grid or any(k in _keys(grid) for k in keys):
             raise ConfigError(f"--grid: {key} given twice")
         grid[key] = values
     if not grid:
@@ -60,13 +67,40 @@ def parse_grid(items: list[str] | tuple[str, ...]) -> dict[str, list[Any]]:
     return grid
 
 
+def _joint(key: str, keys: list[str], text: str) -> list[Any]:
+    """One value of keys that move together: the same for each, or one each (``a:b``)."""
+    import yaml
+
+    parts = [yaml.safe_load(v) for v in text.split(":")]
+    if len(parts) == 1:
+        return parts * len(keys)
+    if len(parts) != len(keys):
+        raise ConfigError(f"--grid {key}: {text!r} gives {len(parts)} values for {len(keys)} keys")
+    return parts
+
+
+def _keys(grid: dict[str, list[Any]]) -> list[str]:
+    return [k for key in grid for k in key.split("+")]
+
+
 def grid_points(base: Config, grid: dict[str, list[Any]]) -> list[dict[str, Any]]:
-    """Every combination, each validated (a bad value fails before anything runs)."""
-    keys = list(grid)
-    points = [dict(zip(keys, combo, strict=True)) for combo in itertools.product(*(grid[k] for k in keys))]
+    """Every combination, each validated (a bad value fails before anything runs); keys that move
+    together (``a+b``) become one entry each."""
+    points = []
+    for combo in itertools.product(*grid.values()):
+        point: dict[str, Any] = {}
+        for key, value in zip(grid, combo, strict=True):
+            keys = key.split("+")
+            point.update(zip(keys, value if len(keys) > 1 else [value], strict=True))
+        points.append(point)
     for p in points:
         base.with_overrides(p)
     return points
+
+
+def _lead(key: str) -> str:
+    """The key a grid entry is plotted and tabled by (the first of keys that move together)."""
+    return key.split("+")[0]
 
 
 def sweep_jobs(
@@ -122,8 +156,9 @@ def _plot_sweep(rows: list[dict[str, Any]], grid: dict[str, list[Any]], out_dir:
     written = []
     panels = [(out, title) for _, out, title, _ in TABLE_METRICS]
     methods = list(dict.fromkeys(r["method"] for r in rows))
-    for key in grid:
-        others = [k for k in grid if k != key]
+    for entry in grid:
+        key = _lead(entry)
+        others = [_lead(k) for k in grid if k != entry]
         with plt.rc_context(FIGURE_STYLE):
             fig, axes = plt.subplots(2, 4, figsize=(8.0, 3.8))
             for ax, (out, title) in zip(axes.flat, panels, strict=False):
@@ -143,7 +178,7 @@ def _plot_sweep(rows: list[dict[str, Any]], grid: dict[str, list[Any]], out_dir:
                         )
                         _errorbar(ax, x, y, e, method, ci, label)
                 ax.set_title(title)
-                ax.set_xlabel(key)
+                ax.set_xlabel(entry)
             axes.flat[0].legend(loc="best", fontsize=5)
             fig.tight_layout()
             written += save_figure(fig, out_dir, f"sweep_{key.replace('.', '_')}")
@@ -221,7 +256,7 @@ def _plot_tradeoff(rows: list[dict[str, Any]], grid: dict[str, list[Any]], out_d
     key = "scenario.warden_radius"
     if key not in grid:
         return []
-    others = [k for k in grid if k != key]
+    others = [_lead(k) for k in grid if k != key]
     with plt.rc_context(FIGURE_STYLE):
         fig, axes = plt.subplots(1, 2, figsize=(7.0, 2.8))
         for ax, (metric, title) in zip(
