@@ -32,6 +32,7 @@ SCENARIOS = {
     "5 nodes, Warden in the middle, 4 antennas": {
         "scenario.iot_nodes": [[60, 60], [240, 80], [120, 200], [250, 250], [40, 260]],
         "scenario.warden": [150, 150], "scenario.covert_user": [200, 200], "radio.antennas": 4},
+    "8 antennas, L = 2 m": {"radio.antennas": 8, "radio.array_length": 2.0},
 }
 
 

@@ -10,6 +10,12 @@ from uavma.solvers._jit import guvectorize, njit
 
 
 @njit(cache=True, error_model="numpy")
+def split_at(e_c: float, e_e: float, snr: float, p: float) -> float:
+    """The value ``p e_c + (1 - p) e_e + ln(1 + p snr)`` of the covert share ``p``."""
+    return p * e_c + (1.0 - p) * e_e + math.log1p(p * snr)
+
+
+@njit(cache=True, error_model="numpy")
 def split_value(e_c: float, e_e: float, snr: float, cap: float) -> tuple[float, float]:
     """The best covert share ``p`` in ``[0, cap]`` and its value ``p e_c + (1 - p) e_e + ln(1 + p snr)``,
     with NumPy's semantics of ``clip(where(gap > 0, 1/gap - 1/snr, inf), 0, cap)`` (NaN propagates)."""
@@ -18,7 +24,7 @@ def split_value(e_c: float, e_e: float, snr: float, cap: float) -> tuple[float, 
     p = stationary if (stationary != stationary or stationary > 0.0) else 0.0
     if p == p and (cap != cap or p > cap):
         p = cap
-    return p, p * e_c + (1.0 - p) * e_e + math.log1p(p * snr)
+    return p, split_at(e_c, e_e, snr, p)
 
 
 @guvectorize(["void(f8, f8, f8, f8, f8[:], f8[:])"], "(),(),(),()->(),()", cache=True)

@@ -23,6 +23,7 @@ local ascent with the constraint at many directions of the disc follows, and a f
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Any, NamedTuple
@@ -31,19 +32,18 @@ import numpy as np
 
 from uavma.errors import ConfigError
 from uavma.model.config import Config, Reward
-from uavma.model.physics import COVERT_MARGIN, SystemModel, channels, max_covert_ratio, warden_disc, worst_warden
-from uavma.model.reward import RewardModel
-from uavma.solvers._beam_families import (
-    _abs2,
-    _complement,
-    _prepare,
-    _safe,
-    _scatter,
-    _warden_channel,
-    _where,
-    power_split,
+from uavma.model.physics import (
+    COVERT_MARGIN,
+    SystemModel,
+    channels,
+    geometry,
+    max_covert_ratio,
+    warden_disc,
+    worst_warden,
 )
-from uavma.solvers._beam_search import _best, _polish
+from uavma.model.reward import RewardModel
+from uavma.solvers._beam_families import _abs2, _complement, _scatter, _warden_channel, _where, power_split
+from uavma.solvers._beam_search import _polish
 
 __all__ = ["solve_beams", "BeamSolver", "BeamSolution", "power_split", "checked_slots"]
 
@@ -120,64 +120,43 @@ class BeamSolver:
         """The solved beams at ``uav_xy`` (..., 2) with antennas ``antenna_x`` (..., N)."""
         uav_xy = np.asarray(uav_xy, dtype=np.float64)
         antenna_x = np.asarray(antenna_x, dtype=np.float64)
-        h = np.asarray(channels(system, uav_xy, antenna_x, xp=np))  # (..., E, N)
-        batch, n = h.shape[:-2], h.shape[-1]
-        flat_xy, flat_x, h = (
-            np.broadcast_to(uav_xy, (*batch, 2)).reshape(-1, 2),
-            np.broadcast_to(antenna_x, (*batch, n)).reshape(-1, n),
-            h.reshape(-1, *h.shape[-2:]),
-        )
-        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # poles and empty families: masked below
-            if system.warden_radius > 0 and self.rate_weight > 0:  # energy only: w_c = 0 is covert anywhere
-                sol = self._robust(system, flat_xy, flat_x, h)
-            else:
-                sol = self._covert(
-                    system, flat_xy, flat_x, h, self._solve(system, h, h[:, system.warden_index]), exact_value=False
-                )
+        n = system.num_antennas
+        batch = np.broadcast_shapes(uav_xy.shape[:-1], antenna_x.shape[:-1], system.entity_xy.shape[:-2])
+        flat_xy = np.broadcast_to(uav_xy, (*batch, 2)).reshape(-1, 2)
+        flat_x = np.ascontiguousarray(np.broadcast_to(antenna_x, (*batch, n)).reshape(-1, n))
+        if system.entity_xy.ndim > 2:
+            system = dataclasses.replace(system, entity_xy=np.broadcast_to(
+                system.entity_xy, (*batch, *system.entity_xy.shape[-2:])).reshape(-1, *system.entity_xy.shape[-2:]))
+        amp, phase = atoms(system, flat_xy)
+        if system.warden_radius > 0 and self.rate_weight > 0:  # energy only: w_c = 0 is covert anywhere
+            h = np.asarray(channels(system, flat_xy, flat_x, xp=np))
+            with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+                sol = self._robust(system, flat_xy, flat_x, h, amp, phase)
+        else:
+            sol = self._rows(system, amp, phase, flat_x, check=True)
         return BeamSolution(*(np.reshape(a, (*batch, *a.shape[1:])) for a in sol))
 
     # -- one Warden direction -----------------------------------------------------------------
-    def _solve(self, system: SystemModel, h: np.ndarray, h_w: np.ndarray) -> BeamSolution:
-        """Beams for the channels ``h`` (K, E, N) with the Warden's channel ``h_w`` (K, N)."""
-        p_max, noise = system.max_power_w, system.noise_w
-        k, n = h.shape[0], h.shape[-1]
-        nodes = h[:, : system.num_iot]
-        gram = np.swapaxes(nodes, -1, -2) @ nodes.conj()  # R = sum_m h_m h_m^H
-        if self.rate_weight == 0.0:  # energy only: one beam, unrestricted, on R's top eigenvector
-            lam, vec = np.linalg.eigh(gram)
-            w_e = math.sqrt(p_max) * vec[..., -1]
-            value = self.energy_weight * p_max * lam[:, -1]
-            return BeamSolution(np.zeros_like(w_e), w_e, value, value, np.zeros(k), np.zeros(k, complex))
-        to_nats, to_energy, gain = self._units(system)
-        slots = _prepare(to_energy * gram, gain * h[:, system.covert_index], gain * h_w)
-        best, bound = _best(slots, self.rho, n, self.step)
-        d = best.mu[:, :1] - slots.lam
-        u_c = (slots.basis @ ((slots.c - best.beta[:, :1] * slots.w) / _safe(d, slots.scale[:, None]))[..., None])[
-            ..., 0
-        ]
-        u_c /= np.sqrt(_abs2(u_c).sum(-1))[:, None]
-        if n > 1:
-            gap = best.nu_e[:, :1] - slots.lam_e
-            top = gap[:, -1] <= 1e-12 * slots.scale  # the energy beam on the top eigenvector itself
-            y = np.where(top[:, None], np.eye(n - 1)[-1], slots.z / np.where(top[:, None], 1.0, gap))
-            u_e = (slots.basis_e @ y[..., None])[..., 0]
-            u_e /= np.sqrt(_abs2(u_e).sum(-1))[:, None]
-        else:
-            u_e = np.zeros_like(u_c)
-        share = best.share[:, 0]
-        w_c = np.sqrt(p_max * share)[:, None] * u_c
-        w_e = np.sqrt(p_max * (1.0 - share))[:, None] * u_e
-        back = 1.0 / to_nats
-        # the multipliers, for the envelope theorem (the Planner): the covert constraint is
-        # |h_w^H w_c|^2 <= rho (|h_w^H w_e|^2 + sigma^2), i.e. rho_w <= rho with rho_w's denominator zeta0
-        masking_w = _abs2((h_w.conj() * w_e).sum(-1))
-        price = best.price[:, 0] * back / noise  # per W of Warden power
-        h_c = h[:, system.covert_index]
-        # stationarity in w_e: a_E R w_e + price rho H_w w_e - nu w_e - xi h_c = 0, projected on h_c
-        pushed = self.energy_weight * np.einsum("kmi,km->ki", nodes, (nodes.conj() * w_e[:, None, :]).sum(-1))
-        pushed += (price * self.rho * (h_w.conj() * w_e).sum(-1))[:, None] * h_w
-        xi = (h_c.conj() * pushed).sum(-1) / _abs2(h_c).sum(-1)
-        return BeamSolution(w_c, w_e, best.value[:, 0] * back, bound * back, price * (masking_w + noise), xi)
+    def _rows(self, system: SystemModel, amp: np.ndarray, phase: np.ndarray, antenna_x: np.ndarray, check: bool
+              ) -> BeamSolution:
+        """The compiled solve (:func:`~uavma.solvers._beam_kernel.solve_rows`) of every row, the Warden
+        the last column of the atoms ``amp, phase`` (K, E); with ``check``, each row made covert there."""
+        from uavma.solvers._beam_kernel import solve_rows
+
+        k, n = antenna_x.shape
+        w_c, w_e = np.empty((k, n), complex), np.empty((k, n), complex)
+        value, bound, price, xi = np.empty(k), np.empty(k), np.empty(k), np.empty(k, complex)
+        solve_rows(amp, phase, antenna_x, amp.shape[1] - 1, self.kernel_args(system), check, w_c, w_e, value, bound,
+                   price, xi)
+        return BeamSolution(w_c, w_e, value, bound, price, xi)
+
+    def kernel_args(self, system: SystemModel) -> tuple:
+        """The constants of :func:`~uavma.solvers._beam_kernel.solve_one` after the channels:
+        ``(nodes, user, energy_only, to_energy, gain, to_nats, energy_weight, p_max, noise, rho, step)``."""
+        energy_only = self.rate_weight == 0.0
+        to_nats, to_energy, gain = (0.0, 0.0, 0.0) if energy_only else self._units(system)
+        return (system.num_iot, system.covert_index, energy_only, to_energy, gain, to_nats, self.energy_weight,
+                system.max_power_w, system.noise_w, self.rho, self.step)
 
     # -- feasibility and the Warden's disc ----------------------------------------------------
     def _covert(self, system: SystemModel, uav_xy: np.ndarray, antenna_x: np.ndarray, h: np.ndarray, sol: BeamSolution,
@@ -209,21 +188,23 @@ class BeamSolver:
             value = exact if exact_value else np.where(scale < 1.0, exact, sol.value)
         return sol._replace(w_c=w_c, w_e=w_e, value=value, bound=np.maximum(sol.bound, value))
 
-    def _robust(self, system: SystemModel, uav_xy: np.ndarray, antenna_x: np.ndarray, h: np.ndarray) -> BeamSolution:
+    def _robust(self, system: SystemModel, uav_xy: np.ndarray, antenna_x: np.ndarray, h: np.ndarray, amp: np.ndarray,
+                phase: np.ndarray) -> BeamSolution:
         """Covert over the Warden's disc.  The problem for one Warden direction (gain ``g_max``; a
         relaxation: its bound holds, and a solution covert over the disc is optimal), moving to the
         worst direction of the current beams while they are not covert over the disc; every candidate
         is made covert over the disc (:meth:`_on_disc`) and the best is kept.  Where that leaves the
         bound open, the optimum may have several active Warden directions: a local ascent from the
         best candidate (:meth:`_polished`) goes on from there."""
-        from uavma.model.physics import geometry
-
         gain, lo, hi = warden_disc(system, uav_xy, xp=np)
+        w = system.warden_index
         # the nominal direction first
         cosine = np.clip(geometry(system, uav_xy, xp=np)[1][:, system.warden_index], lo, hi)
         best, bound, todo = None, None, np.ones(len(h), dtype=bool)
         for _ in range(_EXCHANGES):
-            raw = self._solve(system, h, _warden_channel(system, antenna_x, gain, cosine))
+            warden = (np.sqrt(gain)[:, None], (2.0 * math.pi / system.wavelength) * cosine[:, None])
+            raw = self._rows(system, *(np.ascontiguousarray(np.concatenate([a[:, :w], b], axis=1))
+                                       for a, b in zip((amp, phase), warden, strict=True)), antenna_x, check=False)
             fixed = self._on_disc(system, uav_xy, antenna_x, h, raw, gain, lo, hi)
             best = fixed if best is None else _where(todo & (fixed.value > best.value), fixed, best)
             bound = raw.bound if bound is None else np.minimum(bound, raw.bound)  # every relaxation bounds the optimum
@@ -308,6 +289,14 @@ class BeamSolver:
             sol.interference_price,
         )
         return self._covert(system, uav_xy, antenna_x, h, w, exact_value=True)
+
+
+def atoms(system: SystemModel, uav_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``sqrt(g_i)`` and ``2 pi c_i / lambda`` (K, E) of every entity seen from ``uav_xy`` (K, 2): the
+    channels' amplitudes and phases per metre of antenna position, as the compiled kernels take them."""
+    gain, cosine = geometry(system, uav_xy, xp=np)
+    gain, cosine = np.broadcast_to(gain, (len(uav_xy), gain.shape[-1])), np.broadcast_to(cosine, gain.shape)
+    return np.ascontiguousarray(np.sqrt(gain)), np.ascontiguousarray((2.0 * math.pi / system.wavelength) * cosine)
 
 
 def solve_beams(config: Config, uav_xy: Array, antenna_x: Array) -> tuple[np.ndarray, np.ndarray]:

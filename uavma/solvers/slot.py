@@ -42,7 +42,7 @@ import numpy as np
 
 from uavma.model.config import Config, Reward
 from uavma.model.physics import SystemModel, geometry, warden_disc
-from uavma.solvers.beams import BeamSolver, checked_slots
+from uavma.solvers.beams import BeamSolver, atoms, checked_slots
 
 __all__ = ["solve_slot", "SlotSolver", "SlotSolution", "SlotSearch"]
 
@@ -70,6 +70,9 @@ class SlotSearch:
     zoom_points: int = 9
     sweeps: int = 2  # passes over the antennas per iteration
     first_sweeps: int = 2  # in the first iteration, from every start
+    probes: int = 0  # per antenna: the model's best alternatives solved exactly (0: none)
+    probe_keep: int = 1  # kept arrays that are probed
+    probe_rounds: int = 3  # at most, each followed by iterations
     warden_directions: int = 8  # directions of the Warden's disc in the model (warden_radius > 0)
     seed: int = 0  # of the random start arrays
 
@@ -77,7 +80,7 @@ class SlotSearch:
         for name in ("starts", "keep", "grid", "zoom_points", "sweeps", "warden_directions"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name}: must be >= 1, got {getattr(self, name)!r}")
-        for name in ("iterations", "zooms"):
+        for name in ("iterations", "zooms", "probes", "probe_keep", "probe_rounds"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name}: must be >= 0, got {getattr(self, name)!r}")
 
@@ -124,7 +127,44 @@ class SlotSolver:
         batch = uav_xy.shape[:-1]
         xy = uav_xy.reshape(-1, 2)
         layouts = _flat_layouts(system, batch)
+        if system.warden_radius > 0:
+            out = self._on_disc(layouts, xy)
+        else:
+            out = self._known(layouts, xy)
+        return SlotSolution(*(np.reshape(a, (*batch, *a.shape[1:])) for a in out))
+
+    def _known(self, system: SystemModel, xy: np.ndarray) -> SlotSolution:
+        """A known Warden: every position in one compiled call
+        (:func:`~uavma.solvers._slot_kernel.solve_positions`)."""
+        from uavma.solvers._slot_kernel import solve_positions
+
         p, n, s = len(xy), system.num_antennas, self.search
+        starts = self.starts if n > 1 else self.starts[:1]
+        amp, phase = atoms(system, xy)
+        out = SlotSolution(np.empty((p, n)), np.empty((p, n), complex), np.empty((p, n), complex), np.empty(p))
+        w = system.warden_index
+        schedule = (min(s.keep, len(starts)), s.iterations, s.sweeps, s.first_sweeps, s.probes,
+                    min(s.probe_keep, s.keep, len(starts)), s.probe_rounds)
+        solve_positions(amp, phase, np.ascontiguousarray(starts), w, self.beams.kernel_args(system),
+                        self._model_args(system, w, w + 1), self._search_args(system), schedule, *out)
+        return out
+
+    def _model_args(self, system: SystemModel, w0: int, w1: int) -> tuple:
+        """The model's constants (:func:`~uavma.solvers._slot_kernel.search_row`), the Warden's
+        directions the atoms' columns ``[w0, w1)``."""
+        beams = self.beams
+        energy_only = beams.rate_weight == 0.0
+        _, to_energy, snr = (1.0, 0.0, 1.0) if energy_only else beams._units(system)
+        return (system.num_iot, system.covert_index, w0, w1, to_energy, snr * snr, beams.rho,
+                beams.energy_weight * system.max_power_w, energy_only)
+
+    def _search_args(self, system: SystemModel) -> tuple:
+        s = self.search
+        return system.wavelength / 2.0, system.array_length, s.grid, s.zooms, s.zoom_points
+
+    def _on_disc(self, layouts: SystemModel, xy: np.ndarray) -> SlotSolution:
+        """Over a Warden's disc: the search with the beams solved over the disc at every step."""
+        p, n, s = len(xy), layouts.num_antennas, self.search
         starts = self.starts if n > 1 else self.starts[:1]
         k = len(starts)
         # every start at every position: rows position-major, (P * S, ...)
@@ -141,8 +181,7 @@ class SlotSolver:
             x, sol, _ = self._iterate(rows, x, sol, s.iterations, s.sweeps)
             k = keep
         best = np.argmax(sol.value.reshape(p, k), axis=-1) + k * np.arange(p)
-        out = SlotSolution(x[best], sol.w_c[best], sol.w_e[best], sol.value[best])
-        return SlotSolution(*(np.reshape(a, (*batch, *a.shape[1:])) for a in out))
+        return SlotSolution(x[best], sol.w_c[best], sol.w_e[best], sol.value[best])
 
     def _iterate(self, rows: "_Rows", x: np.ndarray, sol: Any, iterations: int, sweeps: int
                  ) -> tuple[np.ndarray, Any, np.ndarray]:
@@ -168,17 +207,13 @@ class SlotSolver:
         the beams ``w_c, w_e`` there; returns the new arrays, sorted, with ``x_1 = 0``."""
         from uavma.solvers._slot_kernel import search_rows
 
-        system, s, beams = rows.system, self.search, self.beams
+        system, s = rows.system, self.search
         amp, phase, wardens = _atoms(system, rows.xy, s.warden_directions)
         b = amp[:, None, :] * np.exp(-1j * (x[..., None] * phase[:, None, :]))  # (K, N, E'): conj(A)
         u = _coefficients(b, np.stack([w_c, w_e], -1))
-        energy_only = beams.rate_weight == 0.0
-        to_nats, to_energy, snr = (1.0, 0.0, 1.0) if energy_only else beams._units(system)
         moved = np.array(x, dtype=np.float64, order="C")
-        search_rows(amp, phase, np.ascontiguousarray(u), moved, system.num_iot, system.covert_index, wardens.start,
-                    wardens.stop, system.wavelength / 2.0, system.array_length, s.grid, s.zooms, s.zoom_points,
-                    sweeps, to_nats, to_energy, snr * snr, beams.rho, beams.energy_weight * system.max_power_w,
-                    energy_only)
+        search_rows(amp, phase, np.ascontiguousarray(u), moved, self._model_args(system, wardens.start, wardens.stop),
+                    self._search_args(system), sweeps)
         moved = np.sort(moved, axis=-1)
         return moved - moved[:, :1]
 
