@@ -20,6 +20,7 @@ import numpy as np
 from uavma.model._array import component
 from uavma.model._array import const as _const
 from uavma.model._array import namespace as _ns
+from uavma.model._warden_kernel import GRID as WARDEN_GRID
 from uavma.model.propulsion import hover_power, propulsion_energy, propulsion_power, speed_squared
 from uavma.model.system import SystemModel
 
@@ -197,15 +198,8 @@ COVERT_MARGIN = 1e-6
 # one slot, composed
 
 
-#: Cosines of the grid on which the worst Warden position is sought (``warden_radius > 0``).
-WARDEN_GRID = 256
-#: Grid points around which the worst case is refined: the largest ratios and the weakest masking.
-_REFINE_TOP = 3
-#: Golden-section steps of each refinement (the bracket shrinks by 0.618 per step).
-_REFINE_STEPS = 20
 #: Boundary points of the disc on which the extreme ``ula`` cosines are found.
 _BOUNDARY_POINTS = 256
-_GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
 
 
 def warden_disc(system: SystemModel, uav_xy: Array, xp: Any = None) -> tuple[Array, Array, Array]:
@@ -264,37 +258,28 @@ def worst_warden(
     if system.warden_radius <= 0:
         rho, _ = _ratio_at(gain, lo[..., None], antenna_x, w_c, w_e, system, xp)
         return rho[..., 0], lo
-    # the search runs on values without gradients (torch autograd would record every step); rho is
-    # then evaluated at the found position with them: by the envelope theorem its gradient is that
-    # of the maximum
-    d_gain, d_lo, d_hi, d_x, d_c, d_e = (_detached(v) for v in (gain, lo, hi, antenna_x, w_c, w_e))
-    step = (d_hi - d_lo) / (WARDEN_GRID - 1)
-    ticks = _const(xp, np.arange(WARDEN_GRID, dtype=np.float64), uav_xy)
-    grid = d_lo[..., None] + step[..., None] * ticks
-    rho, masking = _ratio_at(d_gain, grid, d_x, d_c, d_e, system, xp)
-    # golden-section search of each candidate's bracket [c - step, c + step], in the cosine interval
-    k = _REFINE_TOP
-    centres = xp.concat([xp.argsort(rho, axis=-1)[..., -k:], xp.argsort(masking, axis=-1)[..., :k]], axis=-1)
-    centre = xp.take_along_axis(grid, centres, axis=-1)
-    a = xp.maximum(centre - step[..., None], d_lo[..., None])
-    b = xp.minimum(centre + step[..., None], d_hi[..., None])
-    m = 2 * k
-    for _ in range(_REFINE_STEPS):
-        c1 = b - _GOLDEN * (b - a)
-        c2 = a + _GOLDEN * (b - a)
-        r12, _ = _ratio_at(d_gain, xp.concat([c1, c2], axis=-1), d_x, d_c, d_e, system, xp)  # one call for both
-        left = r12[..., :m] >= r12[..., m:]
-        b = xp.where(left, c2, b)
-        a = xp.where(left, a, c1)
-    candidates = xp.concat([grid, (a + b) / 2.0], axis=-1)
-    values, _ = _ratio_at(d_gain, candidates, d_x, d_c, d_e, system, xp)
-    best = xp.argmax(values, axis=-1)[..., None]
+    # the search (compiled, uavma.model._warden_kernel) runs on values without gradients; rho is then
+    # evaluated at the found position with them: by the envelope theorem its gradient is that of the maximum
+    from uavma.model._warden_kernel import worst_rows
+
+    d_gain, d_lo, d_hi, d_x, d_c, d_e = (_numpy(_detached(v)) for v in (gain, lo, hi, antenna_x, w_c, w_e))
+    shape = np.broadcast_shapes(d_gain.shape, d_x.shape[:-1], d_c.shape[:-1], d_e.shape[:-1])
+    n = d_x.shape[-1]
+    rows = (np.ascontiguousarray(np.broadcast_to(v, shape).reshape(-1)) for v in (d_gain, d_lo, d_hi))
+    beams = (np.ascontiguousarray(np.broadcast_to(v, (*shape, n)).reshape(-1, n)) for v in (d_x, d_c, d_e))
+    found = np.empty(int(np.prod(shape, dtype=np.int64)))
+    worst_rows(*rows, 2.0 * math.pi / system.wavelength, system.noise_w, *beams, found)
+    found = found.reshape(shape)
     # the worst position as a fraction of the cosine interval, so that its gradient follows the disc
     width = d_hi - d_lo
-    frac = (xp.take_along_axis(candidates, best, axis=-1)[..., 0] - d_lo) / xp.where(width > 0, width, 1.0)
+    frac = _const(xp, (found - d_lo) / np.where(width > 0, width, 1.0), uav_xy)
     cosine = lo + (hi - lo) * frac
     rho, _ = _ratio_at(gain, cosine[..., None], antenna_x, w_c, w_e, system, xp)
     return rho[..., 0], cosine
+
+
+def _numpy(value: Array) -> np.ndarray:
+    return value.numpy() if hasattr(value, "numpy") else np.asarray(value)
 
 
 def _detached(value: Array) -> Array:

@@ -27,7 +27,7 @@ import math
 
 import numpy as np
 
-from uavma.solvers._jit import njit
+from uavma._jit import njit
 from uavma.solvers._split import split_at, split_value
 
 #: Every function here: compiled on first use, cached on disk, NumPy's semantics for a division by 0.
@@ -610,7 +610,7 @@ def solve_one(h, h_w, nodes, user, energy_only, to_energy, gain, to_nats, energy
     ``user``) and the Warden's channel ``h_w`` (N), into ``out_c, out_e``; returns
     ``(value, bound, warden_price, interference_price, e_c, e_e, snr, share)``: the slot's objective
     and its upper bound (SPEC §6 normalization), the multipliers of the covert constraint (per unit
-    rho) and of ``h_c^H w_e = 0``, and what re-splitting the power needs (:func:`make_covert`): the
+    rho) and of ``h_c^H w_e = 0``, and what re-splitting the power needs (:func:`rescale`): the
     two directions' energy and the user's SNR per unit power, and the covert share."""
     n = h.shape[1]
     gram = np.zeros((n, n), np.complex128)
@@ -667,19 +667,24 @@ def solve_one(h, h_w, nodes, user, energy_only, to_energy, gain, to_nats, energy
 
 
 @_kernel
-def make_covert(h_w, noise, rho, out_c, out_e, e_c, e_e, snr, share, to_nats):
-    """Scale ``w_c`` down where the Warden's ratio at ``h_w`` exceeds ``rho`` (rounding) and give the
-    freed power to ``w_e`` (which only adds masking); returns the value at the new share, or NaN
-    where nothing changed."""
-    n = out_c.shape[0]
+def warden_ratio(h_w, noise, w_c, w_e):
+    """The Warden's ratio ``|h_w^H w_c|^2 / (|h_w^H w_e|^2 + sigma^2)``."""
     leak = 0j
     mask = 0j
-    for i in range(n):
-        leak += h_w[i].conjugate() * out_c[i]
-        mask += h_w[i].conjugate() * out_e[i]
-    ratio = _abs2(leak) / (_abs2(mask) + noise)
+    for i in range(w_c.shape[0]):
+        leak += h_w[i].conjugate() * w_c[i]
+        mask += h_w[i].conjugate() * w_e[i]
+    return _abs2(leak) / (_abs2(mask) + noise)
+
+
+@_kernel
+def rescale(ratio, rho, out_c, out_e, e_c, e_e, snr, share, to_nats):
+    """Where the Warden's ratio exceeds ``rho`` (rounding, or what a grid of directions left), scale
+    ``w_c`` down to it and give the freed power to ``w_e`` (which only adds masking); returns the value
+    at the new share, or NaN where nothing changed."""
     if not ratio > rho:
         return math.nan
+    n = out_c.shape[0]
     scale = math.sqrt(min(rho / max(ratio, 1e-300), 1.0))
     power_c = power_e = 0.0
     for i in range(n):
@@ -703,7 +708,8 @@ def solve_checked(amp, phase, x, warden, args, h, out_c, out_e):
                   step, out_c, out_e)
     value = r[0]
     if not energy_only:
-        fixed = make_covert(h[warden], noise, rho, out_c, out_e, r[4], r[5], r[6], r[7], to_nats)
+        fixed = rescale(warden_ratio(h[warden], noise, out_c, out_e), rho, out_c, out_e, r[4], r[5], r[6], r[7],
+                        to_nats)
         if fixed == fixed:
             value = fixed
     return value, max(r[1], value), r[2], r[3]

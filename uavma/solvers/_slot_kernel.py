@@ -14,8 +14,9 @@ import math
 
 import numpy as np
 
+from uavma._jit import njit
 from uavma.solvers._beam_kernel import atom_channel, solve_checked
-from uavma.solvers._jit import njit
+from uavma.solvers._disc_kernel import disc_scratch, solve_disc
 from uavma.solvers._split import split_value
 
 #: Every function here: compiled on first use, cached on disk; the search's inner helpers are
@@ -490,17 +491,31 @@ def _normalized(x):
 
 
 @njit(cache=True, error_model="numpy")
-def _improve(amp, phase, tables, x, w_c, w_e, value, warden, beam_args, model_args, search, sweeps, h, u, moved,
-             new_c, new_e, scratch):
+def _exact(amp, phase, x, p, warden, beam_args, disc, h, w_c, w_e, work):
+    """The beams of position p's slot at antennas ``x`` (N) into ``w_c, w_e``; returns their value.
+    A known Warden: :func:`~uavma.solvers._beam_kernel.solve_checked` (the Warden the atoms' column
+    ``warden``); a disc (``disc`` (P, 5) not empty): :func:`~uavma.solvers._disc_kernel.solve_disc`
+    on the nodes' and the user's channels (the first ``warden`` atoms; the model's disc directions
+    follow them)."""
+    if disc.shape[0] == 0:
+        return solve_checked(amp, phase, x, warden, beam_args, h, w_c, w_e)[0]
+    h_e = work[9]
+    atom_channel(amp[:warden], phase[:warden], x, h_e)
+    return solve_disc(h_e, x, disc[p], beam_args, w_c, w_e, work)[0]
+
+
+@njit(cache=True, error_model="numpy")
+def _improve(amp, phase, tables, x, w_c, w_e, value, p, warden, beam_args, model_args, search, sweeps, disc, work):
     """One iteration from the array ``x`` with its beams ``w_c, w_e`` and value: the model's coordinate
     search (``sweeps`` passes), then the beams solved exactly at the new array; ``x`` and the beams
     are replaced where that is better.  Returns the new value (the old one where nothing improved)."""
+    h, u, moved, new_c, new_e, scratch = work[0], work[1], work[2], work[3], work[4], work[5]
     atom_channel(amp, phase, x, h)
     coefficients(h, w_c, w_e, u)
     moved[:] = x
     search_row(tables, h, u, moved, model_args, search, sweeps, scratch)
     _normalized(moved)
-    found = solve_checked(amp, phase, moved, warden, beam_args, h, new_c, new_e)[0]
+    found = _exact(amp, phase, moved, p, warden, beam_args, disc, h, new_c, new_e, work[6])
     if found > value:
         x[:] = moved
         w_c[:] = new_c
@@ -510,10 +525,10 @@ def _improve(amp, phase, tables, x, w_c, w_e, value, warden, beam_args, model_ar
 
 
 @njit(cache=True, error_model="numpy")
-def _probe(amp, phase, tables, x, w_c, w_e, value, warden, beam_args, model_args, search, probes, h, u, moved, new_c,
-           new_e, scratch):
+def _probe(amp, phase, tables, x, w_c, w_e, value, p, warden, beam_args, model_args, search, probes, disc, work):
     """The exact solve of each antenna's best alternatives (:func:`probe_row`); ``x`` and its beams
     are replaced by the best of them where it is better.  Returns the new value."""
+    h, u, moved, new_c, new_e, scratch = work[0], work[1], work[2], work[3], work[4], work[5]
     n = x.shape[0]
     atom_channel(amp, phase, x, h)
     coefficients(h, w_c, w_e, u)
@@ -527,73 +542,73 @@ def _probe(amp, phase, tables, x, w_c, w_e, value, warden, beam_args, model_args
             moved[:] = x
             moved[j] = found[j, k]
             _normalized(moved)
-            v = solve_checked(amp, phase, moved, warden, beam_args, h, new_c, new_e)[0]
+            v = _exact(amp, phase, moved, p, warden, beam_args, disc, h, new_c, new_e, work[6])
             if v > best_value:
                 best_value, best_j, best_y = v, j, found[j, k]
     if best_j < 0:
         return value
     x[best_j] = best_y
     _normalized(x)
-    return solve_checked(amp, phase, x, warden, beam_args, h, w_c, w_e)[0]
+    return _exact(amp, phase, x, p, warden, beam_args, disc, h, w_c, w_e, work[6])
 
 
 @njit(cache=True, error_model="numpy")
-def _iterate(amp, phase, tables, s, xs, w_c, w_e, value, warden, beam_args, model_args, search, iterations, sweeps,
-             work):
+def _iterate(amp, phase, tables, s, xs, w_c, w_e, value, p, warden, beam_args, model_args, search, iterations, sweeps,
+             disc, work):
     """Array ``s``'s iterations until one does not improve it (at most ``iterations``)."""
     for _ in range(iterations):
-        found = _improve(amp, phase, tables, xs[s], w_c[s], w_e[s], value[s], warden, beam_args, model_args, search,
-                         sweeps, *work)
+        found = _improve(amp, phase, tables, xs[s], w_c[s], w_e[s], value[s], p, warden, beam_args, model_args, search,
+                         sweeps, disc, work)
         if not found > value[s]:
             break
         value[s] = found
 
 
 @njit(cache=True, error_model="numpy")
-def solve_positions(amp, phase, starts, warden, beam_args, model_args, search, schedule, out_x, out_c, out_e,
+def solve_positions(amp, phase, starts, warden, beam_args, model_args, search, schedule, disc, out_x, out_c, out_e,
                     out_value):
-    """The antennas and beams of every position p (atoms ``amp, phase`` (P, E), the Warden in column
-    ``warden``): the beams at every start array (S, N), one iteration from each, then the best ``keep``
-    iterated until an iteration does not improve them (at most ``iterations``), the best ``probe_keep``
-    of them probed (:func:`_probe`) and iterated again while that improves them (at most
-    ``probe_rounds``); the best array.  ``schedule``: ``(keep, iterations, sweeps, first_sweeps, probes,
-    probe_keep, probe_rounds)``."""
+    """The antennas and beams of every position p (atoms ``amp, phase`` (P, E); a known Warden in column
+    ``warden``, or, with ``disc`` (P, 5) not empty, the Warden's disc, the model's directions across it
+    from column ``warden`` on): the beams at every start array (S, N), one iteration from each, then
+    the best ``keep`` iterated until an iteration does not improve them (at most ``iterations``), the
+    best ``probe_keep`` of them probed (:func:`_probe`) and iterated again while that improves them
+    (at most ``probe_rounds``); the best array.  ``schedule``: ``(keep, iterations, sweeps,
+    first_sweeps, probes, probe_keep, probe_rounds)``."""
     keep, iterations, sweeps, first_sweeps, probes, probe_keep, probe_rounds = schedule
     p_count, e = amp.shape
     s_count, n = starts.shape
-    h = np.empty((e, n), np.complex128)
-    u = np.empty((e, 2), np.complex128)
-    moved, new_c, new_e = np.empty(n), np.empty(n, np.complex128), np.empty(n, np.complex128)
-    scratch = search_scratch(e, n, search[2], search[4])
     xs, w_c, w_e, value = np.empty((s_count, n)), np.empty((s_count, n), np.complex128), \
         np.empty((s_count, n), np.complex128), np.empty(s_count)
-    work = (h, u, moved, new_c, new_e, scratch)
+    exact_work = disc_scratch(n) + (np.empty((warden, n), np.complex128),)
+    work = (np.empty((e, n), np.complex128), np.empty((e, 2), np.complex128), np.empty(n), np.empty(n, np.complex128),
+            np.empty(n, np.complex128), search_scratch(e, n, search[2], search[4]), exact_work)
+    h = work[0]
     for p in range(p_count):
         a, ph = amp[p], phase[p]
         for s in range(s_count):
             xs[s] = starts[s]
-            value[s] = solve_checked(a, ph, xs[s], warden, beam_args, h, w_c[s], w_e[s])[0]
+            value[s] = _exact(a, ph, xs[s], p, warden, beam_args, disc, h, w_c[s], w_e[s], exact_work)
         best = 0
         if n > 1:
             tables = position_tables(a, ph, search)
             for s in range(s_count):
-                value[s] = _improve(a, ph, tables, xs[s], w_c[s], w_e[s], value[s], warden, beam_args, model_args,
-                                    search, first_sweeps, *work)
+                value[s] = _improve(a, ph, tables, xs[s], w_c[s], w_e[s], value[s], p, warden, beam_args, model_args,
+                                    search, first_sweeps, disc, work)
             order = np.argsort(-value, kind="mergesort")[:keep]
             for s in order:
-                _iterate(a, ph, tables, s, xs, w_c, w_e, value, warden, beam_args, model_args, search, iterations,
-                         sweeps, work)
+                _iterate(a, ph, tables, s, xs, w_c, w_e, value, p, warden, beam_args, model_args, search, iterations,
+                         sweeps, disc, work)
             if probes > 0:
                 ranked = order[np.argsort(-value[order], kind="mergesort")][:probe_keep]
                 for s in ranked:
                     for _ in range(probe_rounds):
-                        found = _probe(a, ph, tables, xs[s], w_c[s], w_e[s], value[s], warden, beam_args, model_args,
-                                       search, probes, *work)
+                        found = _probe(a, ph, tables, xs[s], w_c[s], w_e[s], value[s], p, warden, beam_args,
+                                       model_args, search, probes, disc, work)
                         if not found > value[s]:
                             break
                         value[s] = found
-                        _iterate(a, ph, tables, s, xs, w_c, w_e, value, warden, beam_args, model_args, search,
-                                 iterations, sweeps, work)
+                        _iterate(a, ph, tables, s, xs, w_c, w_e, value, p, warden, beam_args, model_args, search,
+                                 iterations, sweeps, disc, work)
             best = order[0]
             for s in order:
                 if value[s] > value[best]:

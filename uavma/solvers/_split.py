@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import math
 
-from uavma.solvers._jit import guvectorize, njit
+from uavma._jit import guvectorize, njit
 
 
 @njit(cache=True, error_model="numpy")

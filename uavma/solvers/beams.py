@@ -42,23 +42,18 @@ from uavma.model.physics import (
     worst_warden,
 )
 from uavma.model.reward import RewardModel
-from uavma.solvers._beam_families import _abs2, _complement, _scatter, _warden_channel, _where, power_split
+from uavma.solvers._beam_families import _complement, _scatter, _warden_channel, _where, power_split
 from uavma.solvers._beam_search import _polish
 
 __all__ = ["solve_beams", "BeamSolver", "BeamSolution", "power_split", "checked_slots"]
 
 Array = Any
 
-#: Exchanges of the Warden direction (warden_radius > 0) before the last scaling.
-_EXCHANGES = 4
-#: Where a disc's best beams stay this far below the bound, a local ascent from them follows.
-_POLISH_GAP = 1e-6
-#: Warden directions of the disc at which the ascent keeps the covert constraint.
-_POLISH_GRID = 64
-#: Rounds of the ascent, each with the last round's worst Warden direction added.
-_POLISH_ROUNDS = 6
-#: ... until the Warden's worst ratio is at most this much above the target (the last scaling of
-#: ``w_c`` then costs at most about as much of its power).
+#: Warden directions of the disc at which the ascent starts to keep the covert constraint.
+_POLISH_DIRECTIONS = 16
+#: Rounds of the ascent, each with the last round's worst Warden direction added ...
+_POLISH_ROUNDS = 8
+#: ... until the Warden's worst ratio is at most this much above the target.
 _POLISH_EXCESS = 1e-3
 
 
@@ -129,9 +124,7 @@ class BeamSolver:
                 system.entity_xy, (*batch, *system.entity_xy.shape[-2:])).reshape(-1, *system.entity_xy.shape[-2:]))
         amp, phase = atoms(system, flat_xy)
         if system.warden_radius > 0 and self.rate_weight > 0:  # energy only: w_c = 0 is covert anywhere
-            h = np.asarray(channels(system, flat_xy, flat_x, xp=np))
-            with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-                sol = self._robust(system, flat_xy, flat_x, h, amp, phase)
+            sol = self._robust(system, flat_xy, flat_x, amp, phase)
         else:
             sol = self._rows(system, amp, phase, flat_x, check=True)
         return BeamSolution(*(np.reshape(a, (*batch, *a.shape[1:])) for a in sol))
@@ -158,79 +151,47 @@ class BeamSolver:
         return (system.num_iot, system.covert_index, energy_only, to_energy, gain, to_nats, self.energy_weight,
                 system.max_power_w, system.noise_w, self.rho, self.step)
 
-    # -- feasibility and the Warden's disc ----------------------------------------------------
-    def _covert(self, system: SystemModel, uav_xy: np.ndarray, antenna_x: np.ndarray, h: np.ndarray, sol: BeamSolution,
-                exact_value: bool) -> BeamSolution:
-        """Scale ``w_c`` down where ``rho`` exceeds the target (rounding, or what the exchanges left;
-        over the disc by the physics' own worst case) and give the freed power to ``w_e``, which
-        only adds masking; with ``exact_value``, the value is re-evaluated by the physics."""
-        if system.warden_radius > 0:
-            rho, _ = worst_warden(system, uav_xy, antenna_x, sol.w_c, sol.w_e, xp=np)
-        else:  # the target is 1e-6 below rho_max: far above the rounding of another evaluation order
-            h_w = h[:, system.warden_index].conj()
-            rho = _abs2((h_w * sol.w_c).sum(-1)) / (_abs2((h_w * sol.w_e).sum(-1)) + system.noise_w)
-        if not bool((rho > self.rho).any()) and not exact_value:
-            return sol._replace(bound=np.maximum(sol.bound, sol.value))
-        scale = np.sqrt(np.minimum(self.rho / np.maximum(rho, 1e-300), 1.0))
-        power_c = (np.abs(sol.w_c) ** 2).sum(-1)
-        power_e = (np.abs(sol.w_e) ** 2).sum(-1)
-        grow = np.sqrt(
-            np.where(power_e > 0, (power_e + power_c * (1.0 - scale**2)) / np.where(power_e > 0, power_e, 1.0), 1.0)
-        )
-        w_c, w_e = sol.w_c * scale[:, None], sol.w_e * grow[:, None]
-        value = sol.value
-        if exact_value or bool((scale < 1.0).any()):
-            from uavma.model.physics import slot_metrics
-
-            slot = slot_metrics(system, uav_xy, antenna_x, w_c, w_e, np.zeros_like(uav_xy), xp=np)
-            exact = self.reward.objective(slot.harvested_energy.sum(-1), slot.covert_rate, 0.0)
-            # only the scaled slots' values change: a slot's value never depends on its batch
-            value = exact if exact_value else np.where(scale < 1.0, exact, sol.value)
-        return sol._replace(w_c=w_c, w_e=w_e, value=value, bound=np.maximum(sol.bound, value))
-
-    def _robust(self, system: SystemModel, uav_xy: np.ndarray, antenna_x: np.ndarray, h: np.ndarray, amp: np.ndarray,
+    # -- the Warden's disc ----------------------------------------------------------------------
+    def _robust(self, system: SystemModel, uav_xy: np.ndarray, antenna_x: np.ndarray, amp: np.ndarray,
                 phase: np.ndarray) -> BeamSolution:
-        """Covert over the Warden's disc.  The problem for one Warden direction (gain ``g_max``; a
-        relaxation: its bound holds, and a solution covert over the disc is optimal), moving to the
-        worst direction of the current beams while they are not covert over the disc; every candidate
-        is made covert over the disc (:meth:`_on_disc`) and the best is kept.  Where that leaves the
-        bound open, the optimum may have several active Warden directions: a local ascent from the
-        best candidate (:meth:`_polished`) goes on from there."""
-        gain, lo, hi = warden_disc(system, uav_xy, xp=np)
-        w = system.warden_index
-        # the nominal direction first
-        cosine = np.clip(geometry(system, uav_xy, xp=np)[1][:, system.warden_index], lo, hi)
-        best, bound, todo = None, None, np.ones(len(h), dtype=bool)
-        for _ in range(_EXCHANGES):
-            warden = (np.sqrt(gain)[:, None], (2.0 * math.pi / system.wavelength) * cosine[:, None])
-            raw = self._rows(system, *(np.ascontiguousarray(np.concatenate([a[:, :w], b], axis=1))
-                                       for a, b in zip((amp, phase), warden, strict=True)), antenna_x, check=False)
-            fixed = self._on_disc(system, uav_xy, antenna_x, h, raw, gain, lo, hi)
-            best = fixed if best is None else _where(todo & (fixed.value > best.value), fixed, best)
-            bound = raw.bound if bound is None else np.minimum(bound, raw.bound)  # every relaxation bounds the optimum
-            rho, worst = worst_warden(system, uav_xy, antenna_x, raw.w_c, raw.w_e, xp=np)
-            todo = todo & (rho > self.rho * (1.0 + 1e-9))
-            if not todo.any():
-                break
-            cosine = np.where(todo, worst, cosine)
-        if self.polish:
-            best = self._polished(system, uav_xy, antenna_x, h, best, bound, (gain, lo, hi))
-        return best._replace(bound=np.maximum(bound, best.value))
+        """Covert over the Warden's disc (docs/beams.md, method 6): the compiled exchanges of the
+        Warden direction (:func:`~uavma.solvers._disc_kernel.solve_disc`) for every row, then, with
+        :attr:`polish`, the local ascent where they leave the bound open."""
+        from uavma.solvers._disc_kernel import POLISH_GAP, solve_disc_rows
 
-    def _polished(self, system: SystemModel, uav_xy: np.ndarray, antenna_x: np.ndarray, h: np.ndarray,
-                  best: BeamSolution, bound: np.ndarray, disc: tuple[np.ndarray, ...]) -> BeamSolution:
-        """Where ``best`` is not certified (its value more than :data:`_POLISH_GAP` below the bound), a
-        local ascent from it (:func:`~uavma.solvers._beam_search._polish`) with the covert constraint at
-        :data:`_POLISH_GRID` directions of the disc, made covert over the disc and kept where better."""
-        rows = np.flatnonzero(best.value < (1.0 - _POLISH_GAP) * bound)
-        if not len(rows):
-            return best
+        k, n = antenna_x.shape
+        w = system.warden_index
+        amp, phase = np.ascontiguousarray(amp[:, :w]), np.ascontiguousarray(phase[:, :w])
+        disc = disc_rows(system, uav_xy)
+        w_c, w_e = np.empty((k, n), complex), np.empty((k, n), complex)
+        value, bound, price, xi = np.empty(k), np.empty(k), np.empty(k), np.empty(k, complex)
+        args = self.kernel_args(system)
+        solve_disc_rows(amp, phase, antenna_x, disc, args, w_c, w_e, value, bound, price, xi)
+        best = BeamSolution(w_c, w_e, value, bound, price, xi)
+        rows = np.flatnonzero(value < (1.0 - POLISH_GAP) * bound) if self.polish else np.zeros(0, int)
+        if len(rows):
+            best = self._polished(system, uav_xy, antenna_x, amp, phase, disc, args, best, rows)
+        return best
+
+    def _polished(self, system: SystemModel, uav_xy: np.ndarray, antenna_x: np.ndarray, amp: np.ndarray,
+                  phase: np.ndarray, disc: np.ndarray, args: tuple, best: BeamSolution, rows: np.ndarray
+                  ) -> BeamSolution:
+        """A local ascent (:func:`~uavma.solvers._beam_search._polish`, SLSQP) of ``rows`` from ``best``,
+        with the covert constraint at :data:`_POLISH_DIRECTIONS` directions spread over the disc and,
+        where the result is not covert over the disc, its worst direction added (a cutting plane: the
+        ascent likes to put a narrow null of the masking beam between two directions), up to
+        :data:`_POLISH_ROUNDS` rounds; then made covert over the disc
+        (:func:`~uavma.solvers._disc_kernel.finish`) and kept where it is better."""
+        from uavma.solvers._disc_kernel import finish_rows
+
         p_max = system.max_power_w
-        gain, lo, hi = (a[rows] for a in disc)
-        nodes = h[rows, : system.num_iot]
+        sub = system.take_rows(rows)
+        gain, lo, hi = disc[rows, 0], disc[rows, 1], disc[rows, 2]
+        h = np.asarray(channels(sub, uav_xy[rows], antenna_x[rows], xp=np))
+        nodes = h[:, : system.num_iot]
         _, to_energy, snr = self._units(system)
-        g_c = snr * h[rows, system.covert_index]
-        cosines = lo[:, None] + (hi - lo)[:, None] * np.linspace(0.0, 1.0, _POLISH_GRID)
+        g_c = snr * h[:, system.covert_index]
+        cosines = lo[:, None] + (hi - lo)[:, None] * np.linspace(0.0, 1.0, _POLISH_DIRECTIONS)
         energy = to_energy * (np.swapaxes(nodes, -1, -2) @ nodes.conj())
         complement = _complement(g_c)
         w_c, w_e = best.w_c[rows] / math.sqrt(p_max), best.w_e[rows] / math.sqrt(p_max)
@@ -239,56 +200,28 @@ class BeamSolver:
             g_w = snr * _warden_channel(system, antenna_x[rows[todo], None, :], gain[todo, None], cosines)
             w_c[todo], w_e[todo] = _polish(energy[todo], g_c[todo], g_w, complement[todo], self.rho, w_c[todo],
                                            w_e[todo])
-            # a narrow null of the masking beam between the directions can hide a peak of the Warden's
-            # ratio: there the worst direction joins the constraints (a cutting plane) and the ascent goes on
-            rho, worst = worst_warden(system.take_rows(rows[todo]), uav_xy[rows[todo]], antenna_x[rows[todo]],
+            rho, worst = worst_warden(sub.take_rows(todo), uav_xy[rows[todo]], antenna_x[rows[todo]],
                                       math.sqrt(p_max) * w_c[todo], math.sqrt(p_max) * w_e[todo], xp=np)
             short = rho > self.rho * (1.0 + _POLISH_EXCESS)
             if not short.any():
                 break
             todo, cosines = todo[short], np.concatenate([cosines[short], worst[short, None]], axis=1)
+        out_c, out_e, value = np.empty_like(w_c), np.empty_like(w_e), np.empty(len(rows))
+        finish_rows(amp[rows], phase[rows], antenna_x[rows], disc[rows], args, math.sqrt(p_max) * w_c,
+                    math.sqrt(p_max) * w_e, out_c, out_e, value)
         start = BeamSolution(*(a[rows] for a in best))
-        ascent = start._replace(w_c=math.sqrt(p_max) * w_c, w_e=math.sqrt(p_max) * w_e)
-        fixed = self._on_disc(system.take_rows(rows), uav_xy[rows], antenna_x[rows], h[rows], ascent, gain, lo, hi)
-        return _scatter(best, rows, _where(fixed.value > start.value, fixed, start))
+        better = value > start.value
+        ascent = start._replace(w_c=out_c, w_e=out_e, value=value, bound=np.maximum(start.bound, value))
+        return _scatter(best, rows, _where(better, ascent, start))
 
-    def _on_disc(self, system: SystemModel, uav_xy: np.ndarray, antenna_x: np.ndarray, h: np.ndarray,
-                 sol: BeamSolution, gain: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> BeamSolution:
-        """``sol``'s beam directions with the best covert share that is covert for every Warden
-        direction of the disc: the share's cap over :data:`~uavma.model.physics.WARDEN_GRID`
-        directions, then :meth:`_covert` for the exact worst case; the value by the physics."""
-        from uavma.model.physics import WARDEN_GRID
 
-        p_max, noise = system.max_power_w, system.noise_w
-        power_c = _abs2(sol.w_c).sum(-1)
-        u_c = sol.w_c / np.sqrt(np.maximum(power_c, 1e-300))[:, None]
-        power_e = _abs2(sol.w_e).sum(-1)
-        u_e = sol.w_e / np.sqrt(np.maximum(power_e, 1e-300))[:, None]
-        cosines = lo[:, None] + (hi - lo)[:, None] * np.linspace(0.0, 1.0, WARDEN_GRID)
-        wardens = _warden_channel(system, antenna_x[:, None, :], gain[:, None], cosines)  # (K, G, N)
-        leak = _abs2((wardens.conj() * u_c[:, None, :]).sum(-1))
-        masking = _abs2((wardens.conj() * u_e[:, None, :]).sum(-1))
-        # p P leak <= rho ((1 - p) P masking + sigma^2) at every direction: p <= cap
-        cap = np.minimum(
-            1.0,
-            (self.rho * (p_max * masking + noise) / np.maximum(p_max * (leak + self.rho * masking), 1e-300)).min(-1),
-        )
-        nodes = h[:, : system.num_iot]
-        energy_c = _abs2((nodes.conj() * u_c[:, None, :]).sum(-1)).sum(-1)
-        energy_e = _abs2((nodes.conj() * u_e[:, None, :]).sum(-1)).sum(-1)
-        snr = p_max * _abs2((h[:, system.covert_index].conj() * u_c).sum(-1)) / noise
-        _, to_energy, _ = self._units(system)
-        e_c, e_e = to_energy * energy_c, to_energy * energy_e
-        share, _ = power_split(e_c, e_e, snr, 0.0, 0.0, self.rho, p_max=cap)  # cap <= 1 already
-        w = BeamSolution(
-            np.sqrt(p_max * share)[:, None] * u_c,
-            np.sqrt(p_max * (1.0 - share))[:, None] * u_e,
-            sol.value,
-            sol.bound,
-            sol.warden_price,
-            sol.interference_price,
-        )
-        return self._covert(system, uav_xy, antenna_x, h, w, exact_value=True)
+def disc_rows(system: SystemModel, uav_xy: np.ndarray) -> np.ndarray:
+    """``(g_max, c_lo, c_hi, 2 pi / lambda, nominal cosine)`` (K, 5) of the Warden's disc seen from each
+    ``uav_xy`` (K, 2), as the compiled disc solver takes it (:func:`uavma.model.physics.warden_disc`)."""
+    gain, lo, hi = warden_disc(system, uav_xy, xp=np)
+    nominal = geometry(system, uav_xy, xp=np)[1][..., system.warden_index]
+    k = np.full(len(uav_xy), 2.0 * math.pi / system.wavelength)
+    return np.ascontiguousarray(np.stack(np.broadcast_arrays(gain, lo, hi, k, nominal), axis=-1))
 
 
 def atoms(system: SystemModel, uav_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

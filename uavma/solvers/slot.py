@@ -42,7 +42,7 @@ import numpy as np
 
 from uavma.model.config import Config, Reward
 from uavma.model.physics import SystemModel, geometry, warden_disc
-from uavma.solvers.beams import BeamSolver, atoms, checked_slots
+from uavma.solvers.beams import BeamSolver, atoms, checked_slots, disc_rows
 
 __all__ = ["solve_slot", "SlotSolver", "SlotSolution", "SlotSearch"]
 
@@ -122,32 +122,34 @@ class SlotSolver:
         return cls(BeamSolver.from_system(system, weights), starts, search)
 
     def __call__(self, system: SystemModel, uav_xy: Array) -> SlotSolution:
-        """The solved antennas and beams at ``uav_xy`` (..., 2)."""
+        """The solved antennas and beams at ``uav_xy`` (..., 2): every position in one compiled call
+        (:func:`~uavma.solvers._slot_kernel.solve_positions`); over a Warden's disc, the beams of the
+        best array then solved again with the ascent (:class:`~uavma.solvers.beams.BeamSolver`), as
+        :func:`uavma.solve_beams` solves them."""
+        from uavma.solvers._slot_kernel import solve_positions
+
         uav_xy = np.asarray(uav_xy, dtype=np.float64)
         batch = uav_xy.shape[:-1]
         xy = uav_xy.reshape(-1, 2)
         layouts = _flat_layouts(system, batch)
-        if system.warden_radius > 0:
-            out = self._on_disc(layouts, xy)
-        else:
-            out = self._known(layouts, xy)
-        return SlotSolution(*(np.reshape(a, (*batch, *a.shape[1:])) for a in out))
-
-    def _known(self, system: SystemModel, xy: np.ndarray) -> SlotSolution:
-        """A known Warden: every position in one compiled call
-        (:func:`~uavma.solvers._slot_kernel.solve_positions`)."""
-        from uavma.solvers._slot_kernel import solve_positions
-
         p, n, s = len(xy), system.num_antennas, self.search
         starts = self.starts if n > 1 else self.starts[:1]
-        amp, phase = atoms(system, xy)
-        out = SlotSolution(np.empty((p, n)), np.empty((p, n), complex), np.empty((p, n), complex), np.empty(p))
         w = system.warden_index
+        if system.warden_radius > 0 and self.beams.rate_weight > 0:
+            amp, phase, wardens = _atoms(layouts, xy, s.warden_directions)
+            disc = disc_rows(layouts, xy)
+        else:
+            (amp, phase), wardens, disc = atoms(layouts, xy), slice(w, w + 1), np.zeros((0, 5))
+        out = SlotSolution(np.empty((p, n)), np.empty((p, n), complex), np.empty((p, n), complex), np.empty(p))
         schedule = (min(s.keep, len(starts)), s.iterations, s.sweeps, s.first_sweeps, s.probes,
                     min(s.probe_keep, s.keep, len(starts)), s.probe_rounds)
-        solve_positions(amp, phase, np.ascontiguousarray(starts), w, self.beams.kernel_args(system),
-                        self._model_args(system, w, w + 1), self._search_args(system), schedule, *out)
-        return out
+        solve_positions(amp, phase, np.ascontiguousarray(starts), w, self.beams.kernel_args(layouts),
+                        self._model_args(layouts, wardens.start, wardens.stop), self._search_args(layouts), schedule,
+                        disc, *out)
+        if len(disc) and self.beams.polish:
+            sol = self.beams(layouts, xy, out.antenna_x)
+            out = SlotSolution(out.antenna_x, sol.w_c, sol.w_e, sol.value)
+        return SlotSolution(*(np.reshape(a, (*batch, *a.shape[1:])) for a in out))
 
     def _model_args(self, system: SystemModel, w0: int, w1: int) -> tuple:
         """The model's constants (:func:`~uavma.solvers._slot_kernel.search_row`), the Warden's
@@ -161,73 +163,6 @@ class SlotSolver:
     def _search_args(self, system: SystemModel) -> tuple:
         s = self.search
         return system.wavelength / 2.0, system.array_length, s.grid, s.zooms, s.zoom_points
-
-    def _on_disc(self, layouts: SystemModel, xy: np.ndarray) -> SlotSolution:
-        """Over a Warden's disc: the search with the beams solved over the disc at every step."""
-        p, n, s = len(xy), layouts.num_antennas, self.search
-        starts = self.starts if n > 1 else self.starts[:1]
-        k = len(starts)
-        # every start at every position: rows position-major, (P * S, ...)
-        rows = _Rows(layouts.take_rows(np.repeat(np.arange(p), k)), np.repeat(xy, k, axis=0))
-        x = np.tile(starts, (p, 1))
-        sol = self.beams(rows.system, rows.xy, x)
-        if n > 1:
-            x, sol, _ = self._iterate(rows, x, sol, 1, s.first_sweeps)
-            keep = min(s.keep, k)
-            order = np.argsort(-sol.value.reshape(p, k), axis=-1, kind="stable")[:, :keep]
-            pick = (order + k * np.arange(p)[:, None]).reshape(-1)
-            rows = _Rows(rows.system.take_rows(pick), rows.xy[pick])
-            x, sol = x[pick], _take_solution(sol, pick)
-            x, sol, _ = self._iterate(rows, x, sol, s.iterations, s.sweeps)
-            k = keep
-        best = np.argmax(sol.value.reshape(p, k), axis=-1) + k * np.arange(p)
-        return SlotSolution(x[best], sol.w_c[best], sol.w_e[best], sol.value[best])
-
-    def _iterate(self, rows: "_Rows", x: np.ndarray, sol: Any, iterations: int, sweeps: int
-                 ) -> tuple[np.ndarray, Any, np.ndarray]:
-        """Up to ``iterations`` model searches with an exact solve each; a row stops at its first
-        iteration without improvement (from the same array and beams it would find the same again)."""
-        active = np.ones(len(x), dtype=bool)
-        for _ in range(iterations):
-            idx = np.flatnonzero(active)
-            if not len(idx):
-                break
-            sub = _Rows(rows.system.take_rows(idx), rows.xy[idx])
-            moved = self._model_search(sub, x[idx], sol.w_c[idx], sol.w_e[idx], sweeps)
-            new = self.beams(sub.system, sub.xy, moved)
-            better = new.value > sol.value[idx]
-            take = idx[better]
-            x[take] = moved[better]
-            sol = sol._replace(**{f: _put(getattr(sol, f), take, getattr(new, f)[better]) for f in sol._fields})
-            active[idx[~better]] = False
-        return x, sol, active
-
-    def _model_search(self, rows: "_Rows", x: np.ndarray, w_c: np.ndarray, w_e: np.ndarray, sweeps: int) -> np.ndarray:
-        """The coordinate search of the lower-bound model (module docstring) from ``x`` (K, N) with
-        the beams ``w_c, w_e`` there; returns the new arrays, sorted, with ``x_1 = 0``."""
-        from uavma.solvers._slot_kernel import search_rows
-
-        system, s = rows.system, self.search
-        amp, phase, wardens = _atoms(system, rows.xy, s.warden_directions)
-        b = amp[:, None, :] * np.exp(-1j * (x[..., None] * phase[:, None, :]))  # (K, N, E'): conj(A)
-        u = _coefficients(b, np.stack([w_c, w_e], -1))
-        moved = np.array(x, dtype=np.float64, order="C")
-        search_rows(amp, phase, np.ascontiguousarray(u), moved, self._model_args(system, wardens.start, wardens.stop),
-                    self._search_args(system), sweeps)
-        moved = np.sort(moved, axis=-1)
-        return moved - moved[:, :1]
-
-
-def _coefficients(b: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """The beams' coefficients on the channels: ``u`` (K, E', 2) with ``A u = w`` of least norm,
-    ``A = conj(b)`` (K, N, E'); a tiny ridge keeps ``A A^H`` invertible where the entities span fewer
-    than N directions (fewer entities than antennas, or two at one cosine), where every solved beam
-    lies in their span anyway."""
-    a = np.conj(b)
-    gram = a @ np.swapaxes(b, -1, -2)  # A A^H (K, N, N)
-    ridge = 1e-12 * np.trace(gram, axis1=-2, axis2=-1).real / gram.shape[-1]
-    gram = gram + ridge[:, None, None] * np.eye(gram.shape[-1])
-    return np.swapaxes(b, -1, -2) @ np.linalg.solve(gram, w)
 
 
 def _atoms(system: SystemModel, xy: np.ndarray, directions: int) -> tuple[np.ndarray, np.ndarray, slice]:
@@ -245,31 +180,12 @@ def _atoms(system: SystemModel, xy: np.ndarray, directions: int) -> tuple[np.nda
     return np.ascontiguousarray(amp), np.ascontiguousarray(phase), slice(w, gain.shape[1])
 
 
-# ---------------------------------------------------------------------------------------------
-# rows of a batch, with per-row layouts (a vector environment's)
-
-
-class _Rows(NamedTuple):
-    system: SystemModel  # entity positions (E, 2), or (K, E, 2) per row
-    xy: np.ndarray  # (K, 2)
-
-
 def _flat_layouts(system: SystemModel, batch: tuple[int, ...]) -> SystemModel:
     """``system`` with its entity positions per flattened row when they carry a batch axis."""
     if system.entity_xy.ndim == 2:
         return system
     xy = np.broadcast_to(system.entity_xy, (*batch, *system.entity_xy.shape[-2:]))
     return dataclasses.replace(system, entity_xy=xy.reshape(-1, *xy.shape[-2:]))
-
-
-def _take_solution(sol: Any, rows: np.ndarray) -> Any:
-    return type(sol)(*(a[rows] for a in sol))
-
-
-def _put(a: np.ndarray, rows: np.ndarray, b: np.ndarray) -> np.ndarray:
-    out = a.copy()
-    out[rows] = b
-    return out
 
 
 def solve_slot(config: Config, uav_xy: Array) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
