@@ -165,3 +165,37 @@ def test_planner_plans_against_the_whole_disc() -> None:
             assert dense.max() <= RHO_MAX * (1 + 1e-9)
             checked += 1
     assert checked > 0
+
+
+@pytest.mark.parametrize("radius, steering", [(10.0, "paper"), (20.0, "ula"), (30.0, "paper")])
+def test_solved_slots_are_covert_at_every_warden_position_of_the_disc(radius, steering) -> None:
+    """solve_slot's and solve_beams' beams over the disc, checked as a Warden would check them: the
+    physics' detection error of the optimal radiometer at 2,000 random positions of the disc per slot
+    (each with its own exact geometry, nothing of the solvers' worst-case model) stays at or above
+    1 - xi."""
+    from uavma.model.physics import detection_error
+
+    config = Config().with_overrides({"scenario.warden_radius": radius, "radio.steering": steering})
+    rng = np.random.default_rng(int(radius))
+    xy = np.asarray(config.scenario.warden) + rng.uniform(-90.0, 90.0, (4, 2))  # near the Warden, where it binds
+    xy = np.clip(xy, 0.0, 300.0)
+    antenna_x, w_c, w_e = uavma.solve_slot(config, xy)
+    beams = uavma.solve_beams(config, xy, antenna_x)
+    for k in range(len(xy)):
+        for c, e in ((w_c[k], w_e[k]), (beams[0][k], beams[1][k])):
+            rho = _dense_rho(config, xy[k], antenna_x[k], c, e, rng, 2_000)
+            assert detection_error(rho, xp=np).min() >= 1.0 - config.radio.covertness
+
+
+def test_over_the_disc_a_position_does_not_depend_on_its_batch() -> None:
+    config = Config().with_overrides({"scenario.warden_radius": 20.0})
+    xy = np.random.default_rng(6).uniform(150.0, 300.0, (3, 2))
+    together = uavma.solve_slot(config, xy)
+    for k in range(len(xy)):
+        alone = uavma.solve_slot(config, xy[k])
+        for a, b in zip(alone, together, strict=True):
+            np.testing.assert_array_equal(a, b[k])
+    # and its beams are solve_beams' at its antennas, bit for bit
+    w_c, w_e = uavma.solve_beams(config, xy, together[0])
+    np.testing.assert_array_equal(w_c, together[1])
+    np.testing.assert_array_equal(w_e, together[2])
