@@ -5,7 +5,7 @@ The reference at each position: from each of 16 random arrays, every antenna in 
 3 sweeps; the best of the 16.  It costs about 0.5 s a position and is cached in ``--cache``.
 
     python benchmarks/slot_search.py --positions 200 --cache /tmp/slot-ref     # quality (and the reference)
-    python benchmarks/slot_search.py --speed                                   # ms per position, one core
+    python benchmarks/slot_search.py --speed                                   # ms per position, one core (N, disc)
 
 One BLAS thread and one core, as stated in the output.
 """
@@ -94,25 +94,51 @@ def quality(positions: int, seed: int, cache: Path | None, search: SlotSearch) -
               f"above the reference at {int((r > 1).sum())} of {positions}")
 
 
+def _timed(call, rounds: int) -> float:
+    """The median of ``rounds`` timings of ``call()``, s."""
+    times = []
+    for _ in range(rounds):
+        t = time.perf_counter()
+        call()
+        times.append(time.perf_counter() - t)
+    return float(np.median(times))
+
+
+SPEED_CASES = {
+    "preset (N = 5)": {},
+    "N = 8, L = 1.5 m": {"radio.antennas": 8, "radio.array_length": 1.5},
+    "N = 16, L = 4 m": {"radio.antennas": 16, "radio.array_length": 4.0},
+    "preset, Warden's disc 10 m": {"scenario.warden_radius": 10.0},
+    "preset, Warden's disc 20 m": {"scenario.warden_radius": 20.0},
+    "preset, Warden's disc 30 m": {"scenario.warden_radius": 30.0},
+}
+
+
 def speed(repeats: int, search: SlotSearch) -> None:
+    """ms per position of solve_slot and of solve_beams (at the ULA), one position per call and in
+    batches, on one core: the issue's targets read against these lines."""
     try:
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
     except (AttributeError, OSError):
         pass
-    config = uavma.Config()
-    system = SystemModel.from_config(config)
-    solver = SlotSolver.from_system(system, config.reward, search)
-    rng = np.random.default_rng(0)
-    solver(system, rng.uniform(0, 300, (4, 2)))  # compile or load the kernel
-    print(f"solve_slot speed on the preset, one core, one BLAS thread ({os.cpu_count()} CPUs visible)")
-    for batch, rounds in ((1024, repeats), (1, 20 * repeats)):
-        times = []
-        for _ in range(rounds):
-            xy = rng.uniform(0, 300, (batch, 2))
-            t = time.perf_counter()
-            solver(system, xy)
-            times.append((time.perf_counter() - t) / batch)
-        print(f"  batch {batch:5d}: {1e3 * np.median(times):.2f} ms per position (median of {rounds})")
+    print(f"ms per position, one core, one BLAS thread ({os.cpu_count()} CPUs visible), median of repeats")
+    print(f"{'case':30s} {'solve_slot single':>18s} {'batch':>8s} {'solve_beams single':>19s} {'batch':>8s}")
+    for name, overrides in SPEED_CASES.items():
+        config = uavma.Config().with_overrides(overrides)
+        system = SystemModel.from_config(config)
+        slot = SlotSolver.from_system(system, config.reward, search)
+        beams = BeamSolver.from_system(system, config.reward)
+        rng = np.random.default_rng(0)
+        xy = rng.uniform(0, 300, (256, 2))
+        ula = np.broadcast_to(start_arrays(system.num_antennas, system.wavelength, system.array_length, 1)[0],
+                              (len(xy), system.num_antennas))
+        slot(system, xy[:2]), beams(system, xy[:2], ula[:2])  # compile or load the kernels
+        one = [_timed(lambda i=i: slot(system, xy[i:i + 1]), 1) for i in range(20 * repeats)]
+        batch = _timed(lambda: slot(system, xy), repeats) / len(xy)
+        one_b = [_timed(lambda i=i: beams(system, xy[i:i + 1], ula[i:i + 1]), 1) for i in range(20 * repeats)]
+        batch_b = _timed(lambda: beams(system, xy, ula), repeats) / len(xy)
+        print(f"{name:30s} {1e3 * np.median(one):18.3f} {1e3 * batch:8.3f} {1e3 * np.median(one_b):19.3f} "
+              f"{1e3 * batch_b:8.3f}", flush=True)
 
 
 def main() -> None:

@@ -70,7 +70,7 @@ class SlotSearch:
     zoom_points: int = 9
     sweeps: int = 2  # passes over the antennas per iteration
     first_sweeps: int = 2  # in the first iteration, from every start
-    probes: int = 0  # per antenna: the model's best alternatives solved exactly (0: none)
+    probes: int = 2  # per antenna: the model's best alternatives solved exactly (0: none)
     probe_keep: int = 1  # kept arrays that are probed
     probe_rounds: int = 3  # at most, each followed by iterations
     warden_directions: int = 8  # directions of the Warden's disc in the model (warden_radius > 0)
