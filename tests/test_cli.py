@@ -50,3 +50,27 @@ def test_reproduce_command_defaults_to_the_drivers_layers() -> None:
 
     layers = next(p for p in reproduce.params if p.name == "layers")
     assert tuple(layers.default.split(",")) == DEFAULT_LAYERS
+
+
+@pytest.mark.parametrize("layer, variant", [("path", "full"), ("solved", "full"), ("solved", "fixed_antenna")])
+def test_a_replayed_evaluation_is_the_policys_own(tmp_path: Path, capsys, layer, variant) -> None:
+    """``uavma evaluate RUN --replay`` flies the saved mission again without the policy: under these
+    layers it gives what evaluating the policy gives (the same solvers here), and keeps the saved
+    metrics' other fields; under the paper's layer it is refused in one line."""
+    small = ["--set", "scenario.slots=6", "--set", "scenario.destination=[80,80]", "--set", f"action.layer={layer}"]
+    run = tmp_path / "run"
+    assert main(["train", "--algo", "sac", "--episodes", "3", "--variant", variant, *small, "--out", str(run)]) == 0
+    assert main(["evaluate", str(run)]) == 0
+    policy = json.loads((run / "eval" / "metrics.json").read_text())
+    assert main(["evaluate", str(run), "--replay"]) == 0
+    replayed = json.loads((run / "eval" / "metrics.json").read_text())
+    for key in ("objective", "reward", "harvested_energy_J", "covert_sum_rate", "propulsion_energy_J"):
+        assert replayed[key] == pytest.approx(policy[key], rel=1e-9, abs=1e-12), key
+    assert replayed["policy"] == policy["policy"] and replayed["reached"] == policy["reached"]
+    paper = tmp_path / "paper"
+    assert main(["train", "--algo", "random", "--episodes", "2", *small[:4], "--out", str(paper)]) == 0
+    assert main(["evaluate", "--policy", "random", "--out", str(paper / "eval")]) == 0
+    capsys.readouterr()
+    assert main(["evaluate", str(paper), "--replay"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "paper" in err

@@ -13,7 +13,7 @@ from uavma.env import CovertWPTEnv
 from uavma.env.rollout import METRIC_COLUMNS, Episode, run_episode, save_episode
 from uavma.model.config import Config
 
-__all__ = ["evaluate_run", "evaluate_random", "random_episodes", "run_policy", "RANDOM_EVAL_EPISODES"]
+__all__ = ["evaluate_run", "evaluate_random", "random_episodes", "run_policy", "replay_mission", "RANDOM_EVAL_EPISODES"]
 
 #: Random has no deterministic policy: its "final policy" metrics are the mean over this many episodes.
 RANDOM_EVAL_EPISODES = 20
@@ -44,6 +44,53 @@ def evaluate_run(run_dir: str | Path, out_dir: str | Path | None = None,
         episode = run_episode(env, policy)
     save_episode(episode, out_dir if out_dir is not None else Path(run_dir) / "eval",
                  {"variant": variant, **(extra or {})})
+    return episode
+
+
+def replay_mission(mission_dir: str | Path, config: Config, variant: str, out_dir: str | Path | None = None) -> Episode:
+    """A saved deterministic mission (``plan.npz`` and ``metrics.json`` of a final-policy evaluation)
+    flown again and scored with today's solvers: its actions rebuilt from the saved velocities (and,
+    under ``action.layer: solved``, antennas; :meth:`~uavma.layers.projection.ActionProjection.antenna_action`)
+    and run open-loop in the environment of ``config`` and ``variant``.
+
+    Under ``path`` and ``solved`` a policy's observation does not depend on the beams (nor, under
+    ``path``, on the antennas), so the flight is the policy's own: this is the policy re-evaluated,
+    without it (run folders keep no policies once exported).  The replay must fly the saved way-points
+    (else a ValueError: another layer or scenario).  The reward is the saved one moved by the change of
+    the objective and of the covert penalty (its other terms, the raw action's projection penalty
+    among them, do not depend on the solvers); the saved metrics' other fields are kept.  Saved to
+    ``out_dir`` (default ``mission_dir``)."""
+    import json
+
+    from uavma.layers.projection import ActionProjection
+    from uavma.model.system import SystemModel
+
+    layer = config.action.layer
+    if layer not in ("path", "solved"):
+        raise ValueError(f"action.layer: a saved mission replays under path or solved, not {layer!r} (its actions "
+                         "hold precoders that no solver re-chooses)")
+    folder = Path(mission_dir)
+    with np.load(folder / "plan.npz") as saved:
+        velocity, antenna_x = saved["velocity"], saved["antenna_x"]
+    system = SystemModel.from_config(config)
+    projection = ActionProjection.from_system(system, variant, precoders=False, antennas=layer == "solved")
+    parts = [velocity / system.max_speed] if projection.has_velocity else []
+    if projection.has_antennas:
+        parts.append(projection.antenna_action(antenna_x))
+    actions = iter(np.concatenate(parts, axis=-1))
+    episode = run_episode(CovertWPTEnv(config=config, variant=variant), lambda obs: next(actions))
+    flown = system.waypoints(velocity, xp=np)
+    if not np.allclose(episode.trajectory[:, :2], flown, rtol=0.0, atol=1e-6):
+        raise ValueError(f"{folder}: the replay does not fly the saved mission (another layer or scenario?)")
+    old = json.loads((folder / "metrics.json").read_text())
+    fresh = {**episode.summary(), **episode.plan.summary()}
+    # the reward's terms other than the objective and the covert penalty (the boundary penalty, the
+    # shaping, the arrival bonus, and the projection penalty of the policy's raw action, which the
+    # saved velocity no longer holds) do not depend on the solvers: kept from the saved reward
+    violations = fresh["covert_violations"] - old["covert_violations"]
+    reward = old["reward"] + (fresh["objective"] - old["objective"]) - config.reward.covert_penalty * violations
+    episode.metrics["reward"] = reward
+    save_episode(episode, out_dir if out_dir is not None else folder, {k: v for k, v in old.items() if k not in fresh})
     return episode
 
 
