@@ -129,3 +129,45 @@ def test_a_grid_with_no_arriving_plan_is_a_user_error(tmp_path, capsys) -> None:
                  "scenario.covert_user=[40,80]", "--set", "scenario.warden=[80,60]", "--grid", "30",
                  "--out", str(tmp_path / "p")])
     assert code == 2 and "--grid: no plan on a grid of 30 m" in capsys.readouterr().err
+
+
+def test_the_local_method_on_ray_is_a_user_error_and_writes_nothing(tmp_path, capsys) -> None:
+    code = main(["plan", "--method", "local", "--backend", "ray", "--out", str(tmp_path / "p")])
+    assert code == 2 and "--backend ray: only the global method's slot table" in capsys.readouterr().err
+    assert not (tmp_path / "p").exists()
+
+
+@pytest.mark.slow
+def test_the_table_on_a_local_ray_instance_is_the_local_workers_bit_for_bit(tmp_path, monkeypatch) -> None:
+    import ray  # the [ray] extra is part of the test install (README, .ci/run): no skip
+
+    from uavma.planner import table
+
+    monkeypatch.setattr(table, "CHUNK", 40)  # 121 cells: 4 chunks, 4 tasks
+    system = SystemModel.from_config(SMALL)
+    cells = PositionGrid.of(system, 10.0).positions().reshape(-1, 2)
+    local = table.slot_table(SMALL, "full", cells, tmp_path / "local", workers=2, progress=False)
+
+    def here(*args, **kwargs):
+        raise AssertionError("a chunk was solved outside Ray")
+
+    # from here on this process (and local worker processes) may not solve; Ray's workers import their own
+    monkeypatch.setattr(table, "solve_cells", here)
+    monkeypatch.setattr("uavma._procs.process_context", here)
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        on_ray = table.slot_table(SMALL, "full", cells, tmp_path / "ray", workers=2, progress=False, backend="ray")
+        chunks = sorted((tmp_path / "ray" / "slot_table" / "full").glob("chunk_*.npz"))
+        chunks[-1].unlink()  # as if the run had been killed before its last chunk
+        resumed = table.slot_table(SMALL, "full", cells, tmp_path / "ray", workers=2, progress=False,
+                                   backend="ray")
+    finally:
+        ray.shutdown()
+    assert (on_ray.computed, resumed.computed, resumed.reused) == (121, 121 - 120, 120)
+    for got in (on_ray, resumed):
+        for name in ("antenna_x", "w_c", "w_e", "value"):
+            np.testing.assert_array_equal(getattr(got, name), getattr(local, name))
+    # the same files: chunk k holds the same positions and slots on either backend
+    for a, b in zip(sorted((tmp_path / "local" / "slot_table" / "full").glob("chunk_*.npz")), chunks, strict=True):
+        with np.load(a) as fa, np.load(b) as fb:
+            assert all(np.array_equal(fa[k], fb[k]) for k in fa.files)

@@ -147,3 +147,30 @@ def test_daggers_checkpoint_is_read_weights_only(data, tmp_path) -> None:
     with pytest.raises(RunError) as refused:
         imitate(data, tmp_path / "runs", hp, seed=0, progress=False)
     assert str(state_path) in str(refused.value) and len(str(refused.value).splitlines()) == 1
+
+
+@pytest.mark.slow
+def test_the_dataset_on_a_local_ray_instance_is_the_local_one_and_resumes(data, tmp_path, monkeypatch) -> None:
+    import ray  # the [ray] extra is part of the test install (README, .ci/run): no skip
+
+    from uavma.imitation import dataset
+
+    folder = tmp_path / "d"
+    expert_data(SMALL, 1, folder, grid=10.0, progress=False)  # a run that stopped after one layout
+    stamp = (folder / "layout00000.npz").stat().st_mtime_ns
+
+    def here(*args, **kwargs):
+        raise AssertionError("a layout's table was computed outside Ray")
+
+    monkeypatch.setattr(dataset, "_layout_g", here)  # Ray's workers import their own
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        on_ray = expert_data(SMALL, 3, folder, grid=10.0, workers=2, progress=False, backend="ray")
+    finally:
+        ray.shutdown()
+    assert (folder / "layout00000.npz").stat().st_mtime_ns == stamp  # reused, not recomputed
+    for k in range(3):
+        np.testing.assert_array_equal(on_ray.g[k], data.g[k])  # the module's dataset, made in one local process
+        with np.load(folder / f"layout{k:05d}.npz") as f:
+            np.testing.assert_array_equal(f["layout"], training_layout(SMALL, k).as_array())
+    assert json.loads((folder / "dataset.json").read_text())["backend"] == "ray"

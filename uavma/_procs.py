@@ -14,7 +14,7 @@ import threading
 from contextlib import contextmanager
 from typing import Any, Iterator
 
-__all__ = ["process_context", "init_worker", "torch_threads"]
+__all__ = ["process_context", "init_worker", "torch_threads", "ray_session", "check_backend"]
 
 
 @contextmanager
@@ -32,6 +32,36 @@ def torch_threads(threads: int) -> Iterator[None]:
         yield
     finally:
         torch.set_num_threads(previous)
+
+
+def check_backend(backend: str) -> None:
+    """``backend`` is where a command's pieces of work run: ``local`` processes or ``ray`` tasks."""
+    if backend not in ("local", "ray"):
+        from uavma.errors import ConfigError
+
+        raise ConfigError(f"--backend: must be 'local' or 'ray', got {backend!r}")
+
+
+@contextmanager
+def ray_session(cpus: int, address: str | None = None) -> Iterator[Any]:
+    """Ray for the block: the instance already running in this process, else one started here and
+    shut down after the block, on the cluster at ``address`` or, with ``address=None``, a local one
+    of ``cpus`` CPUs.  Yields the ``ray`` module."""
+    try:
+        import ray
+    except ImportError:
+        from uavma.errors import ConfigError
+
+        raise ConfigError("--backend ray: Ray is not installed; pip install -c constraints.txt 'uavma[ray]'") from None
+    started_here = not ray.is_initialized()
+    if started_here:
+        ray.init(address=address, num_cpus=None if address else max(1, cpus), include_dashboard=False,
+                 log_to_driver=False)
+    try:
+        yield ray
+    finally:
+        if started_here:
+            ray.shutdown()
 
 
 def process_context() -> Any:

@@ -22,10 +22,11 @@ set_option = click.option(
     help="Override one config key, e.g. --set radio.covertness=0.05 (repeatable; VALUE is YAML).",
 )
 backend_options = [click.option("--backend", type=click.Choice(["local", "ray"]), default="local", show_default=True,
-                                help="Run the jobs in local processes or as Ray tasks (the [ray] extra)."),
+                                help="Run the jobs (or a table's chunks) in local processes or as Ray tasks "
+                                "(the [ray] extra)."),
                    click.option("--address", default=None,
-                                help="Ray cluster address (default: start a local Ray instance); every node needs the "
-                                "output folder."),]
+                                help="Ray cluster address (default: start a local Ray instance); an experiment's jobs "
+                                "need the output folder on every node, a table's chunks do not (docs/cluster.md)."),]
 
 
 def _stacked(options: Sequence[Callable[[Any], Any]]) -> Callable[[Any], Any]:

@@ -7,7 +7,7 @@ from pathlib import Path
 import click
 
 from uavma.cli import UserError
-from uavma.cli.common import config_option, load_config, print_metrics, set_option, variant_option
+from uavma.cli.common import config_option, load_config, print_metrics, set_option, variant_option, with_backend
 
 __all__ = ["COMMANDS"]
 
@@ -33,10 +33,12 @@ __all__ = ["COMMANDS"]
 @click.option("--workers", type=click.IntRange(min=1), default=1, show_default=True,
               help="Processes that share the slot table (global) or the restarts (local): the same plan, less "
               "time on more cores.")
+@with_backend
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True,
               help="Output folder (a finished table and finished restarts are reused from it).")
 def plan(config_path: Path | None, overrides: tuple[str, ...], variant: str, method: str, grid: float, restarts: int,
-         iterations: int | None, seed: int, threads: int, workers: int, out: Path) -> int:
+         iterations: int | None, seed: int, threads: int, workers: int, backend: str, address: str | None,
+         out: Path) -> int:
     """The Planner: the best plan of the mission the model finds, saved as plan.npz, metrics.json,
     trajectory.csv, config.yaml.
 
@@ -48,12 +50,16 @@ def plan(config_path: Path | None, overrides: tuple[str, ...], variant: str, met
 
     Exit code 0 when the plan is feasible (every slot covert, inside the area, arrived), 1 when it
     is not (the best plan is still saved, with feasible: false). Re-running the same command
-    reuses what is finished in OUT.
+    reuses what is finished in OUT. With --backend ray the global method's table is solved in Ray
+    tasks (--workers CPUs of a local instance, or the cluster at --address), the same table.
     """
     from uavma.planner import CheckpointMismatch, TableMismatch, save_plan
     from uavma.planner import plan as run_planner
 
     config = load_config(config_path, overrides)
+    if backend != "local" and method == "local":
+        raise UserError("--backend ray: only the global method's slot table runs on Ray; the local method's "
+                        "restarts run in local processes (--backend local)")
     if out.exists() and not out.is_dir():
         raise UserError(f"--out: {str(out)!r} exists and is not a folder")
     from uavma._io import folder_lock
@@ -62,7 +68,7 @@ def plan(config_path: Path | None, overrides: tuple[str, ...], variant: str, met
         try:
             result = run_planner(config, variant=variant, method=method, grid=grid, restarts=restarts,
                                  iterations=iterations, seed=seed, threads=threads, workers=workers, progress=True,
-                                 out_dir=out)
+                                 out_dir=out, backend=backend, address=address)
         except (CheckpointMismatch, TableMismatch) as exc:
             raise UserError(str(exc)) from None
         except ValueError as exc:

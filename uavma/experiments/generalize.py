@@ -152,7 +152,8 @@ def _jobs(out: Path, budget: Budget, config: Config) -> list[Job]:
     return jobs
 
 
-def _imitation(out: Path, budget: Budget, config: Config, workers: int, progress: bool) -> None:
+def _imitation(out: Path, budget: Budget, config: Config, workers: int, progress: bool, backend: str = "local",
+               address: str | None = None) -> None:
     """Under ``path``: the experts' dataset of training layouts (``DIR/expert_data``, reused), and on
     it behaviour cloning, DAgger and the slot model, into their run folders (uavma.imitation)."""
     from uavma._procs import torch_threads
@@ -166,7 +167,7 @@ def _imitation(out: Path, budget: Budget, config: Config, workers: int, progress
         if all(done.values()):
             continue
         data = expert_data(randomized, budget.imitation_layouts or 1, out / "expert_data", workers=workers,
-                           progress=progress)
+                           progress=progress, backend=backend, address=address)
         with torch_threads(workers):
             if not done["imitation"]:
                 imitate(data, out / "runs", seed=seed, progress=progress)
@@ -281,10 +282,11 @@ def _evaluate_mission(env: Any, act: Any, policy: Policy, seed: int, i: int, lay
     save_episode(episode, where, extra)
 
 
-def _then(out: Path, budget: Budget, config: Config, workers: int, progress: bool) -> list[dict[str, Any]]:
+def _then(out: Path, budget: Budget, config: Config, workers: int, progress: bool, backend: str = "local",
+          address: str | None = None) -> list[dict[str, Any]]:
     """After the jobs: the learners from the optimum (under ``path``), then every evaluation."""
     if any(p.kind in ("imitation", "model") for p in policies_of(layer_of(config))):
-        _imitation(out, budget, config, workers, progress)
+        _imitation(out, budget, config, workers, progress, backend, address)
     return _evaluate(out, budget, config, progress)
 
 
@@ -357,7 +359,8 @@ def generalize(
         record["machine"] = f"{platform.processor() or platform.machine()}, {cores} cores"
         rows = run_experiment(out / "generalize.json", record, ready, _jobs(out, budget, config), n_jobs,
                               threads_per_job(n_jobs, backend), backend=backend, address=address, progress=progress,
-                              desc=f"generalize --{mode}", then=lambda: _then(out, budget, config, n_jobs, progress))
+                              desc=f"generalize --{mode}",
+                              then=lambda: _then(out, budget, config, n_jobs, progress, backend, address))
         policies = policies_of(layer_of(config))
         write_outputs(out, config, budget, record, rows, layer=layer_of(config), random_episodes=RANDOM_EPISODES,
                       styles={p.name: p.style for p in policies}, learned=tuple(p.name for p in policies if p.learned))

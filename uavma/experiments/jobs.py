@@ -232,17 +232,9 @@ def _execute_local(todo: list[Job], n_jobs: int, threads: int, finished: set[str
 
 def _execute_ray(todo: list[Job], n_jobs: int, threads: int, address: str | None, finished: set[str],
                  refresh: Any) -> None:
-    try:
-        import ray
-    except ImportError:
-        from uavma.errors import ConfigError
+    from uavma._procs import ray_session
 
-        raise ConfigError("--backend ray: Ray is not installed; pip install -c constraints.txt 'uavma[ray]'") from None
-    started_here = not ray.is_initialized()
-    if started_here:
-        ray.init(address=address, num_cpus=None if address else n_jobs * threads, include_dashboard=False,
-                 log_to_driver=False)
-    try:
+    with ray_session(n_jobs * threads, address) as ray:
         task = ray.remote(num_cpus=threads)(run_job)
         refs = {task.remote(j, threads): j for j in todo}
         pending = list(refs)
@@ -252,9 +244,6 @@ def _execute_ray(todo: list[Job], n_jobs: int, threads: int, address: str | None
                 ray.get(ref)
                 finished.add(refs[ref].run_dir)
             refresh()
-    finally:
-        if started_here:
-            ray.shutdown()
 
 
 class SessionClock:

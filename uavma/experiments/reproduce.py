@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from uavma._io import folder_lock
+from uavma._procs import check_backend
 from uavma.errors import ConfigError
 from uavma.experiments.jobs import Job, available_cores, run_experiment, threads_per_job
 from uavma.model.config import ACTION_LAYERS, Config
@@ -137,8 +138,7 @@ def reproduce(
     layers = _checked_layers(layers)
     cores = available_cores()
     n_jobs = jobs or cores
-    if backend not in ("local", "ray"):
-        raise ConfigError(f"--backend: must be 'local' or 'ray', got {backend!r}")
+    check_backend(backend)
     if n_jobs < 1:
         raise ConfigError(f"--jobs: must be >= 1, got {n_jobs}")
     threads = threads_per_job(n_jobs, backend)

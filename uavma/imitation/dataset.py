@@ -1,6 +1,8 @@
 """The dataset of the imitation learners: each random training layout's slot-value table ``g`` on a
 position grid (the costly part of the global Planner, :mod:`uavma.planner.table`), one file per
-layout, so that a run resumes where it stopped and a larger dataset reuses a smaller one.
+layout, so that a run resumes where it stopped and a larger dataset reuses a smaller one.  The
+layouts' tables are computed here, their chunks in local worker processes, or each layout as one Ray
+task (on a cluster); the files are written by the calling process and are the same either way.
 
 Training layout ``k`` is the one :class:`~uavma.env.vector.CovertWPTVectorEnv` draws for a
 sub-environment seeded with ``k`` (``draw_layout`` with ``gymnasium``'s ``np_random(k)``), never a
@@ -11,9 +13,10 @@ from __future__ import annotations
 
 import json
 import time
+from contextlib import closing
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterator
 
 import numpy as np
 from gymnasium.utils import seeding
@@ -60,12 +63,40 @@ def _layout_g(config: Config, grid: float, workers: int) -> tuple[np.ndarray, fl
     return g, time.perf_counter() - t0
 
 
+def _layout_task(config: dict[str, Any], grid: float) -> tuple[np.ndarray, float]:
+    """One layout's table in a Ray task (one CPU)."""
+    return _layout_g(Config().with_overrides(config), grid, 1)
+
+
+def _tables(configs: list[Config], grid: float, workers: int, backend: str, address: str | None
+            ) -> Iterator[tuple[np.ndarray, float]]:
+    """The tables of ``configs``, in order: one after the other with ``workers`` local processes, or
+    all queued at once as Ray tasks."""
+    if backend == "ray" and configs:
+        from uavma._procs import ray_session
+
+        with ray_session(workers, address) as ray:
+            task = ray.remote(num_cpus=1)(_layout_task)
+            refs = [task.remote(c.to_dict(), grid) for c in configs]
+            for ref in refs:
+                yield ray.get(ref)
+        return
+    for c in configs:
+        yield _layout_g(c, grid, workers)
+
+
 def expert_data(config: Config, layouts: int, out_dir: str | Path, grid: float = DEFAULT_DATA_GRID,
-                workers: int = 1, progress: bool = True) -> ExpertData:
+                workers: int = 1, progress: bool = True, backend: str = "local", address: str | None = None
+                ) -> ExpertData:
     """The tables of training layouts ``0 .. layouts - 1`` in ``out_dir`` (``layout<k>.npz``),
-    computing the missing ones with ``workers`` processes; ``dataset.json`` states the cost."""
+    computing the missing ones with ``workers`` local processes or, with ``backend="ray"``, as Ray
+    tasks (on the cluster at ``address``, or a local instance of ``workers`` CPUs); ``dataset.json``
+    states the cost."""
     from tqdm.auto import tqdm
 
+    from uavma._procs import check_backend
+
+    check_backend(backend)
     if layouts < 1:
         raise ValueError(f"layouts: must be >= 1, got {layouts!r}")
     if not grid > 0:
@@ -81,15 +112,17 @@ def expert_data(config: Config, layouts: int, out_dir: str | Path, grid: float =
         if old.get("fingerprint") != fingerprint:
             raise ValueError(f"--out: {out} holds the dataset of another config or grid; use a new folder")
     found, g, seconds = [training_layout(config, k) for k in range(layouts)], [], []
-    with tqdm(total=layouts, desc="expert data", unit="layout", disable=not progress, dynamic_ncols=True) as bar:
+    paths = [out / f"layout{k:05d}.npz" for k in range(layouts)]
+    missing = [with_layout(config, found[k]) for k in range(layouts) if not paths[k].exists()]
+    with closing(_tables(missing, grid, workers, backend, address)) as computed, \
+            tqdm(total=layouts, desc="expert data", unit="layout", disable=not progress, dynamic_ncols=True) as bar:
         for k, layout in enumerate(found):
-            path = out / f"layout{k:05d}.npz"
-            if path.exists():
-                with np.load(path) as f:
+            if paths[k].exists():
+                with np.load(paths[k]) as f:
                     table, s = f["g"], float(f["seconds"])
             else:
-                table, s = _layout_g(with_layout(config, layout), grid, workers)
-                with atomic_path(path, suffix=".npz") as tmp:
+                table, s = next(computed)
+                with atomic_path(paths[k], suffix=".npz") as tmp:
                     np.savez(tmp, g=table, seconds=s, layout=layout.as_array())
             g.append(table)
             seconds.append(s)
@@ -97,5 +130,6 @@ def expert_data(config: Config, layouts: int, out_dir: str | Path, grid: float =
             bar.set_postfix(s_per_layout=f"{np.mean(seconds):.1f}")
     if layouts >= old.get("layouts", 0):  # the record describes the largest set computed (a smaller one is its start)
         atomic_write_json(meta_path, {"fingerprint": fingerprint, "layouts": layouts, "workers": workers,
-                                      "table_s_mean": float(np.mean(seconds)), "table_s_total": float(np.sum(seconds))})
+                                      "backend": backend, "table_s_mean": float(np.mean(seconds)),
+                                      "table_s_total": float(np.sum(seconds))})
     return ExpertData(config, float(grid), found, g, seconds)

@@ -52,25 +52,32 @@ def plan(
     out_dir: str | Path | None = None,
     settings: PlannerSettings | None = None,
     workers: int = 1,
+    backend: str = "local",
+    address: str | None = None,
 ) -> PlanResult:
     """The Planner's best plan for ``config`` (the paper preset by default) and ``variant``.
 
     ``method="global"``: :func:`plan_global` on a grid of ``grid`` m (``restarts`` does not apply: the
     local method runs once, from the program's plan, with ``iterations``).  ``method="local"``:
     :func:`~uavma.planner.local.plan_local` with ``restarts`` restarts.  ``workers`` processes share
-    the slot table (global) or the batches of restarts (local); ``out_dir`` keeps what is finished,
-    so that the same call resumes.  The ``action`` section of ``config`` is ignored."""
+    the slot table (global) or the batches of restarts (local); ``backend="ray"`` makes the global
+    method's table chunks Ray tasks instead (on the cluster at ``address``, or a local instance of
+    ``workers`` CPUs; the same table).  ``out_dir`` keeps what is finished, so that the same call
+    resumes.  The ``action`` section of ``config`` is ignored."""
     if method not in PLANNER_METHODS:
         raise ValueError(f"method: must be one of {', '.join(PLANNER_METHODS)}, got {method!r}")
     if method == "local":
+        if backend != "local":
+            raise ValueError(f"backend: the local method runs in local processes only, got {backend!r}")
         return plan_local(config, variant, restarts, iterations, seed, threads, progress, out_dir, settings, workers)
-    return plan_global(config, variant, grid, iterations, seed, threads, progress, out_dir, settings, workers)
+    return plan_global(config, variant, grid, iterations, seed, threads, progress, out_dir, settings, workers,
+                       backend=backend, address=address)
 
 
 def plan_global(config: Config | None = None, variant: str = "full", grid: float = DEFAULT_GRID,
                 iterations: int | None = None, seed: int = 0, threads: int = 1, progress: bool = True,
                 out_dir: str | Path | None = None, settings: PlannerSettings | None = None, workers: int = 1,
-                polish: bool = True) -> PlanResult:
+                polish: bool = True, backend: str = "local", address: str | None = None) -> PlanResult:
     """The global method (module docstring): the program's plan and, with ``polish``, the local
     method started from it; the better mission (feasible first, then by objective)."""
     config = Config.coerce(config)
@@ -82,7 +89,7 @@ def plan_global(config: Config | None = None, variant: str = "full", grid: float
         if variant == "fixed_trajectory":
             return _straight_line(config, out_dir, workers, progress, t0)
         system = SystemModel.from_config(config)
-        cells, wanted, table, g = grid_table(config, variant, grid, out_dir, workers, progress)
+        cells, wanted, table, g = grid_table(config, variant, grid, out_dir, workers, progress, backend, address)
         program = solve_program(system, RewardModel.from_system(system, config.reward), cells, g)
         if not np.isfinite(program.value):
             raise ValueError(f"grid: no plan on a grid of {grid:g} m reaches the destination (no cell within the "

@@ -1,8 +1,11 @@
 """The table of each grid cell's solved slot for the global Planner (:mod:`uavma.planner.dynamic`):
-computed in chunks of positions, side by side in worker processes, and kept in the output folder.
+computed in chunks of positions, side by side in local worker processes or as Ray tasks (on a
+cluster), and kept in the output folder.
 
 A chunk is one batched :class:`~uavma.solvers.slot.SlotSolver` call (FAP: the beams at the λ/2 ULA)
-and one file, written as it finishes, so that an interrupted table resumes where it stopped.
+and one file, written by the calling process as it finishes, so that an interrupted table resumes
+where it stopped.  A position's slot does not depend on its chunk, so every backend and worker
+count gives the same table bit for bit.
 The store is keyed by the cells' exact coordinates: a finer grid of half the spacing has the
 coarser grid's cells among its own and reuses them.
 """
@@ -68,9 +71,15 @@ def solve_cells(config: Config, variant: str, positions: np.ndarray, search: Slo
 
 
 def slot_table(config: Config, variant: str, positions: np.ndarray, out_dir: str | Path | None = None,
-               workers: int = 1, progress: bool = True, search: SlotSearch | None = None) -> SlotTable:
+               workers: int = 1, progress: bool = True, search: SlotSearch | None = None, backend: str = "local",
+               address: str | None = None) -> SlotTable:
     """The solved slots at ``positions`` (..., 2), reusing and extending the store in
-    ``out_dir/slot_table/<variant>`` (none without ``out_dir``)."""
+    ``out_dir/slot_table/<variant>`` (none without ``out_dir``); the missing chunks in ``workers``
+    local processes (``backend="local"``) or as Ray tasks (``"ray"``: on the cluster at ``address``,
+    or on a local Ray instance of ``workers`` CPUs)."""
+    from uavma._procs import check_backend
+
+    check_backend(backend)
     shape = positions.shape[:-1]
     q = np.ascontiguousarray(positions, dtype=np.float64).reshape(-1, 2)
     folder = None if out_dir is None else Path(out_dir) / "slot_table" / variant
@@ -90,7 +99,8 @@ def slot_table(config: Config, variant: str, positions: np.ndarray, out_dir: str
 
     with tqdm(total=len(q), initial=len(q) - len(missing), desc=f"slot table ({variant})", unit="cell",
               disable=not progress, dynamic_ncols=True) as bar:
-        for rows, result in _solved_chunks(config, variant, [q[c] for c in chunks], chunks, workers, search):
+        for rows, result in _solved_chunks(config, variant, [q[c] for c in chunks], chunks, workers, search,
+                                           backend, address):
             for out, part in zip((out_x, out_c, out_e, out_v), result, strict=True):
                 out[rows] = part
             if store is not None:
@@ -111,20 +121,32 @@ class GridTable(NamedTuple):
 
 
 def grid_table(config: Config, variant: str, spacing: float, out_dir: str | Path | None = None, workers: int = 1,
-               progress: bool = True) -> GridTable:
+               progress: bool = True, backend: str = "local", address: str | None = None) -> GridTable:
     """:func:`slot_table` of every cell of the ``spacing`` m grid that a plan may visit."""
     system = SystemModel.from_config(config)
     cells = PositionGrid.of(system, spacing)
     wanted = cells.visited(system)
-    table = slot_table(config, variant, cells.positions()[wanted], out_dir, workers, progress)
+    table = slot_table(config, variant, cells.positions()[wanted], out_dir, workers, progress, backend=backend,
+                       address=address)
     g = np.zeros(cells.shape)
     g[wanted] = table.value
     return GridTable(cells, wanted, table, g)
 
 
 def _solved_chunks(config: Config, variant: str, parts: list[np.ndarray], rows: list[np.ndarray], workers: int,
-                   search: SlotSearch | None) -> Iterator[tuple[np.ndarray, tuple[np.ndarray, ...]]]:
-    """Each chunk's solved slots, as they finish: here, or in ``workers`` processes."""
+                   search: SlotSearch | None, backend: str = "local", address: str | None = None
+                   ) -> Iterator[tuple[np.ndarray, tuple[np.ndarray, ...]]]:
+    """Each chunk's solved slots, in order: here, in ``workers`` processes, or as Ray tasks."""
+    jobs = [(config.to_dict(), variant, p, search) for p in parts]
+    if backend == "ray" and parts:
+        from uavma._procs import ray_session
+
+        with ray_session(workers, address) as ray:
+            task = ray.remote(num_cpus=1)(_solve_job)
+            refs = [task.remote(job) for job in jobs]  # all queued at once: the cluster takes what it can
+            for r, ref in zip(rows, refs, strict=True):
+                yield r, ray.get(ref)
+        return
     if workers <= 1 or len(parts) <= 1:
         for r, p in zip(rows, parts, strict=True):
             yield r, solve_cells(config, variant, p, search)
@@ -132,7 +154,6 @@ def _solved_chunks(config: Config, variant: str, parts: list[np.ndarray], rows: 
     from uavma._procs import init_worker, process_context
 
     with process_context().Pool(min(workers, len(parts)), initializer=init_worker, initargs=(1,)) as pool:
-        jobs = [(config.to_dict(), variant, p, search) for p in parts]
         for r, result in zip(rows, pool.imap(_solve_job, jobs), strict=True):
             yield r, result
 
