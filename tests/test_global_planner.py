@@ -75,6 +75,35 @@ def small_plans(tmp_path_factory):
     return out, full, fap
 
 
+@pytest.mark.parametrize("spacing", [5.0, 2.5])
+def test_the_value_tables_are_scipys_grey_dilation_bit_for_bit(spacing) -> None:
+    """The compiled recursion against the same recursion by ``scipy.ndimage.grey_dilation`` (the
+    moves' objectives as the structuring element, symmetric in o -> -o), on the preset's grid."""
+    from scipy import ndimage
+
+    from uavma.planner.dynamic import value_tables
+
+    config = Config()
+    system = SystemModel.from_config(config)
+    reward = RewardModel.from_system(system, config.reward)
+    grid = PositionGrid.of(system, spacing)
+    g = np.random.default_rng(int(spacing * 10)).uniform(-1.0, 2.0, grid.shape)
+    got = value_tables(system, reward, grid, g)
+    offsets, cost = got.offsets, got.cost
+    r = int(np.abs(offsets).max())
+    footprint, structure = np.zeros((2 * r + 1,) * 2, dtype=bool), np.zeros((2 * r + 1,) * 2)
+    footprint[offsets[:, 0] + r, offsets[:, 1] + r] = True
+    structure[offsets[:, 0] + r, offsets[:, 1] + r] = cost
+    allowed = grid.allowed(system)
+    expected = np.where(grid.final(system) & allowed, 0.0, -np.inf)
+    np.testing.assert_array_equal(got.tables[system.slots], expected)
+    for t in range(system.slots - 1, -1, -1):
+        best = ndimage.grey_dilation(expected, footprint=footprint, structure=structure, mode="constant",
+                                     cval=-np.inf)
+        expected = np.where(allowed, g + best, -np.inf)
+        np.testing.assert_array_equal(got.tables[t], expected)
+
+
 def test_the_program_value_is_the_replayed_plans_objective(small_plans) -> None:
     _, full, fap = small_plans
     for result in (full, fap):

@@ -11,8 +11,9 @@ only through the flight.  On the grid ``start + M (i, j)`` inside the area::
 the move's objective being its propulsion term, ``-w_propulsion E_u((q' - q)/delta) / (P_hover delta)``.
 ``V_0(start)`` is the best objective of every plan whose way-points are grid points: the global
 optimum of the grid problem for the ``g`` that ``solve_slot`` finds.  The maximum over the moves of
-a whole table is one grey-scale dilation (``scipy.ndimage``) with the moves' objectives as the
-structuring element.
+a whole table is a grey-scale dilation with the moves' objectives as the structuring element,
+compiled (a few ms for the 40 slots of a 5 m grid, where ``scipy.ndimage.grey_dilation`` took about
+20 ms: the first slot of "Learned g + DP" plans with it at decision time).
 """
 
 from __future__ import annotations
@@ -23,8 +24,8 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-from scipy import ndimage
 
+from uavma._jit import njit
 from uavma.layers.feasible import AREA_MARGIN, ARRIVAL_MARGIN
 from uavma.model.propulsion import propulsion_energy
 from uavma.model.reward import RewardModel
@@ -128,20 +129,43 @@ def value_tables(system: SystemModel, reward: RewardModel, grid: PositionGrid, g
     delta, slots = system.slot_duration, system.slots
     offsets = move_offsets(grid.spacing, system.max_speed * delta)
     velocity = offsets * (grid.spacing / delta)
-    cost = np.asarray(reward.objective(0.0, 0.0, propulsion_energy(velocity, delta, system.uav_power, xp=np)))
-    r = int(np.abs(offsets).max()) if len(offsets) else 0
-    footprint = np.zeros((2 * r + 1, 2 * r + 1), dtype=bool)
-    structure = np.zeros((2 * r + 1, 2 * r + 1))
-    footprint[offsets[:, 0] + r, offsets[:, 1] + r] = True
-    structure[offsets[:, 0] + r, offsets[:, 1] + r] = cost  # symmetric in o -> -o, as dilation needs
+    cost = np.asarray(reward.objective(0.0, 0.0, propulsion_energy(velocity, delta, system.uav_power, xp=np)),
+                      dtype=np.float64).reshape(len(offsets))
     allowed = grid.allowed(system)
-    tables = np.empty((slots + 1, *grid.shape))
-    tables[slots] = np.where(grid.final(system) & allowed, 0.0, -np.inf)
-    for t in range(slots - 1, -1, -1):
-        best = ndimage.grey_dilation(tables[t + 1], footprint=footprint, structure=structure, mode="constant",
-                                     cval=-np.inf)
-        tables[t] = np.where(allowed, g + best, -np.inf)
+    final = np.where(grid.final(system) & allowed, 0.0, -np.inf)
+    tables = _backward(final, np.ascontiguousarray(g, dtype=np.float64), allowed,
+                       np.ascontiguousarray(offsets, dtype=np.int64).reshape(-1, 2), cost, int(slots))
     return ValueTables(tables, offsets, cost, grid, g)
+
+
+@njit(cache=True)
+def _backward(final: np.ndarray, g: np.ndarray, allowed: np.ndarray, offsets: np.ndarray, cost: np.ndarray,
+              slots: int) -> np.ndarray:
+    """``V_t = g + max over moves o of [cost_o + V_{t+1}(cell + o)]`` on allowed cells (-inf elsewhere
+    and off the grid), from ``V_T = final`` back to ``V_0``: (slots + 1, H, W).  ``V_{t+1}`` sits in
+    a frame of -inf as wide as the longest move, so that each move is one pass over whole rows (which
+    the compiler vectorizes) with no bounds to test."""
+    h, w = g.shape
+    r = 0
+    for k in range(offsets.shape[0]):
+        r = max(r, abs(offsets[k, 0]), abs(offsets[k, 1]))
+    tables = np.empty((slots + 1, h, w))
+    tables[slots] = final
+    padded = np.full((h + 2 * r, w + 2 * r), -np.inf)
+    best = np.empty((h, w))
+    for t in range(slots - 1, -1, -1):
+        padded[r : r + h, r : r + w] = tables[t + 1]
+        best[:] = -np.inf
+        for k in range(offsets.shape[0]):
+            a, b, c = r + offsets[k, 0], r + offsets[k, 1], cost[k]
+            for i in range(h):
+                row, out = padded[a + i, b : b + w], best[i]
+                for j in range(w):
+                    out[j] = max(out[j], row[j] + c)
+        for i in range(h):
+            for j in range(w):
+                tables[t, i, j] = g[i, j] + best[i, j] if allowed[i, j] else -np.inf
+    return tables
 
 
 def solve_program(system: SystemModel, reward: RewardModel, grid: PositionGrid, g: np.ndarray) -> Program:
