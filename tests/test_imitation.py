@@ -149,6 +149,18 @@ def test_daggers_checkpoint_is_read_weights_only(data, tmp_path) -> None:
     assert str(state_path) in str(refused.value) and len(str(refused.value).splitlines()) == 1
 
 
+def test_the_dataset_in_worker_processes_is_the_one_made_in_one_process(data, tmp_path, monkeypatch) -> None:
+    from uavma.imitation import dataset
+
+    def here(*args, **kwargs):
+        raise AssertionError("a layout's table was computed in the calling process")
+
+    monkeypatch.setattr(dataset, "_layout_g", here)  # the workers import their own
+    pooled = expert_data(SMALL, 3, tmp_path / "d", grid=10.0, workers=2, progress=False)
+    for k in range(3):
+        np.testing.assert_array_equal(pooled.g[k], data.g[k])
+
+
 @pytest.mark.slow
 def test_the_dataset_on_a_local_ray_instance_is_the_local_one_and_resumes(data, tmp_path, monkeypatch) -> None:
     import ray  # the [ray] extra is part of the test install (README, .ci/run): no skip

@@ -1,8 +1,8 @@
 """The dataset of the imitation learners: each random training layout's slot-value table ``g`` on a
 position grid (the costly part of the global Planner, :mod:`uavma.planner.table`), one file per
-layout, so that a run resumes where it stopped and a larger dataset reuses a smaller one.  The
-layouts' tables are computed here, their chunks in local worker processes, or each layout as one Ray
-task (on a cluster); the files are written by the calling process and are the same either way.
+layout, so that a run resumes where it stopped and a larger dataset reuses a smaller one.  Each
+layout's table is one piece of work for a local worker process or a Ray task (on a cluster); the
+files are written by the calling process, in order, and are the same either way.
 
 Training layout ``k`` is the one :class:`~uavma.env.vector.CovertWPTVectorEnv` draws for a
 sub-environment seeded with ``k`` (``draw_layout`` with ``gymnasium``'s ``np_random(k)``), never a
@@ -64,14 +64,14 @@ def _layout_g(config: Config, grid: float, workers: int) -> tuple[np.ndarray, fl
 
 
 def _layout_task(config: dict[str, Any], grid: float) -> tuple[np.ndarray, float]:
-    """One layout's table in a Ray task (one CPU)."""
+    """One layout's table in a worker (a Ray task or a local process, one CPU)."""
     return _layout_g(Config().with_overrides(config), grid, 1)
 
 
 def _tables(configs: list[Config], grid: float, workers: int, backend: str, address: str | None
             ) -> Iterator[tuple[np.ndarray, float]]:
-    """The tables of ``configs``, in order: one after the other with ``workers`` local processes, or
-    all queued at once as Ray tasks."""
+    """The tables of ``configs``, in order: a layout per task, in ``workers`` local processes or as
+    Ray tasks (one layout alone: its chunks in ``workers`` processes)."""
     if backend == "ray" and configs:
         from uavma._procs import ray_session
 
@@ -81,8 +81,18 @@ def _tables(configs: list[Config], grid: float, workers: int, backend: str, addr
             for ref in refs:
                 yield ray.get(ref)
         return
+    if workers > 1 and len(configs) > 1:  # one pool for the whole set: a pool per layout costs its start-up
+        from uavma._procs import init_worker, process_context
+
+        with process_context().Pool(min(workers, len(configs)), initializer=init_worker, initargs=(1,)) as pool:
+            yield from pool.imap(_layout_job, [(c.to_dict(), grid) for c in configs])
+        return
     for c in configs:
         yield _layout_g(c, grid, workers)
+
+
+def _layout_job(job: tuple[dict[str, Any], float]) -> tuple[np.ndarray, float]:
+    return _layout_task(*job)
 
 
 def expert_data(config: Config, layouts: int, out_dir: str | Path, grid: float = DEFAULT_DATA_GRID,
