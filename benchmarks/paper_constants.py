@@ -94,8 +94,13 @@ def main() -> None:
         curves.setdefault(axis, {})[label] = groups
         claims = check_claims(summarize(groups), groups)
         seeds = ", ".join(f"{n} {len(r)}" for n, r in groups.items())
-        claims_md.extend([f"## {axis}: {label} (seeds: {seeds})", "", "| claim | verdict | measured |", "|---|---|---|",
-                          *[f"| {c.text} | {c.verdict} | {c.evidence} |" for c in claims], ""])
+        claims_md.extend([f"## {axis}: {label} (seeds: {seeds})", ""])
+        if claims:
+            claims_md.extend(["| claim | verdict | measured |", "|---|---|---|",
+                              *[f"| {c.text} | {c.verdict} | {c.evidence} |" for c in claims], ""])
+        else:
+            claims_md.extend(["Not checkable yet: the claims compare MoE-SAC with the other methods, and only "
+                              f"{seeds} has finished here.", ""])
 
     default_config = Config.from_file(args.default / "config.yaml").with_overrides({"action.layer": "paper"})
     add("default", "SPEC constants", {}, _point_groups(args.default / "runs" / "paper", DRL), default_planner,
@@ -112,12 +117,23 @@ def main() -> None:
                        else default_planner)
             add(sweep_dir.name, label, values, groups, planner, base.with_overrides(values))
     write_csv(args.out / "points.csv", rows)
+    (args.out / "points.md").write_text(_table(rows), encoding="utf-8")
     (args.out / "claims.md").write_text("\n".join(claims_md), encoding="utf-8")
     _plot(curves, args.out)
     for r in rows:
         print(f"{r['axis']:9s} {r['point']:38s} {r['method']:8s} seeds {r['seeds']} arrival {r['arrival_final']:.2f}"
               f" / {r['arrival_last10']:.2f}  violations {r['violations_final']:5.1f} / {r['violations_last10']:5.1f}"
               f"  objective {r['objective_mean']:7.2f} ({r['fraction_of_planner']:.3f} x Planner)")
+
+
+def _table(rows: list[dict[str, Any]]) -> str:
+    lines = ["| axis | point | method | seeds | arrival: final / last 10 % | covert violations: final / last 10 % | "
+             "objective (Planner) |", "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['axis']} | {r['point']} | {r['method']} | {r['seeds']} | {r['arrival_final']:.2f} / "
+                     f"{r['arrival_last10']:.2f} | {r['violations_final']:.1f} / {r['violations_last10']:.1f} | "
+                     f"{r['objective_mean']:.2f} ± {r['objective_std']:.2f} ({r['planner_objective']:.2f}) |")
+    return "\n".join(lines) + "\n"
 
 
 def _smooth(y: np.ndarray, k: int = 50) -> np.ndarray:
