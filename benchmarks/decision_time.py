@@ -16,6 +16,7 @@ and solving the program) and that slot's ``solve_slot``.  One core, one torch an
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import time
 from pathlib import Path
@@ -33,7 +34,7 @@ from uavma.model.layout import heldout_layouts  # noqa: E402
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--model", type=Path, default=None)
-    parser.add_argument("--grid", type=float, default=SlotModelHP().grid, help="the program's grid, m (no --model)")
+    parser.add_argument("--grid", type=float, default=None, help="the program's grid, m (default: the model's)")
     args = parser.parse_args()
     torch.set_num_threads(1)
     try:
@@ -41,10 +42,13 @@ def main() -> None:
     except (AttributeError, OSError):
         pass
     if args.model is not None:
-        config, _, policy = load_slot_policy(args.model)
+        config, _, fitted = load_slot_policy(args.model)
+        m = fitted.model
+        hp = dataclasses.replace(m.hp, grid=args.grid or m.hp.grid)
+        policy = SlotModel(m.config, m.net, hp, m.g_mean, m.g_std).policy()
     else:
         config = uavma.Config().with_overrides({"scenario.randomize_layout": True})
-        hp = SlotModelHP(grid=args.grid)
+        hp = SlotModelHP(grid=args.grid or SlotModelHP().grid)
         probe = heldout_layouts(config)[0].as_array()
         torch.manual_seed(0)
         inputs = slot_features(probe, np.zeros((1, 2)), 1.0).shape[-1]
@@ -68,7 +72,7 @@ def main() -> None:
         if i:
             first.append(times[0])
             later.append(max(times[1:]))
-    print(f"{len(first)} held-out layouts, one core: first slot (planning + solve_slot) median "
+    print(f"{hp.grid:g} m program; {len(first)} held-out layouts, one core: first slot (planning + solve_slot) median "
           f"{np.median(first):.1f} ms, max {np.max(first):.1f} ms; every later slot at most {np.max(later):.1f} ms "
           f"(median of the missions' worst {np.median(later):.1f} ms)")
 
