@@ -88,7 +88,8 @@ def main() -> None:
 
     def add(axis: str, label: str, values: dict[str, Any], groups: dict[str, list[RunRecord]], planner: float,
             config: Config) -> None:
-        config.save(args.out / "configs" / f"{axis}_{label.replace(', ', '_').replace('=', '-').replace(' ', '-')}.yaml")
+        slug = label.replace(", ", "_").replace("=", "-").replace(" ", "-")
+        config.save(args.out / "configs" / f"{axis}_{slug}.yaml")
         for name, runs in groups.items():
             rows.append(_row(axis, label, name, runs, planner))
         curves.setdefault(axis, {})[label] = groups
