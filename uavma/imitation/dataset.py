@@ -63,8 +63,9 @@ def _layout_g(config: Config, grid: float, workers: int) -> tuple[np.ndarray, fl
     return g, time.perf_counter() - t0
 
 
-def _layout_task(config: dict[str, Any], grid: float) -> tuple[np.ndarray, float]:
-    """One layout's table in a worker (a Ray task or a local process, one CPU)."""
+def _layout_task(job: tuple[dict[str, Any], float]) -> tuple[np.ndarray, float]:
+    """One layout's table in a worker (a Ray task or a local process, one CPU): ``(config, grid)``."""
+    config, grid = job
     return _layout_g(Config().with_overrides(config), grid, 1)
 
 
@@ -77,7 +78,7 @@ def _tables(configs: list[Config], grid: float, workers: int, backend: str, addr
 
         with ray_session(workers, address) as ray:
             task = ray.remote(num_cpus=1)(_layout_task)
-            refs = [task.remote(c.to_dict(), grid) for c in configs]
+            refs = [task.remote((c.to_dict(), grid)) for c in configs]
             for ref in refs:
                 yield ray.get(ref)
         return
@@ -85,14 +86,10 @@ def _tables(configs: list[Config], grid: float, workers: int, backend: str, addr
         from uavma._procs import init_worker, process_context
 
         with process_context().Pool(min(workers, len(configs)), initializer=init_worker, initargs=(1,)) as pool:
-            yield from pool.imap(_layout_job, [(c.to_dict(), grid) for c in configs])
+            yield from pool.imap(_layout_task, [(c.to_dict(), grid) for c in configs])
         return
     for c in configs:
         yield _layout_g(c, grid, workers)
-
-
-def _layout_job(job: tuple[dict[str, Any], float]) -> tuple[np.ndarray, float]:
-    return _layout_task(*job)
 
 
 def expert_data(config: Config, layouts: int, out_dir: str | Path, grid: float = DEFAULT_DATA_GRID,
