@@ -116,3 +116,13 @@ def test_console_script_exit_code_and_no_traceback(tmp_path: Path) -> None:
     proc = subprocess.run([sys.executable, "-m", "uavma", "evaluate", "--policy", "random", "--set", "radio.antennas=9",
                            "--set", "radio.array_length=0.2"], capture_output=True, text=True)
     assert proc.returncode == 2 and proc.stderr.startswith("uavma: error: radio.antennas:")
+
+
+def test_a_record_made_before_a_key_existed_still_matches_and_another_value_does_not() -> None:
+    config = Config().with_overrides({"reward.arrival_bonus": 40})
+    stored = config.to_dict()
+    del stored["scenario"]["warden_radius_max"]  # as written before the key was added
+    assert config.same_as_stored(stored)
+    assert not Config().same_as_stored(stored)  # another value of a key the record has
+    assert not config.with_overrides({"scenario.warden_radius_max": 5.0}).same_as_stored(stored)  # not the default
+    assert not config.same_as_stored({**stored, "removed_section": {}}) and not config.same_as_stored(None)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -122,3 +123,59 @@ def test_animate_writes_one_frame_per_slot_and_rejects_bad_output(tiny: Path, tm
     assert (
         main(["plot", str(tiny / "planner" / "layout01"), "--beam-map-slots", "40", "--out", str(tmp_path / "bm")]) == 2
     )
+
+
+#: A small scenario whose layouts carry a Warden radius (0-15 m): the benchmark over discs at a tiny budget.
+SMALL_DISC = {"scenario.area": [0, 100, 0, 100], "scenario.destination": [90, 90], "scenario.min_separation": 20.0,
+              "scenario.iot_nodes": [[20, 60], [60, 80], [70, 20], [85, 55]], "scenario.covert_user": [30, 80],
+              "scenario.warden": [85, 15], "scenario.warden_radius_max": 15.0}
+
+
+@pytest.mark.slow
+def test_over_each_layouts_own_disc_the_benchmark_plans_learns_and_stays_covert(tmp_path) -> None:
+    """``generalize`` where every layout draws its Warden radius: the rows that fly one layout at a
+    time, the Planner and the dataset over each layout's own disc, and every mission covert over it
+    as a Warden at 1,000 random positions of that disc checks it (the physics, not the solvers)."""
+    from uavma.imitation.dataset import training_layout
+    from uavma.model.layout import with_layout
+    from uavma.model.physics import SystemModel, beam_gains, detection_error, geometry, steering_phase
+
+    config = Config().with_overrides(SMALL_DISC)
+    out = generalize(tmp_path / "g", mode="quick", config=config, layouts=1, planner_restarts=1,
+                     planner_iterations=20, jobs=1, progress=False, imitation_layouts=2, slot_model_steps=50,
+                     planner_grid=10.0)
+    with (out / "layouts.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert sorted(r["policy"] for r in rows) == ["Learned g + DP", "Planner", "Random", "Straight line"]
+    randomized = config.with_overrides({"scenario.randomize_layout": True, "action.layer": "path"})
+    layout = heldout_layouts(randomized, 1)[0]
+    assert 0 < layout.warden_radius < 15
+    folder = GeneralizationFolder(out)
+    planned = Config.from_file(folder.mission_dir("Planner", 0, 0) / "config.yaml")
+    assert planned.scenario.warden_radius == layout.warden_radius  # the Planner plans over the layout's own disc
+    for k in range(2):  # the dataset: training layout k's table over its own disc
+        with np.load(out / "expert_data" / f"layout{k:05d}.npz") as f:
+            assert float(f["warden_radius"]) == training_layout(randomized, k).warden_radius
+    assert "U[0, 15] m" in (out / "report.md").read_text()
+    rng = np.random.default_rng(0)
+    case = with_layout(randomized, layout)
+    system = SystemModel.from_config(case)
+    for r in rows:
+        assert float(r["covert_violations"]) == 0 and float(r["reached"]) == 1
+        if r["policy"] in ("Planner", "Random"):
+            continue
+        where = folder.mission_dir(r["policy"], 0, 0)
+        if r["policy"] != "Straight line":
+            saved = json.loads((where / "metrics.json").read_text())
+            assert saved["layout_positions"]["warden_radius"] == layout.warden_radius
+        with np.load(where / "plan.npz") as plan:
+            x, w_c, w_e = plan["antenna_x"], plan["w_c"], plan["w_e"]
+        xy = np.loadtxt(where / "trajectory.csv", delimiter=",", skiprows=1)[:, 1:3]  # t, x, y, z
+        radius = layout.warden_radius * np.sqrt(rng.uniform(0, 1, 1000))
+        theta = rng.uniform(0, 2 * np.pi, 1000)
+        wardens = np.asarray(layout.warden) + np.stack([radius * np.cos(theta), radius * np.sin(theta)], 1)
+        probe = dataclasses.replace(system, entity_xy=wardens, exponent=np.full(1000, system.exponent[-1]))
+        for t in range(len(x)):
+            gain, cosine = geometry(probe, xy[t], xp=np)
+            g_c, g_e = beam_gains(gain, steering_phase(x[t], cosine, system.wavelength), w_c[t], w_e[t], xp=np)
+            assert detection_error(g_c / (g_e + system.noise_w), xp=np).min() >= 1.0 - case.radio.covertness

@@ -68,6 +68,12 @@ def test_slot_features_by_hand_and_their_invariances() -> None:
     np.testing.assert_array_equal(slot_features(swapped, q, 100.0), slot_features(layout, q, 100.0))
     np.testing.assert_allclose(slot_features(layout + 7.0, q + 7.0, 100.0), slot_features(layout, q, 100.0),
                                atol=1e-6)
+    # a Warden radius of the layout's own: the same 16 first, then the radius and the distance to the
+    # disc's nearest point (30 - 12 = 18 m) and its log; a disc over the UAV is at distance 0
+    disc = slot_features(layout, q, 100.0, warden_radius=12.0)[0]
+    np.testing.assert_array_equal(disc[:16], f)
+    np.testing.assert_allclose(disc[16:], [0.12, 0.18, np.log1p(18.0) / 5], rtol=1e-6)
+    np.testing.assert_allclose(slot_features(layout, q, 100.0, warden_radius=45.0)[0, 17:], [0.0, 0.0])
 
 
 def test_the_fit_learns_g_and_resumes_bit_for_bit(data, tmp_path, monkeypatch) -> None:

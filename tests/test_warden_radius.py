@@ -199,3 +199,82 @@ def test_over_the_disc_a_position_does_not_depend_on_its_batch() -> None:
     w_c, w_e = uavma.solve_beams(config, xy, together[0])
     np.testing.assert_array_equal(w_c, together[1])
     np.testing.assert_array_equal(w_e, together[2])
+
+
+# -- layouts with a Warden radius of their own (scenario.warden_radius_max) ------------------------------
+
+DISC_LAYOUTS = Config().with_overrides({"scenario.randomize_layout": True, "scenario.warden_radius_max": 30.0,
+                                        "action.layer": "path"})
+
+
+def test_each_layout_draws_its_radius_after_the_same_positions() -> None:
+    from uavma.model.layout import draw_layout, heldout_layouts, heldout_name
+
+    known = DISC_LAYOUTS.with_overrides({"scenario.warden_radius_max": 0.0})
+    radii = []
+    for seed in range(200):
+        with_radius = draw_layout(DISC_LAYOUTS, np.random.default_rng(seed))
+        without = draw_layout(known, np.random.default_rng(seed))
+        assert with_radius._replace(warden_radius=None) == without and without.warden_radius is None
+        radii.append(with_radius.warden_radius)
+    # uniform in [0, 30]: inside the range, mean 15 and standard deviation 30 / sqrt(12) (200 draws: 5 sigma)
+    assert 0.0 <= min(radii) and max(radii) <= 30.0
+    assert abs(np.mean(radii) - 15.0) <= 5 * (30.0 / np.sqrt(12)) / np.sqrt(200)
+    held, held_known = heldout_layouts(DISC_LAYOUTS), heldout_layouts(known)
+    assert [h._replace(warden_radius=None) for h in held] == held_known  # heldout-v1's positions
+    assert len({h.warden_radius for h in held}) == len(held) and all(0 <= h.warden_radius <= 30 for h in held)
+    assert held == heldout_layouts(DISC_LAYOUTS)  # a fixed set
+    assert "U[0, 30]" in heldout_name(DISC_LAYOUTS) and heldout_name(known) == "heldout-v1"
+
+
+def test_a_layouts_radius_is_the_episodes_and_the_observation_carries_it() -> None:
+    from uavma.model.layout import heldout_layouts, layout_of, with_layout
+
+    env = CovertWPTEnv(DISC_LAYOUTS)
+    assert env.observation_space.shape == (18,)  # the path layer's 17 and the radius
+    layout = heldout_layouts(DISC_LAYOUTS)[3]
+    obs, info = env.reset(options={"layout": layout})
+    assert env.system.warden_radius == layout.warden_radius == info["layout"].warden_radius
+    assert with_layout(DISC_LAYOUTS, layout).scenario.warden_radius == layout.warden_radius
+    assert obs[-1] == pytest.approx(layout.warden_radius / 30.0, rel=1e-6)
+    t, q, seen = env.model.path_state(obs, env.system)
+    assert t == 0 and seen.warden_radius == pytest.approx(layout.warden_radius, rel=1e-6)
+    np.testing.assert_allclose(seen.as_array(), layout.as_array(), atol=1e-4)
+    assert layout_of(env.episode_config) == info["layout"]
+    # a fixed disc (no radius per layout) keeps the config's radius and the observation of before
+    fixed = Config().with_overrides({"scenario.warden_radius": 20.0, "scenario.randomize_layout": True,
+                                     "action.layer": "path"})
+    env2 = CovertWPTEnv(fixed)
+    env2.reset(options={"layout": layout._replace(warden_radius=None)})
+    assert env2.system.warden_radius == 20.0 and env2.observation_space.shape == (17,)
+
+
+def test_a_mission_is_covert_over_its_own_layouts_disc() -> None:
+    """Every slot of a mission on a layout with radius R, checked as a Warden would: the physics'
+    detection error at 1,000 random positions of that layout's disc (not the config's) per slot."""
+    from uavma.model.layout import heldout_layouts, with_layout
+    from uavma.model.physics import detection_error
+
+    layout = max(heldout_layouts(DISC_LAYOUTS), key=lambda h: h.warden_radius)  # 27 m
+    env = CovertWPTEnv(DISC_LAYOUTS)
+    env.reset(options={"layout": layout})
+    aim = np.asarray(layout.warden) - np.asarray(env.system.start)  # fly at the Warden: the constraint binds
+    episode = run_episode(env, lambda obs: (aim / np.hypot(*aim)).astype(np.float32), options={"layout": layout})
+    config = with_layout(DISC_LAYOUTS, layout)
+    rng = np.random.default_rng(3)
+    for t in range(len(episode.antenna_x)):
+        rho = _dense_rho(config, episode.trajectory[t, :2], episode.antenna_x[t], episode.w_c[t], episode.w_e[t],
+                         rng, 1_000)
+        assert detection_error(rho, xp=np).min() >= 1.0 - config.radio.covertness
+    assert episode.metrics["covert_violations"] == 0
+
+
+def test_radius_per_layout_errors_name_the_field() -> None:
+    from uavma.env.vector import CovertWPTVectorEnv
+
+    with pytest.raises(uavma.ConfigError, match="scenario.warden_radius_max: must be >= 0"):
+        Config().with_overrides({"scenario.warden_radius_max": -1.0})
+    with pytest.raises(uavma.ConfigError, match=r"scenario.warden_radius: must be <= scenario.warden_radius_max"):
+        Config().with_overrides({"scenario.warden_radius_max": 10.0, "scenario.warden_radius": 20.0})
+    with pytest.raises(uavma.ConfigError, match="scenario.warden_radius_max: layouts with a Warden radius"):
+        CovertWPTVectorEnv(2, DISC_LAYOUTS)

@@ -22,15 +22,19 @@ __all__ = ["COMMANDS"]
          click.option("--planner-restarts", type=click.IntRange(min=1), default=None,
                       help="Planner restarts per layout."),
          click.option("--imitation-layouts", type=click.IntRange(min=1), default=None,
-                      help="Training layouts of the experts' dataset for BC and DAgger under path (default 40 "
-                      "quick, 200 full)."),
+                      help="Training layouts of the experts' dataset for BC, DAgger and Learned g + DP under path "
+                      "(default 40 quick, 1000 full)."),
          click.option("--slot-model-steps", type=click.IntRange(min=1), default=None,
-                      help="Gradient steps of the slot model of 'Learned g + DP' (default 4000 quick, 20000 full).")],
+                      help="Gradient steps of the slot model of 'Learned g + DP' (default 4000 quick, 100000 full)."),
+         click.option("--program-grid", type=float, default=None,
+                      help="Grid (m) of the program of 'Learned g + DP' at decision time (default 5 quick, "
+                      "2.5 full).")],
     jobs="Parallel processes (default: one per core).",
     out="Output folder; re-running reuses finished work and resumes interrupted runs.",
 )
 def generalize(mode: str, seeds: int | None, episodes: int | None, layouts: int | None, planner_restarts: int | None,
-               imitation_layouts: int | None, slot_model_steps: int | None, jobs: int | None, backend: str,
+               imitation_layouts: int | None, slot_model_steps: int | None, program_grid: float | None,
+               jobs: int | None, backend: str,
                address: str | None,
                config_path: Path | None, overrides: tuple[str, ...], out: Path) -> None:
     """Train MoE-SAC and SAC on random layouts (and MoE-SAC on the config's own layout) under the path
@@ -45,7 +49,7 @@ def generalize(mode: str, seeds: int | None, episodes: int | None, layouts: int 
     config = load_config(config_path, overrides)
     path = run(out, mode=mode, config=config, seeds=seeds, episodes=episodes, layouts=layouts, jobs=jobs,
                planner_restarts=planner_restarts, backend=backend, address=address,
-               imitation_layouts=imitation_layouts, slot_model_steps=slot_model_steps)
+               imitation_layouts=imitation_layouts, slot_model_steps=slot_model_steps, program_grid=program_grid)
     click.echo(f"report: {path / 'report.md'}")
     click.echo((path / "summary.md").read_text().rstrip())
 

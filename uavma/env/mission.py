@@ -31,11 +31,13 @@ __all__ = ["MissionModel", "Transition", "observation_dim"]
 
 def observation_dim(config: Config) -> int:
     """``1 + 2N(M+1) + 2(3+M) + N-1`` (69 for the preset); under ``action.layer: path``
-    ``1 + 2 + 2(3+M)`` (17): no channels or spacings of antennas the agent does not choose."""
+    ``1 + 2 + 2(3+M)`` (17): no channels or spacings of antennas the agent does not choose; one more
+    (the Warden's radius over ``scenario.warden_radius_max``) where layouts carry a radius."""
     n, m = config.radio.antennas, config.num_iot
+    radius = int(config.scenario.warden_radius_max > 0)
     if config.action.layer == "path":
-        return 1 + 2 + 2 * (3 + m)
-    return 1 + 2 * n * (m + 1) + 2 * (3 + m) + n - 1
+        return 1 + 2 + 2 * (3 + m) + radius
+    return 1 + 2 * n * (m + 1) + 2 * (3 + m) + n - 1 + radius
 
 
 class Transition(NamedTuple):
@@ -80,6 +82,7 @@ class MissionModel:
     observed_rows: np.ndarray  # entity rows of the observed channels: covert user, then IoT nodes
     channel_scale: np.ndarray  # 1 / sqrt(path gain right below the UAV) of those rows
     side: np.ndarray  # (2,) width and height of the area, m
+    radius_max: float = 0.0  # scenario.warden_radius_max, m: > 0 when the observation carries the radius
 
     @classmethod
     def from_config(cls, config: Config, variant: str = "full",
@@ -114,6 +117,7 @@ class MissionModel:
             # channels are observed relative to the path gain right below the UAV: (z_u / d)^(alpha/2) <= 1
             channel_scale=1.0 / np.sqrt(path_gain(system.altitude, system.ref_gain, system.exponent[rows])),
             side=system.hi - system.lo,
+            radius_max=float(config.scenario.warden_radius_max),
         )
 
     @property
@@ -138,6 +142,9 @@ class MissionModel:
         batch = uav_xy.shape[:-1]  # the attribute: np.shape's dispatch costs microseconds on one environment
         time = (np.asarray(t, dtype=np.float64) / self.horizon).reshape(*batch, 1)
         offsets = ((targets - uav_xy[..., None, :]) / self.side).reshape(*batch, -1)
+        if self.radius_max > 0:  # the layout's Warden radius is part of the layout
+            radius = np.broadcast_to(np.asarray(system.warden_radius, dtype=np.float64) / self.radius_max, batch)
+            offsets = np.concatenate((offsets, radius[..., None]), axis=-1)
         if isinstance(self.solved, PathLayer):  # where the UAV is, when, and the layout around it
             where = 2.0 * (uav_xy - system.lo) / self.side - 1.0
             return np.concatenate((time, where, offsets), axis=-1, dtype=np.float32)
@@ -163,8 +170,12 @@ class MissionModel:
         if o.shape != (self.observation_dim,):
             raise ValueError(f"obs: expected shape ({self.observation_dim},), got {o.shape}")
         uav_xy = system.lo + 0.5 * (o[1:3] + 1.0) * self.side
-        targets = uav_xy + o[3:].reshape(-1, 2) * self.side  # destination, covert user, Warden, IoT nodes
-        return int(round(o[0] * self.horizon)), uav_xy, Layout.from_array(np.vstack([targets[3:], targets[1:3]]))
+        end = len(o) - (self.radius_max > 0)
+        targets = uav_xy + o[3:end].reshape(-1, 2) * self.side  # destination, covert user, Warden, IoT nodes
+        layout = Layout.from_array(np.vstack([targets[3:], targets[1:3]]))
+        if self.radius_max > 0:
+            layout = layout._replace(warden_radius=float(o[-1]) * self.radius_max)
+        return int(round(o[0] * self.horizon)), uav_xy, layout
 
     def step(self, system: SystemModel, y: np.ndarray, uav_xy: np.ndarray, t: Any, distance: Any,
              geom: tuple[np.ndarray, np.ndarray]) -> Transition:

@@ -26,6 +26,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from uavma.env.mission import MissionModel
+from uavma.errors import ConfigError
 from uavma.model.config import Config
 from uavma.model.layout import draw_layout, with_layout
 from uavma.model.metrics import METRIC_COLUMNS, EpisodeTotals
@@ -47,6 +48,11 @@ class CovertWPTVectorEnv(VectorEnv):
         self.num_envs = num_envs
         self.model = MissionModel.from_config(Config.coerce(config), variant, layer_steps)  # of every sub-environment
         self.config = self.model.config
+        s = self.config.scenario
+        if s.randomize_layout and s.warden_radius_max > 0:  # the solvers take one radius per call
+            raise ConfigError("scenario.warden_radius_max: layouts with a Warden radius of their own run one at a "
+                              "time (CovertWPTEnv); the vector environment supports it only with "
+                              "scenario.randomize_layout: false (set scenario.warden_radius_max: 0 to train)")
         self.single_observation_space = spaces.Box(-1.0, 1.0, shape=(self.model.observation_dim,), dtype=np.float32)
         self.single_action_space = spaces.Box(-1.0, 1.0, shape=(self.model.action_dim,), dtype=np.float32)
         self.observation_space = batch_space(self.single_observation_space, num_envs)

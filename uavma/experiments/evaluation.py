@@ -19,14 +19,14 @@ __all__ = ["evaluate_run", "evaluate_random", "random_episodes", "run_policy", "
 RANDOM_EVAL_EPISODES = 20
 
 
-def run_policy(run_dir: str | Path) -> tuple[Config, str, Any]:
+def run_policy(run_dir: str | Path, program_grid: float | None = None) -> tuple[Config, str, Any]:
     """``(config, variant, policy)`` of any run folder: a trained agent's (:func:`uavma.training.load_policy`)
-    or a slot model's program (:func:`uavma.imitation.load_slot_policy`)."""
+    or a slot model's program (:func:`uavma.imitation.load_slot_policy`, on ``program_grid`` m if given)."""
     from uavma.imitation.slot_model import SLOT_MODEL_ALGO, load_slot_policy
     from uavma.training import RunDir, load_policy
 
     if RunDir(run_dir).read_meta().get("algo") == SLOT_MODEL_ALGO:
-        return load_slot_policy(run_dir)
+        return load_slot_policy(run_dir, program_grid)
     return load_policy(run_dir)
 
 

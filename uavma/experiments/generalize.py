@@ -35,7 +35,7 @@ from uavma._io import folder_lock
 from uavma.errors import ConfigError
 from uavma.experiments.jobs import Job
 from uavma.model.config import Config
-from uavma.model.layout import HELDOUT_NAME, heldout_layouts, with_layout
+from uavma.model.layout import heldout_layouts, heldout_name, with_layout
 from uavma.reporting.budget import Budget
 from uavma.reporting.folders import GeneralizationFolder
 from uavma.reporting.generalize_report import write_outputs
@@ -47,7 +47,8 @@ __all__ = ["QUICK", "FULL", "POLICIES", "generalize", "Policy"]
 
 QUICK = Budget("quick", seeds=1, episodes=150, layouts=20, planner_restarts=1, planner_iterations=500,
                imitation_layouts=40, slot_model_steps=4000)
-FULL = Budget("full", seeds=1, episodes=1000, layouts=20, planner_restarts=4, imitation_layouts=200)
+FULL = Budget("full", seeds=1, episodes=1000, layouts=20, planner_restarts=4, imitation_layouts=1000,
+              slot_model_steps=100_000, program_grid=2.5)
 
 
 #: The row of the slot model's program (uavma.imitation.slot_model).
@@ -91,9 +92,17 @@ POLICIES: tuple[Policy, ...] = (
 )
 
 
-def policies_of(layer: str) -> tuple[Policy, ...]:
-    """The rows of the benchmark under ``layer``."""
-    return tuple(p for p in POLICIES if layer in p.layers)
+def policies_of(layer: str, disc: bool = False) -> tuple[Policy, ...]:
+    """The rows of the benchmark under ``layer``; with ``disc`` (layouts with a Warden radius of
+    their own, ``scenario.warden_radius_max > 0``) those that fly one layout at a time (the vector
+    environment that trains the others takes one radius: docs/generalization.md)."""
+    return tuple(p for p in POLICIES if layer in p.layers
+                 and (not disc or p.kind in ("plan", "model") or p.method == "Random"))
+
+
+def _policies(config: Config) -> tuple[Policy, ...]:
+    """The benchmark's rows for ``config``."""
+    return policies_of(layer_of(config), config.scenario.warden_radius_max > 0)
 #: Random episodes per held-out layout (Random has no deterministic policy).
 RANDOM_EPISODES = 5
 
@@ -116,7 +125,7 @@ def _jobs(out: Path, budget: Budget, config: Config) -> list[Job]:
     randomized, preset = _configs(config)
     folder = GeneralizationFolder(out)
     jobs = []
-    for policy in policies_of(layer_of(config)):
+    for policy in _policies(config):
         if policy.method == "Random" or policy.kind != "trained":
             continue
         cfg = randomized if policy.randomized else preset
@@ -143,9 +152,10 @@ def _jobs(out: Path, budget: Budget, config: Config) -> list[Job]:
                 budget.planner_restarts,
                 budget.planner_iterations,
                 tag=f"layout{i:02d}",
+                planner_grid=budget.planner_grid,
             )
         )
-        for policy in policies_of(layer_of(config)):
+        for policy in _policies(config):
             if policy.kind == "plan":  # the straight line with solve_slot, FT's own optimum
                 jobs.append(Job(policy.method, 0, 0, str(folder.mission_dir(policy.name, 0, i)), cfg.to_dict(),
                                 tag=f"layout{i:02d}"))
@@ -161,26 +171,28 @@ def _imitation(out: Path, budget: Budget, config: Config, workers: int, progress
 
     randomized, _ = _configs(config)
     folder = GeneralizationFolder(out)
+    kinds = {p.kind for p in _policies(config)} & {"imitation", "model"}
     for seed in range(budget.seeds):
         done = {p.kind: (folder.run_dir(p.name, seed) / "policy.pt").exists() for p in POLICIES
-                if p.kind in ("imitation", "model")}  # BC's and DAgger's are written together
+                if p.kind in kinds}  # BC's and DAgger's are written together
         if all(done.values()):
             continue
         data = expert_data(randomized, budget.imitation_layouts or 1, out / "expert_data", workers=workers,
                            progress=progress, backend=backend, address=address)
         with torch_threads(workers):
-            if not done["imitation"]:
+            if not done.get("imitation", True):
                 imitate(data, out / "runs", seed=seed, progress=progress)
             hp = SlotModelHP(**({"steps": budget.slot_model_steps} if budget.slot_model_steps else {}))
             fit_slot_model(data, folder.run_dir(MODEL_POLICY, seed), hp, seed=seed, progress=progress)
     rows = []  # what the learners cost and how DAgger's rounds went, for the report (the runs are not exported)
     dataset = json.loads((out / "expert_data" / "dataset.json").read_text())
-    for seed in range(budget.seeds):
+    for seed in range(budget.seeds if "imitation" in kinds else 0):
         meta = json.loads((folder.run_dir("DAgger", seed) / "run.json").read_text())
         for h in meta["imitation"]["history"]:
             rows.append({"seed": seed, "layouts": dataset["layouts"], "table_s_per_layout": dataset["table_s_mean"],
                          **{k: h[k] for k in ("round", "samples", "flown_objective_mean", "loss", "round_s")}})
-    write_csv(out / "imitation.csv", rows)
+    if rows:
+        write_csv(out / "imitation.csv", rows)
     fits = []  # the slot model's fit, every checkpoint
     for seed in range(budget.seeds):
         fit = json.loads((folder.run_dir(MODEL_POLICY, seed) / "run.json").read_text())["slot_model"]
@@ -222,7 +234,7 @@ def _evaluate(out: Path, budget: Budget, config: Config, progress: bool) -> list
     folder = GeneralizationFolder(out)
     planner = [json.loads((folder.mission_dir("Planner", 0, i) / "metrics.json").read_text())
                for i in range(len(layouts))]
-    policies = policies_of(layer_of(config))
+    policies = _policies(config)
     cases = [(p, s) for p in policies if p.kind != "plan" for s in range(budget.seeds)]
     rows: list[dict[str, Any]] = []
     with torch_threads(1), tqdm(total=len(cases) * len(layouts), desc="evaluate", unit="mission",
@@ -234,7 +246,8 @@ def _evaluate(out: Path, budget: Budget, config: Config, progress: bool) -> list
                 if not (where / "metrics.json").exists():
                     if env is None:
                         random = policy.method == "Random"
-                        variant, act = ("full", None) if random else run_policy(folder.run_dir(policy.name, seed))[1:]
+                        variant, act = ("full", None) if random else run_policy(folder.run_dir(policy.name, seed),
+                                                                                    budget.program_grid)[1:]
                         env = CovertWPTEnv(randomized, variant)
                     _evaluate_mission(env, act, policy, seed, i, layout, where)
                 metrics = json.loads((where / "metrics.json").read_text())
@@ -276,7 +289,7 @@ def _evaluate_mission(env: Any, act: Any, policy: Policy, seed: int, i: int, lay
             slot = per_slot / len(observations)
         decision = _decision_ms(act, observations, solve)
         mean = {**episode.metrics, "objective": episode.objective}
-    extra = {"policy": policy.name, "seed": seed, "layout": i, "layout_set": HELDOUT_NAME,
+    extra = {"policy": policy.name, "seed": seed, "layout": i, "layout_set": heldout_name(env.config),
              "layout_positions": layout.to_dict(), "decision_ms": decision, "decision_per_slot_ms": per_slot,
              "decision_slot_ms": slot, "planning_ms": float(getattr(act, "last_planning_ms", math.nan)), **mean}
     save_episode(episode, where, extra)
@@ -285,7 +298,7 @@ def _evaluate_mission(env: Any, act: Any, policy: Policy, seed: int, i: int, lay
 def _then(out: Path, budget: Budget, config: Config, workers: int, progress: bool, backend: str = "local",
           address: str | None = None) -> list[dict[str, Any]]:
     """After the jobs: the learners from the optimum (under ``path``), then every evaluation."""
-    if any(p.kind in ("imitation", "model") for p in policies_of(layer_of(config))):
+    if any(p.kind in ("imitation", "model") for p in _policies(config)):
         _imitation(out, budget, config, workers, progress, backend, address)
     return _evaluate(out, budget, config, progress)
 
@@ -328,10 +341,13 @@ def generalize(
     address: str | None = None,
     imitation_layouts: int | None = None,
     slot_model_steps: int | None = None,
+    program_grid: float | None = None,
+    planner_grid: float | None = None,
 ) -> Path:
     """Train, plan, evaluate on the held-out layouts and write tables, figures and the report;
     ``imitation_layouts``: the training layouts of the learners from the optimum, ``slot_model_steps``
-    the slot model's gradient steps (None: the mode's)."""
+    the slot model's gradient steps, ``program_grid`` (m) the grid of its program at decision time,
+    ``planner_grid`` (m) the global Planner's (None: the mode's)."""
     import platform
 
     from uavma.experiments.jobs import available_cores, run_experiment, threads_per_job
@@ -340,17 +356,19 @@ def generalize(
                                                         planner_restarts=planner_restarts,
                                                         planner_iterations=planner_iterations,
                                                         imitation_layouts=imitation_layouts,
-                                                        slot_model_steps=slot_model_steps)
+                                                        slot_model_steps=slot_model_steps,
+                                                        program_grid=program_grid, planner_grid=planner_grid)
     config = config or Config()
     _configs(config)  # the layer must be valid for this config (e.g. arrival_radius > 0)
     out = Path(out_dir)
     with folder_lock(out):  # one writer per experiment folder: a second command into it is refused
-        record: dict[str, Any] = {"budget": budget.__dict__, "config": config.to_dict(), "layout_set": HELDOUT_NAME}
+        record: dict[str, Any] = {"budget": budget.__dict__, "config": config.to_dict(),
+                                  "layout_set": heldout_name(config)}
 
         def ready(old: dict[str, Any]) -> None:
             # a budget key added since the folder was made (None: its default) is the same budget
             earlier = {**{k: None for k in record["budget"]}, **(old.get("budget") or {})} if old else {}
-            if old and (earlier != record["budget"] or old.get("config") != record["config"]):
+            if old and (earlier != record["budget"] or not config.same_as_stored(old.get("config"))):
                 raise ConfigError(f"--out: {out} holds a generalization run with another budget or config; "
                                   "use a new --out")
 
@@ -361,7 +379,7 @@ def generalize(
                               threads_per_job(n_jobs, backend), backend=backend, address=address, progress=progress,
                               desc=f"generalize --{mode}",
                               then=lambda: _then(out, budget, config, n_jobs, progress, backend, address))
-        policies = policies_of(layer_of(config))
+        policies = _policies(config)
         write_outputs(out, config, budget, record, rows, layer=layer_of(config), random_episodes=RANDOM_EPISODES,
                       styles={p.name: p.style for p in policies}, learned=tuple(p.name for p in policies if p.learned))
         return out

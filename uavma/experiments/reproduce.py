@@ -72,7 +72,7 @@ def _check_budget(out_dir: Path, old: dict[str, Any], record: dict[str, Any]) ->
     if old.get("episodes") != record["episodes"]:
         raise ConfigError(f"--episodes: {out_dir} holds runs of {old.get('episodes')} episodes; use --episodes "
                           f"{old.get('episodes')} or a new --out")
-    if old.get("config") != record["config"]:
+    if not Config.from_dict(record["config"]).same_as_stored(old.get("config")):
         raise ConfigError(f"--config: {out_dir} holds runs of another config; use the same config or a new --out")
 
 

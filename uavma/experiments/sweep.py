@@ -307,9 +307,8 @@ def sweep(
         spec = {"grid": grid, "methods": list(methods), "seeds": seeds, "episodes": episodes, "base": base.to_dict()}
         if (out / "sweep.json").exists():
             old = json.loads((out / "sweep.json").read_text())
-            if {k: old.get(k) for k in ("grid", "base", "episodes")} != {
-                k: spec[k] for k in ("grid", "base", "episodes")
-            }:
+            if {k: old.get(k) for k in ("grid", "episodes")} != {k: spec[k] for k in ("grid", "episodes")} or \
+                    not base.same_as_stored(old.get("base")):
                 raise ConfigError(
                     f"--out: {out} holds a sweep with another grid, base config or episode budget; use a new --out"
                 )

@@ -11,6 +11,7 @@ held-out one (:func:`uavma.model.layout.draw_layout` excludes them).
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import time
 from contextlib import closing
@@ -55,6 +56,11 @@ def _fingerprint(config: Config, grid: float) -> dict[str, Any]:
     d = config.to_dict()
     d.pop("action", None)  # the table does not depend on the action layer
     return {"config": d, "grid_m": grid}
+
+
+def _without_action(config: Config) -> Config:
+    """``config`` with the preset's action section, as the fingerprint (which has none) is read back."""
+    return dataclasses.replace(config, action=Config().action)
 
 
 def _layout_g(config: Config, grid: float, workers: int) -> tuple[np.ndarray, float]:
@@ -116,7 +122,8 @@ def expert_data(config: Config, layouts: int, out_dir: str | Path, grid: float =
     old: dict[str, Any] = {}
     if meta_path.exists():
         old = json.loads(meta_path.read_text())
-        if old.get("fingerprint") != fingerprint:
+        stored = old.get("fingerprint") or {}
+        if stored.get("grid_m") != grid or not _without_action(config).same_as_stored(stored.get("config")):
             raise ValueError(f"--out: {out} holds the dataset of another config or grid; use a new folder")
     found, g, seconds = [training_layout(config, k) for k in range(layouts)], [], []
     paths = [out / f"layout{k:05d}.npz" for k in range(layouts)]
@@ -130,7 +137,8 @@ def expert_data(config: Config, layouts: int, out_dir: str | Path, grid: float =
             else:
                 table, s = next(computed)
                 with atomic_path(paths[k], suffix=".npz") as tmp:
-                    np.savez(tmp, g=table, seconds=s, layout=layout.as_array())
+                    radius = {} if layout.warden_radius is None else {"warden_radius": layout.warden_radius}
+                    np.savez(tmp, g=table, seconds=s, layout=layout.as_array(), **radius)
             g.append(table)
             seconds.append(s)
             bar.update(1)

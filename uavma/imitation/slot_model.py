@@ -67,17 +67,34 @@ class SlotModelHP:
             raise ValueError(f"lr and grid: must be > 0, got {self.lr!r} and {self.grid!r}")
 
 
-def slot_features(layout_xy: np.ndarray, uav_xy: np.ndarray, side: float) -> np.ndarray:
-    """(K, 6M'+...) float32 features of positions ``uav_xy`` (K, 2) in a layout (M+2, 2: nodes,
+def slot_features(layout_xy: np.ndarray, uav_xy: np.ndarray, side: float, warden_radius: float | None = None
+                  ) -> np.ndarray:
+    """(K, 4(M+2)) float32 features of positions ``uav_xy`` (K, 2) in a layout (M+2, 2: nodes,
     covert user, Warden): for each entity its offset from the UAV, distance and log-distance, all
-    over the area's side; the nodes nearest first (``g`` does not depend on their order)."""
+    over the area's side; the nodes nearest first (``g`` does not depend on their order).  With a
+    ``warden_radius`` (m; layouts that carry one) three more: the radius, and the distance to the
+    Warden's disc (its nearest point) and its log, as the Warden's."""
     d = np.asarray(layout_xy, dtype=np.float64)[None] - np.asarray(uav_xy, dtype=np.float64)[:, None]
     r = np.hypot(d[..., 0], d[..., 1])
     m = d.shape[1] - 2
     order = np.argsort(r[:, :m], axis=1, kind="stable")
     d = np.concatenate([np.take_along_axis(d[:, :m], order[..., None], 1), d[:, m:]], axis=1)
     r = np.concatenate([np.take_along_axis(r[:, :m], order, 1), r[:, m:]], axis=1)
-    return np.concatenate([d.reshape(len(d), -1) / side, r / side, np.log1p(r) / 5.0], axis=1).astype(np.float32)
+    parts = [d.reshape(len(d), -1) / side, r / side, np.log1p(r) / 5.0]
+    if warden_radius is not None:  # the disc's nearest point: where its largest gain is (physics.warden_disc)
+        near = np.maximum(r[:, -1:] - warden_radius, 0.0)
+        parts += [np.full_like(near, warden_radius / side), near / side, np.log1p(near) / 5.0]
+    return np.concatenate(parts, axis=1).astype(np.float32)
+
+
+def _radius(config: Config, layout: Layout) -> float | None:
+    """The layout's Warden radius as a feature (m), or None where layouts carry none."""
+    if config.scenario.warden_radius_max <= 0:
+        return None
+    if layout.warden_radius is None:
+        raise ValueError("layout: has no warden_radius, and the slot model's layouts carry one "
+                         "(scenario.warden_radius_max > 0)")
+    return float(layout.warden_radius)
 
 
 def _side(config: Config) -> float:
@@ -110,11 +127,14 @@ class SlotModel:
         self.side = _side(config)
 
     def predict(self, layout: Layout | np.ndarray, uav_xy: np.ndarray) -> np.ndarray:
-        """g (...,) at positions (..., 2) m of ``layout``."""
-        xy = layout.as_array() if isinstance(layout, Layout) else np.asarray(layout, dtype=np.float64)
+        """g (...,) at positions (..., 2) m of ``layout`` (an array of its positions where layouts
+        carry no Warden radius)."""
+        if not isinstance(layout, Layout):
+            layout = Layout.from_array(np.asarray(layout, dtype=np.float64))
         q = np.asarray(uav_xy, dtype=np.float64)
+        x = slot_features(layout.as_array(), q.reshape(-1, 2), self.side, _radius(self.config, layout))
         with torch.inference_mode():
-            out = self.net(torch.as_tensor(slot_features(xy, q.reshape(-1, 2), self.side))).squeeze(-1)
+            out = self.net(torch.as_tensor(x)).squeeze(-1)
         return (self.g_mean + self.g_std * out.numpy().astype(np.float64)).reshape(q.shape[:-1])
 
     def expert(self, layout: Layout) -> Expert:
@@ -149,7 +169,8 @@ class ProgramPolicy:
         if obs.ndim == 2:
             return np.stack([self(o) for o in obs])
         t, q, layout = self.mission.path_state(obs, self.mission.system)
-        key = np.round(layout.as_array(), 2).tobytes()  # the observation's float32 digits vary below a centimetre
+        # the observation's float32 digits vary below a centimetre
+        key = np.round(np.append(layout.as_array(), layout.warden_radius or 0.0), 2).tobytes()
         expert = self._experts.get(key)
         if expert is None:
             t0 = time.perf_counter()
@@ -164,7 +185,7 @@ def _samples(data: ExpertData, layouts: range, side: float) -> tuple[torch.Tenso
     cells = PositionGrid.of(system, data.grid)
     wanted = cells.visited(system)
     q = cells.positions()[wanted]
-    x = [slot_features(data.layouts[k].as_array(), q, side) for k in layouts]
+    x = [slot_features(data.layouts[k].as_array(), q, side, _radius(data.config, data.layouts[k])) for k in layouts]
     y = [data.g[k][wanted].astype(np.float32) for k in layouts]
     return torch.as_tensor(np.concatenate(x)), torch.as_tensor(np.concatenate(y))
 
@@ -240,13 +261,14 @@ def _save(run: RunDir, data: ExpertData, net: nn.Sequential, hp: SlotModelHP, se
                     "trained_by": "slot_model", "slot_model": {**info, "data_grid_m": data.grid}, "episodes": 0})
 
 
-def load_slot_policy(run_dir: str | Path) -> tuple[Config, str, ProgramPolicy]:
-    """``(config, variant, policy)`` of a slot model's run folder, as :func:`uavma.training.load_policy`."""
+def load_slot_policy(run_dir: str | Path, grid: float | None = None) -> tuple[Config, str, ProgramPolicy]:
+    """``(config, variant, policy)`` of a slot model's run folder, as :func:`uavma.training.load_policy`;
+    ``grid`` (m) the program's grid at decision time in place of the fit's ``SlotModelHP.grid``."""
     run = RunDir(run_dir)
     if not run.policy.exists():
         raise RunError(f"run directory {str(run.path)!r}: no policy.pt (the slot model is not fitted yet)")
     saved = run.load(run.policy, _FORMAT)
-    hp = SlotModelHP(**{**saved["hp"], "hidden": tuple(saved["hp"]["hidden"])})
+    hp = SlotModelHP(**{**saved["hp"], "hidden": tuple(saved["hp"]["hidden"]), **({"grid": grid} if grid else {})})
     net = _network(saved["inputs"], hp.hidden)
     net.load_state_dict(saved["net"])
     config = Config.from_file(run.config)

@@ -58,6 +58,10 @@ def _validate_scenario(s: Scenario) -> None:
              s.randomize_layout)
     _require(s.min_separation >= 0, "scenario.min_separation", "must be >= 0 m", s.min_separation)
     _require(s.warden_radius >= 0, "scenario.warden_radius", "must be >= 0 m", s.warden_radius)
+    _require(s.warden_radius_max >= 0, "scenario.warden_radius_max", "must be >= 0 m", s.warden_radius_max)
+    if s.warden_radius_max > 0:
+        _require(s.warden_radius <= s.warden_radius_max, "scenario.warden_radius",
+                 f"must be <= scenario.warden_radius_max ({s.warden_radius_max:g} m)", s.warden_radius)
     if s.randomize_layout:
         # a necessary condition for drawing M + 4 points (nodes, covert user, Warden, start,
         # destination) pairwise min_separation apart: their discs of radius min_separation/2 fit

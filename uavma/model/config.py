@@ -48,6 +48,9 @@ class Scenario:
     randomize_layout: bool = False
     min_separation: float = 30.0  # m, between any two of nodes, covert user, Warden, start, destination
     warden_radius: float = 0.0  # m: covertness must hold for every Warden position this close to `warden`
+    # m: > 0 makes the radius part of the layout: random layouts draw it uniformly in [0, this], and
+    # the observation carries it (docs/generalization.md, "An uncertain Warden")
+    warden_radius_max: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -162,6 +165,15 @@ class Config:
         merged = (base or cls()).to_dict()
         _merge(merged, data or {}, prefix="")
         return _build(merged)
+
+    def same_as_stored(self, stored: Mapping[str, Any] | None) -> bool:
+        """Whether ``stored`` (a ``to_dict()`` written earlier, e.g. in an experiment's record) is this
+        config: read over the preset, so that a record made before a key existed, which holds that
+        key's default, still matches (a key since removed does not)."""
+        try:
+            return stored is not None and Config.from_dict(stored).to_dict() == self.to_dict()
+        except ConfigError:
+            return False
 
     @classmethod
     def from_file(cls, path: str | Path) -> "Config":
@@ -328,6 +340,7 @@ def _build(d: dict[str, Any]) -> Config:
         randomize_layout=_boolean("scenario.randomize_layout", s["randomize_layout"]),
         min_separation=_number("scenario.min_separation", s["min_separation"]),
         warden_radius=_number("scenario.warden_radius", s["warden_radius"]),
+        warden_radius_max=_number("scenario.warden_radius_max", s["warden_radius_max"]),
     )
     radio = Radio(
         antennas=_integer("radio.antennas", r["antennas"]),

@@ -35,6 +35,7 @@ class Budget:
     planner_grid: float | None = None  # m, the global Planner's grid (None: its default)
     imitation_layouts: int | None = None  # training layouts of the learners from the optimum (generalize)
     slot_model_steps: int | None = None  # the slot model's gradient steps (generalize; None: SlotModelHP's)
+    program_grid: float | None = None  # m, Learned g + DP's program at decision time (generalize; None: the model's)
 
     def given(self, **values: float | None) -> "Budget":
         """This (a mode's) budget with every given value in place of its own; ``None``: keep it.
@@ -42,9 +43,9 @@ class Budget:
         for key, value in values.items():
             if value is None:
                 continue
-            if key == "planner_grid":
+            if key in ("planner_grid", "program_grid"):
                 if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0:
-                    raise ConfigError(f"--planner-grid: must be > 0 m, got {value!r}")
+                    raise ConfigError(f"--{key.replace('_', '-')}: must be > 0 m, got {value!r}")
             elif not isinstance(value, int) or isinstance(value, bool) or value < 1:
                 raise ConfigError(f"--{key.replace('_', '-')}: must be >= 1, got {value!r}")
         return dataclasses.replace(self, **{k: v for k, v in values.items() if v is not None})

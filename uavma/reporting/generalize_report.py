@@ -11,7 +11,7 @@ import numpy as np
 
 from uavma._io import atomic_write_text
 from uavma.model.config import Config
-from uavma.model.layout import HELDOUT_NAME
+from uavma.model.layout import heldout_name
 from uavma.planner.dynamic import DEFAULT_GRID
 from uavma.reporting.budget import Budget, sessions_wall_time
 from uavma.reporting.tables import markdown_table, write_csv
@@ -165,7 +165,9 @@ def _policies_text(budget: Budget, layer: str, random_episodes: int) -> str:
     rows = ("**BC** (behaviour cloning) and **DAgger** learned from the global Planner's value tables of "
             f"{budget.imitation_layouts} random training layouts (uavma.imitation, docs/generalization.md); "
             "**Learned g + DP**: the dynamic program over a network's prediction of the slot values of a new "
-            "layout, the network fitted to the same layouts' slot tables (its planning on a layout's first slot "
+            f"layout on {f'a {budget.program_grid:g} m grid' if budget.program_grid else 'its own grid'}, the "
+            f"network fitted to the same layouts' slot tables ({budget.slot_model_steps or 'the default'} gradient "
+            "steps; its planning on a layout's first slot "
             "is in its decision time); **Straight line**: the fixed straight line with `solve_slot` in every slot "
             "(FT's own optimum); " if layer == "path" else
             "**FT** (MoE-SAC on the fixed straight trajectory) on random layouts; ")
@@ -196,7 +198,7 @@ def write_outputs(out: Path, config: Config, budget: Budget, record: dict[str, A
         "",
         f"Mode `--{budget.mode}`: {budget.seeds} seed(s) × {budget.episodes} training episodes per policy under "
         f"the `{layer}` action layer; "
-        f"{budget.layouts} held-out layouts (`{HELDOUT_NAME}`, never drawn in training); on each the global "
+        f"{budget.layouts} held-out layouts (`{heldout_name(config)}`, never drawn in training); on each the global "
         f"Planner (`uavma plan`, a {budget.planner_grid or DEFAULT_GRID:g} m grid; SPEC §12). All SAC variants "
         "with the SPEC §7 defaults.",
         f"Machine: {record.get('machine', '?')}; measured wall time {sessions_wall_time(record)}.",

@@ -53,8 +53,9 @@ def load_mission(path: str | Path) -> Mission:
     config = Config.from_file(config_file) if config_file is not None else Config()
     metrics = json.loads((folder / "metrics.json").read_text()) if (folder / "metrics.json").exists() else {}
     if "layout_positions" in metrics:
-        config = with_layout(config, Layout(**{k: (tuple(map(tuple, v)) if k == "iot_nodes" else tuple(v)) for k,
-                                               v in metrics["layout_positions"].items()}))
+        shape = {"iot_nodes": lambda v: tuple(map(tuple, v)), "warden_radius": float}
+        positions = metrics["layout_positions"]
+        config = with_layout(config, Layout(**{k: shape.get(k, tuple)(v) for k, v in positions.items()}))
     with np.load(folder / "plan.npz") as data:
         arrays = {k: np.array(data[k]) for k in ("velocity", "w_c", "w_e", "antenna_x")}
     name = metrics.get("policy") or metrics.get("method") or folder.name

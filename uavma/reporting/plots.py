@@ -226,8 +226,9 @@ def _draw_layout(ax: Any, config: Config, layout: Any) -> None:
                label="covert user")
     ax.scatter(*layout.warden, marker="X", s=40, color="#D00000", edgecolor="black", linewidth=0.4, zorder=5,
                label="Warden")
-    if s.warden_radius > 0:
-        ax.add_patch(plt.Circle(layout.warden, s.warden_radius, fill=True, alpha=0.15, color="#D00000", linewidth=0))
+    radius = s.warden_radius if getattr(layout, "warden_radius", None) is None else layout.warden_radius
+    if radius > 0:
+        ax.add_patch(plt.Circle(layout.warden, radius, fill=True, alpha=0.15, color="#D00000", linewidth=0))
     ax.scatter(*s.start, marker="o", s=24, color="white", edgecolor="black", zorder=5, label="start")
     ax.scatter(*s.destination, marker="s", s=24, color="black", zorder=5, label="destination")
     ax.add_patch(plt.Circle(s.destination, s.arrival_radius, fill=False, linewidth=0.5, color="black"))
