@@ -4,7 +4,8 @@ Usage::
 
     python benchmarks/paper_constants.py SWEEP_DIR... --default docs/results/full --out docs/results/paper-constants
 
-Each ``SWEEP_DIR`` is a ``uavma sweep`` folder under ``action.layer: paper`` (one axis each); the
+Each ``SWEEP_DIR`` is a ``uavma sweep`` folder under ``action.layer: paper`` (one axis each; a point
+that two folders hold, with the same full config, is one point, its runs merged by method and seed); the
 default point (the SPEC's constants) is read from a reproduction's ``runs/paper`` and its Planner.
 For every point and method: the arrival ratio of the final policy and of the last 10 % of training
 episodes, the covert violations (final policy and last 10 %), the objective and its fraction of the
@@ -106,17 +107,27 @@ def main() -> None:
     default_config = Config.from_file(args.default / "config.yaml").with_overrides({"action.layer": "paper"})
     add("default", "SPEC constants", {}, _point_groups(args.default / "runs" / "paper", DRL), default_planner,
         default_config)
+    # a point swept in two folders (e.g. more seeds and methods at the point that matters, in a folder
+    # of its own) is one point: its runs merged by method and seed, under the first folder's axis
+    merged: dict[str, dict[str, Any]] = {}
     for sweep_dir in args.sweeps:
         spec = json.loads((sweep_dir / "sweep.json").read_text())
         base = Config.from_dict(spec["base"])
         for label, values, point_dir in _points(sweep_dir):
-            groups = _point_groups(point_dir, DRL)
-            if not groups:
-                continue
+            config = base.with_overrides(values)
+            key = json.dumps(config.to_dict(), sort_keys=True)
+            entry = merged.setdefault(key, {"axis": sweep_dir.name, "label": label, "values": values,
+                                            "config": config, "runs": {}, "planner": None})
+            for name, runs in _point_groups(point_dir, DRL).items():
+                for r in runs:
+                    entry["runs"].setdefault(name, {}).setdefault(r.seed, r)
             planner_dir = point_dir / method_by_name("Planner").slug / "seed0"
-            planner = (float(load_run(planner_dir).evaluation["objective"]) if (planner_dir / "plan.npz").exists()
-                       else default_planner)
-            add(sweep_dir.name, label, values, groups, planner, base.with_overrides(values))
+            if (planner_dir / "plan.npz").exists():
+                entry["planner"] = float(load_run(planner_dir).evaluation["objective"])
+    for e in merged.values():
+        groups = {name: [by_seed[k] for k in sorted(by_seed)] for name, by_seed in e["runs"].items()}
+        if groups:
+            add(e["axis"], e["label"], e["values"], groups, e["planner"] or default_planner, e["config"])
     write_csv(args.out / "points.csv", rows)
     (args.out / "points.md").write_text(_table(rows), encoding="utf-8")
     (args.out / "claims.md").write_text("\n".join(claims_md), encoding="utf-8")
