@@ -3,7 +3,7 @@
 
 Usage::
 
-    python benchmarks/decision_time.py [--model RUN_DIR] [--grid 5]
+    python benchmarks/decision_time.py [--model RUN_DIR] [--grid 5] [--warden-radius-max 30]
 
 With ``--model`` the fitted slot model of a ``uavma imitate``/``generalize`` run folder
 (``runs/learned_g_dp/seed0``); without it a network of the default architecture, freshly
@@ -11,6 +11,9 @@ initialized: a decision costs the same arithmetic whatever the weights (the prog
 differ).  Each held-out layout's mission is flown once under ``path``; every slot is timed as the
 deployment makes it, online: the policy's action (on the first slot: predicting ``g`` on the grid
 and solving the program) and that slot's ``solve_slot``.  One core, one torch and one BLAS thread.
+``--warden-radius-max R`` (untrained network only; a model brings its config): layouts with a
+Warden radius of their own in [0, R] m, the held-out set's radii, each slot's ``solve_slot`` over
+that layout's disc.
 """
 
 from __future__ import annotations
@@ -35,6 +38,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--model", type=Path, default=None)
     parser.add_argument("--grid", type=float, default=None, help="the program's grid, m (default: the model's)")
+    parser.add_argument("--warden-radius-max", type=float, default=0.0,
+                        help="scenario.warden_radius_max, m, of the untrained network's layouts (default 0)")
     args = parser.parse_args()
     torch.set_num_threads(1)
     try:
@@ -47,11 +52,12 @@ def main() -> None:
         hp = dataclasses.replace(m.hp, grid=args.grid or m.hp.grid)
         policy = SlotModel(m.config, m.net, hp, m.g_mean, m.g_std).policy()
     else:
-        config = uavma.Config().with_overrides({"scenario.randomize_layout": True})
+        config = uavma.Config().with_overrides({"scenario.randomize_layout": True,
+                                                "scenario.warden_radius_max": args.warden_radius_max})
         hp = SlotModelHP(grid=args.grid or SlotModelHP().grid)
-        probe = heldout_layouts(config)[0].as_array()
+        probe = heldout_layouts(config)[0]
         torch.manual_seed(0)
-        inputs = slot_features(probe, np.zeros((1, 2)), 1.0).shape[-1]
+        inputs = slot_features(probe.as_array(), np.zeros((1, 2)), 1.0, probe.warden_radius).shape[-1]
         policy = SlotModel(config, _network(inputs, hp.hidden), hp).policy()
     env = uavma.make_env(config.with_overrides({"action.layer": "path"}))
     layer = env.model.solved
@@ -72,7 +78,9 @@ def main() -> None:
         if i:
             first.append(times[0])
             later.append(max(times[1:]))
-    print(f"{hp.grid:g} m program; {len(first)} held-out layouts, one core: first slot (planning + solve_slot) median "
+    disc = config.scenario.warden_radius_max
+    what = f"{hp.grid:g} m program" + (f", Warden radius U[0, {disc:g}] m" if disc else "")
+    print(f"{what}; {len(first)} held-out layouts, one core: first slot (planning + solve_slot) median "
           f"{np.median(first):.1f} ms, max {np.max(first):.1f} ms; every later slot at most {np.max(later):.1f} ms "
           f"(median of the missions' worst {np.median(later):.1f} ms)")
 
