@@ -17,6 +17,7 @@ scenario:
   randomize_layout: false
   min_separation: 30.0
   warden_radius: 0.0
+  warden_radius_max: 0.0
 radio:
   antennas: 5
   array_length: 1.0
