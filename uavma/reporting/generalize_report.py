@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any
+from typing import Any, Collection
 
 import numpy as np
 
@@ -160,20 +160,26 @@ def _imitation_section(out: Path) -> list[str]:
             markdown_table(rows, _IMITATION_COLUMNS), *_slot_model_section(out)]
 
 
-def _policies_text(budget: Budget, layer: str, random_episodes: int) -> str:
-    """The report's paragraph on what each row is and how its decision time is measured."""
-    rows = ("**BC** (behaviour cloning) and **DAgger** learned from the global Planner's value tables of "
-            f"{budget.imitation_layouts} random training layouts (uavma.imitation, docs/generalization.md); "
-            "**Learned g + DP**: the dynamic program over a network's prediction of the slot values of a new "
-            f"layout on {f'a {budget.program_grid:g} m grid' if budget.program_grid else 'its own grid'}, the "
-            f"network fitted to the same layouts' slot tables ({budget.slot_model_steps or 'the default'} gradient "
-            "steps; its planning on a layout's first slot "
-            "is in its decision time); **Straight line**: the fixed straight line with `solve_slot` in every slot "
-            "(FT's own optimum); " if layer == "path" else
-            "**FT** (MoE-SAC on the fixed straight trajectory) on random layouts; ")
-    return ("Policies: **MoE-SAC** and **SAC** trained on a new random layout every episode, as the paper trains "
-            "them; **MoE-SAC (preset)** trained on the config's own layout only; " + rows
-            + f"**Random** (mean of {random_episodes} random missions per layout). Decision time per mission: the "
+def _policies_text(budget: Budget, layer: str, random_episodes: int, names: Collection[str]) -> str:
+    """The report's paragraph on what each row of ``names`` is and how its decision time is measured."""
+    grid = f"a {budget.program_grid:g} m grid" if budget.program_grid else "its own grid"
+    steps = budget.slot_model_steps or "the default"
+    what = {
+        "MoE-SAC": "**MoE-SAC** and **SAC** trained on a new random layout every episode, as the paper trains them",
+        "MoE-SAC (preset)": "**MoE-SAC (preset)** trained on the config's own layout only",
+        "BC": ("**BC** (behaviour cloning) and **DAgger** learned from the global Planner's value tables of "
+               f"{budget.imitation_layouts} random training layouts (uavma.imitation, docs/generalization.md)"),
+        "Learned g + DP": ("**Learned g + DP**: the dynamic program over a network's prediction of the slot values "
+                           f"of a new layout on {grid}, the network fitted to the slot tables of "
+                           f"{budget.imitation_layouts} random training layouts ({steps} gradient steps; its "
+                           "planning on a layout's first slot is in its decision time)"),
+        "Straight line": ("**Straight line**: the fixed straight line with `solve_slot` in every slot (FT's own "
+                          "optimum)"),
+        "FT": "**FT** (MoE-SAC on the fixed straight trajectory) on random layouts",
+        "Random": f"**Random** (mean of {random_episodes} random missions per layout)",
+    }
+    parts = [text for name, text in what.items() if name in names]
+    return ("Policies: " + "; ".join(parts) + ". Decision time per mission: the "
             "deterministic policy's decisions of one mission, one torch thread, with the solves of its slots "
             "(`solve_slot` under `path`, the beams under `solved`) in one batched call after the decisions (the "
             "observation does not depend on them); online, per slot: one decision and one solve per slot, the "
@@ -203,7 +209,7 @@ def write_outputs(out: Path, config: Config, budget: Budget, record: dict[str, A
         "with the SPEC §7 defaults.",
         f"Machine: {record.get('machine', '?')}; measured wall time {sessions_wall_time(record)}.",
         "",
-        _policies_text(budget, layer, random_episodes),
+        _policies_text(budget, layer, random_episodes, {r["policy"] for r in rows}),
         "",
         "## Summary",
         "",
