@@ -19,7 +19,6 @@ that layout's disc.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import os
 import time
 from pathlib import Path
@@ -47,10 +46,8 @@ def main() -> None:
     except (AttributeError, OSError):
         pass
     if args.model is not None:
-        config, _, fitted = load_slot_policy(args.model)
-        m = fitted.model
-        hp = dataclasses.replace(m.hp, grid=args.grid or m.hp.grid)
-        policy = SlotModel(m.config, m.net, hp, m.g_mean, m.g_std).policy()
+        config, _, policy = load_slot_policy(args.model, args.grid)
+        hp = policy.model.hp
     else:
         config = uavma.Config().with_overrides({"scenario.randomize_layout": True,
                                                 "scenario.warden_radius_max": args.warden_radius_max})

@@ -127,7 +127,8 @@ def main() -> None:
     for e in merged.values():
         groups = {name: [by_seed[k] for k in sorted(by_seed)] for name, by_seed in e["runs"].items()}
         if groups:
-            add(e["axis"], e["label"], e["values"], groups, e["planner"] or default_planner, e["config"])
+            planner = default_planner if e["planner"] is None else e["planner"]
+            add(e["axis"], e["label"], e["values"], groups, planner, e["config"])
     write_csv(args.out / "points.csv", rows)
     (args.out / "points.md").write_text(_table(rows), encoding="utf-8")
     (args.out / "claims.md").write_text("\n".join(claims_md), encoding="utf-8")

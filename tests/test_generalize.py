@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import csv
-import dataclasses
 import json
 import math
 from pathlib import Path
 
 import numpy as np
 import pytest
+from _disc import dense_rho
 
 from uavma import Config, ConfigError
 from uavma.cli import main
@@ -138,7 +138,7 @@ def test_over_each_layouts_own_disc_the_benchmark_plans_learns_and_stays_covert(
     as a Warden at 1,000 random positions of that disc checks it (the physics, not the solvers)."""
     from uavma.imitation.dataset import training_layout
     from uavma.model.layout import with_layout
-    from uavma.model.physics import SystemModel, beam_gains, detection_error, geometry, steering_phase
+    from uavma.model.physics import detection_error
 
     config = Config().with_overrides(SMALL_DISC)
     out = generalize(tmp_path / "g", mode="quick", config=config, layouts=1, planner_restarts=1,
@@ -159,7 +159,6 @@ def test_over_each_layouts_own_disc_the_benchmark_plans_learns_and_stays_covert(
     assert "U[0, 15] m" in (out / "report.md").read_text()
     rng = np.random.default_rng(0)
     case = with_layout(randomized, layout)
-    system = SystemModel.from_config(case)
     for r in rows:
         assert float(r["covert_violations"]) == 0 and float(r["reached"]) == 1
         if r["policy"] in ("Planner", "Random"):
@@ -171,11 +170,6 @@ def test_over_each_layouts_own_disc_the_benchmark_plans_learns_and_stays_covert(
         with np.load(where / "plan.npz") as plan:
             x, w_c, w_e = plan["antenna_x"], plan["w_c"], plan["w_e"]
         xy = np.loadtxt(where / "trajectory.csv", delimiter=",", skiprows=1)[:, 1:3]  # t, x, y, z
-        radius = layout.warden_radius * np.sqrt(rng.uniform(0, 1, 1000))
-        theta = rng.uniform(0, 2 * np.pi, 1000)
-        wardens = np.asarray(layout.warden) + np.stack([radius * np.cos(theta), radius * np.sin(theta)], 1)
-        probe = dataclasses.replace(system, entity_xy=wardens, exponent=np.full(1000, system.exponent[-1]))
-        for t in range(len(x)):
-            gain, cosine = geometry(probe, xy[t], xp=np)
-            g_c, g_e = beam_gains(gain, steering_phase(x[t], cosine, system.wavelength), w_c[t], w_e[t], xp=np)
-            assert detection_error(g_c / (g_e + system.noise_w), xp=np).min() >= 1.0 - case.radio.covertness
+        for t in range(len(x)):  # 1,000 Warden positions of the layout's own disc per slot
+            rho = dense_rho(case, xy[t], x[t], w_c[t], w_e[t], rng, 1_000)
+            assert detection_error(rho, xp=np).min() >= 1.0 - case.radio.covertness

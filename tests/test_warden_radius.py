@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
+from _disc import dense_rho as _dense_rho
+from _disc import disc_points as _disc_points
+from _disc import probe as _probe
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
@@ -18,41 +19,14 @@ from uavma.layers.feasible import FeasibleLayer
 from uavma.layers.projection import ActionProjection, PhysicalAction
 from uavma.model.physics import (
     SystemModel,
-    beam_gains,
     geometry,
     max_covert_ratio,
     slot_metrics,
-    steering_phase,
     warden_disc,
     worst_warden,
 )
 
 RHO_MAX = max_covert_ratio(0.1)
-
-
-def _disc_points(config: Config, rng: np.random.Generator, count: int) -> np.ndarray:
-    radius = config.scenario.warden_radius
-    r = radius * np.sqrt(rng.uniform(0, 1, count))
-    theta = rng.uniform(0, 2 * np.pi, count)
-    return np.asarray(config.scenario.warden) + np.stack([r * np.cos(theta), r * np.sin(theta)], axis=1)
-
-
-def _probe(system: SystemModel, points: np.ndarray) -> SystemModel:
-    """A system whose entities are Wardens at ``points`` (the disc may reach outside the area)."""
-    return dataclasses.replace(
-        system, entity_xy=points, exponent=np.full(len(points), system.exponent[system.warden_index])
-    )
-
-
-def _dense_rho(
-    config: Config, q: np.ndarray, antenna_x, w_c, w_e, rng: np.random.Generator, count: int = 20_000
-) -> np.ndarray:
-    """The Warden's rho at ``count`` random positions of its disc: a dense check, with the physics'
-    own geometry of each position (nothing of worst_warden's bound)."""
-    system = SystemModel.from_config(config)
-    gain, cosine = geometry(_probe(system, _disc_points(config, rng, count)), q, xp=np)
-    g_c, g_e = beam_gains(gain, steering_phase(antenna_x, cosine, system.wavelength), w_c, w_e, xp=np)
-    return g_c / (g_e + system.noise_w)
 
 
 @pytest.mark.parametrize("steering", ["paper", "ula"])
