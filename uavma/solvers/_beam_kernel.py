@@ -521,9 +521,10 @@ def _dual_bound(slot, member, rho):
 
 
 @_kernel
-def _best(slot, rho, step):
+def _best(slot, rho, step, dual_search):
     """The best member and an upper bound on the optimum: the masking family, then, where its own
-    multipliers leave a duality gap, the family's value search, the null family and the dual search."""
+    multipliers leave a duality gap, the family's value search, the null family and (with
+    ``dual_search``) the dual search."""
     lam, w2, z2, scale = slot[0], slot[4], slot[9], slot[10]
     n = lam.shape[0]
     zz = 0.0
@@ -542,7 +543,7 @@ def _best(slot, rho, step):
         u = _search(slot, lo, hi, step, rho)
         best = _masking_member(slot, u, rho)
         bound = _masking_bound(slot, u, rho)
-    for method in range(3):
+    for method in range(3 if dual_search else 2):
         if n == 1 and method == 0:
             continue
         value = best[0]
@@ -605,13 +606,14 @@ def _inner(h, i, v):
 
 @_kernel
 def solve_one(h, h_w, nodes, user, energy_only, to_energy, gain, to_nats, energy_weight, p_max, noise, rho, step,
-              out_c, out_e):
+              dual_search, out_c, out_e):
     """The beams of one slot with channels ``h`` (E, N) (the nodes ``[0, nodes)``, the covert user
     ``user``) and the Warden's channel ``h_w`` (N), into ``out_c, out_e``; returns
     ``(value, bound, warden_price, interference_price, e_c, e_e, snr, share)``: the slot's objective
     and its upper bound (SPEC §6 normalization), the multipliers of the covert constraint (per unit
     rho) and of ``h_c^H w_e = 0``, and what re-splitting the power needs (:func:`rescale`): the
-    two directions' energy and the user's SNR per unit power, and the covert share."""
+    two directions' energy and the user's SNR per unit power, and the covert share.  ``dual_search``:
+    whether the 2-D dual search may follow the families (:func:`_best`)."""
     n = h.shape[1]
     gram = np.zeros((n, n), np.complex128)
     for m in range(nodes):
@@ -634,7 +636,7 @@ def solve_one(h, h_w, nodes, user, energy_only, to_energy, gain, to_nats, energy
         g_c[i] = gain * h[user, i]
         g_w[i] = gain * h_w[i]
     slot = _prepare(gram, g_c, g_w)
-    best, bound = _best(slot, rho, step)
+    best, bound = _best(slot, rho, step, dual_search)
     u_c, u_e = _directions(slot, best)
     share = best[1]
     for i in range(n):
@@ -705,7 +707,7 @@ def solve_checked(amp, phase, x, warden, args, h, out_c, out_e):
     nodes, user, energy_only, to_energy, gain, to_nats, energy_weight, p_max, noise, rho, step = args
     atom_channel(amp, phase, x, h)
     r = solve_one(h, h[warden], nodes, user, energy_only, to_energy, gain, to_nats, energy_weight, p_max, noise, rho,
-                  step, out_c, out_e)
+                  step, True, out_c, out_e)
     value = r[0]
     if not energy_only:
         fixed = rescale(warden_ratio(h[warden], noise, out_c, out_e), rho, out_c, out_e, r[4], r[5], r[6], r[7],
@@ -730,5 +732,5 @@ def solve_rows(amp, phase, x, warden, args, check, out_c, out_e, out_value, out_
         else:
             atom_channel(amp[k], phase[k], x[k], h)
             r = solve_one(h, h[warden], nodes, user, energy_only, to_energy, gain, to_nats, energy_weight, p_max,
-                          noise, rho, step, out_c[k], out_e[k])
+                          noise, rho, step, True, out_c[k], out_e[k])
             out_value[k], out_bound[k], out_price[k], out_xi[k] = r[0], r[1], r[2], r[3]

@@ -5,7 +5,9 @@ The covert constraint must hold for every Warden position of the disc, in the bo
 
 1. **Exchanges.**  The problem for one Warden direction is a relaxation (its bound holds; a solution
    covert over the disc is optimal): :func:`~uavma.solvers._beam_kernel.solve_one` for the nominal
-   direction, then for the worst direction of the last solution, up to :data:`EXCHANGES` times.
+   direction, then for the worst direction of the last solution, up to :data:`EXCHANGES` times and
+   until a direction repeats.  Without the dual search: the directions that need it are the covert
+   user's own, where it does not converge and costs 200 x the families (docs/beams.md, method 6).
 2. **Covert over the disc.**  Every solution's two directions are re-split (:func:`resplit`): the
    covert share capped at every cosine of the disc's grid (:data:`~uavma.model._warden_kernel.GRID`).
    The best candidate is kept.
@@ -106,10 +108,18 @@ def solve_disc(h, x, disc, args, out_c, out_e, work):
     cosine = min(max(nominal, lo), hi)
     best, bound, price, xi = -math.inf, math.inf, 0.0, 0j
     kept = (0.0, 0.0, 0.0, 0.0)
-    for _ in range(EXCHANGES):
+    visited = np.empty(EXCHANGES)
+    for e in range(EXCHANGES):
+        # the next direction depends on this one alone: a direction met before repeats its candidates
+        repeated = False
+        for prior in range(e):
+            repeated = repeated or visited[prior] == cosine
+        if repeated:
+            break
+        visited[e] = cosine
         _warden_channel(g, k, cosine, x, h_w)
         r = solve_one(h, h_w, nodes, user, False, to_energy, gain, to_nats, energy_weight, p_max, noise, rho, step,
-                      raw_c, raw_e)
+                      False, raw_c, raw_e)
         bound = min(bound, r[1])
         found = resplit(h, x, disc, args, raw_c, raw_e, leak, masking, cand_c, cand_e)
         if found[0] > best:
