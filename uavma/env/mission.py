@@ -34,7 +34,7 @@ def observation_dim(config: Config) -> int:
     ``1 + 2 + 2(3+M)`` (17): no channels or spacings of antennas the agent does not choose; one more
     (the Warden's radius over ``scenario.warden_radius_max``) where layouts carry a radius."""
     n, m = config.radio.antennas, config.num_iot
-    radius = int(config.scenario.warden_radius_max > 0)
+    radius = int(config.scenario.layouts_carry_radius)
     if config.action.layer == "path":
         return 1 + 2 + 2 * (3 + m) + radius
     return 1 + 2 * n * (m + 1) + 2 * (3 + m) + n - 1 + radius

@@ -49,7 +49,7 @@ class CovertWPTVectorEnv(VectorEnv):
         self.model = MissionModel.from_config(Config.coerce(config), variant, layer_steps)  # of every sub-environment
         self.config = self.model.config
         s = self.config.scenario
-        if s.randomize_layout and s.warden_radius_max > 0:  # the solvers take one radius per call
+        if s.randomize_layout and s.layouts_carry_radius:  # the solvers take one radius per call
             raise ConfigError("scenario.warden_radius_max: layouts with a Warden radius of their own run one at a "
                               "time (CovertWPTEnv); the vector environment supports it only with "
                               "scenario.randomize_layout: false (set scenario.warden_radius_max: 0 to train)")

@@ -102,7 +102,7 @@ def policies_of(layer: str, disc: bool = False) -> tuple[Policy, ...]:
 
 def _policies(config: Config) -> tuple[Policy, ...]:
     """The benchmark's rows for ``config``."""
-    return policies_of(layer_of(config), config.scenario.warden_radius_max > 0)
+    return policies_of(layer_of(config), config.scenario.layouts_carry_radius)
 
 
 #: Random episodes per held-out layout (Random has no deterministic policy).

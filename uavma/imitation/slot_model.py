@@ -89,7 +89,7 @@ def slot_features(layout_xy: np.ndarray, uav_xy: np.ndarray, side: float, warden
 
 def _radius(config: Config, layout: Layout) -> float | None:
     """The layout's Warden radius as a feature (m), or None where layouts carry none."""
-    if config.scenario.warden_radius_max <= 0:
+    if not config.scenario.layouts_carry_radius:
         return None
     if layout.warden_radius is None:
         raise ValueError("layout: has no warden_radius, and the slot model's layouts carry one "

@@ -59,7 +59,7 @@ def _validate_scenario(s: Scenario) -> None:
     _require(s.min_separation >= 0, "scenario.min_separation", "must be >= 0 m", s.min_separation)
     _require(s.warden_radius >= 0, "scenario.warden_radius", "must be >= 0 m", s.warden_radius)
     _require(s.warden_radius_max >= 0, "scenario.warden_radius_max", "must be >= 0 m", s.warden_radius_max)
-    if s.warden_radius_max > 0:
+    if s.layouts_carry_radius:
         _require(s.warden_radius <= s.warden_radius_max, "scenario.warden_radius",
                  f"must be <= scenario.warden_radius_max ({s.warden_radius_max:g} m)", s.warden_radius)
     if s.randomize_layout:

@@ -52,6 +52,11 @@ class Scenario:
     # the observation carries it (docs/generalization.md, "An uncertain Warden")
     warden_radius_max: float = 0.0
 
+    @property
+    def layouts_carry_radius(self) -> bool:
+        """Whether every layout has a Warden radius of its own (``warden_radius_max > 0``)."""
+        return self.warden_radius_max > 0
+
 
 @dataclass(frozen=True)
 class PathlossExponent:

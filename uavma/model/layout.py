@@ -68,7 +68,7 @@ class Layout(NamedTuple):
 def layout_of(config: Config) -> Layout:
     """The layout written in ``config`` (with its Warden radius where layouts carry one)."""
     s = config.scenario
-    return Layout(tuple(s.iot_nodes), s.covert_user, s.warden, s.warden_radius if s.warden_radius_max > 0 else None)
+    return Layout(tuple(s.iot_nodes), s.covert_user, s.warden, s.warden_radius if s.layouts_carry_radius else None)
 
 
 def with_layout(config: Config, layout: Layout) -> Config:
@@ -128,7 +128,7 @@ def heldout_layouts(config: Config, count: int = HELDOUT_COUNT) -> list[Layout]:
         rng = np.random.default_rng(np.random.SeedSequence(_HELDOUT_ENTROPY))
         _HELDOUT_CACHE[key] = tuple(_draw(config, rng) for _ in range(count))
     layouts = [Layout.from_array(xy) for xy in _HELDOUT_CACHE[key]]
-    if s.warden_radius_max > 0:
+    if s.layouts_carry_radius:
         radii = np.random.default_rng(np.random.SeedSequence(_HELDOUT_RADIUS_ENTROPY)).uniform(size=count)
         layouts = [h._replace(warden_radius=float(s.warden_radius_max * u))
                    for h, u in zip(layouts, radii, strict=True)]
