@@ -10,7 +10,9 @@ With ``--model`` the fitted slot model of a ``uavma imitate``/``generalize`` run
 initialized: a decision costs the same arithmetic whatever the weights (the program's moves may
 differ).  Each held-out layout's mission is flown once under ``path``; every slot is timed as the
 deployment makes it, online: the policy's action (on the first slot: predicting ``g`` on the grid
-and solving the program) and that slot's ``solve_slot``.  One core, one torch and one BLAS thread.
+and solving the program) and that slot's ``solve_slot``.  One core, one torch and one BLAS thread.  Also printed: the
+whole mission computed before take-off (the first slot's planning and every slot's ``solve_slot``), after
+which each slot's decision is reading the plan.
 ``--warden-radius-max R`` (untrained network only; a model brings its config): layouts with a
 Warden radius of their own in [0, R] m, the held-out set's radii, each slot's ``solve_slot`` over
 that layout's disc.
@@ -59,7 +61,7 @@ def main() -> None:
     env = uavma.make_env(config.with_overrides({"action.layer": "path"}))
     layer = env.model.solved
     layouts = heldout_layouts(config)
-    first, later = [], []
+    first, later, mission = [], [], []
     for i, layout in enumerate([layouts[0], *layouts]):  # the first mission again: compiles and warms up
         observations = []
         episode = run_episode(env, lambda obs: (observations.append(obs), policy(obs))[1], options={"layout": layout})
@@ -75,11 +77,13 @@ def main() -> None:
         if i:
             first.append(times[0])
             later.append(max(times[1:]))
+            mission.append(sum(times))
     disc = config.scenario.warden_radius_max
     what = f"{hp.grid:g} m program" + (f", Warden radius U[0, {disc:g}] m" if disc else "")
     print(f"{what}; {len(first)} held-out layouts, one core: first slot (planning + solve_slot) median "
           f"{np.median(first):.1f} ms, max {np.max(first):.1f} ms; every later slot at most {np.max(later):.1f} ms "
-          f"(median of the missions' worst {np.median(later):.1f} ms)")
+          f"(median of the missions' worst {np.median(later):.1f} ms); the whole mission before take-off "
+          f"(planning + every slot's solve_slot) median {np.median(mission):.0f} ms, max {np.max(mission):.0f} ms")
 
 
 if __name__ == "__main__":
