@@ -4,9 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from _disc import dense_rho as _dense_rho
-from _disc import disc_points as _disc_points
-from _disc import probe as _probe
+from _disc import dense_rho, disc_points, probe
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
@@ -36,7 +34,7 @@ def test_disc_bounds_hold_at_every_position(steering) -> None:
     rng = np.random.default_rng(0)
     for q in rng.uniform(0, 300, (20, 2)):
         g_max, lo, hi = warden_disc(system, q, xp=np)
-        gain, cosine = geometry(_probe(system, _disc_points(config, rng, 5000)), q, xp=np)
+        gain, cosine = geometry(probe(system, disc_points(config, rng, 5000)), q, xp=np)
         assert gain.max() <= g_max * (1 + 1e-12)
         assert cosine.min() >= lo and cosine.max() <= hi
 
@@ -65,7 +63,7 @@ def test_worst_case_bounds_a_dense_check_of_the_disc(seed) -> None:
     x = np.arange(5) * 0.2 + rng.uniform(0, 0.05, 5)
     w_c, w_e = rng.normal(size=(2, 5)) + 1j * rng.normal(size=(2, 5))
     rho, _ = worst_warden(system, q, x, w_c, w_e, xp=np)
-    dense = _dense_rho(config, q, x, w_c, w_e, rng)
+    dense = dense_rho(config, q, x, w_c, w_e, rng)
     assert dense.max() <= rho * (1 + 1e-9)
 
 
@@ -87,7 +85,7 @@ def test_feasible_layer_is_covert_over_the_whole_disc(radius) -> None:
     episode = run_episode(env, lambda obs: rng.uniform(-1, 1, 27), seed=0)
     assert episode.metrics["covert_violations"] == 0 and episode.plan.feasible
     for t in range(0, 40, 3):
-        dense = _dense_rho(
+        dense = dense_rho(
             config, episode.plan.position[t, :2], episode.antenna_x[t], episode.w_c[t], episode.w_e[t], rng, 20_000
         )
         assert dense.max() <= RHO_MAX
@@ -131,7 +129,7 @@ def test_planner_plans_against_the_whole_disc() -> None:
     rng = np.random.default_rng(9)
     checked = 0
     for t in range(12):
-        dense = _dense_rho(
+        dense = dense_rho(
             config, metrics.position[t, :2], result.antenna_x[t], result.w_c[t], result.w_e[t], rng, 5000
         )
         # every slot the model calls covert is covert at every position of the dense check
@@ -157,7 +155,7 @@ def test_solved_slots_are_covert_at_every_warden_position_of_the_disc(radius, st
     beams = uavma.solve_beams(config, xy, antenna_x)
     for k in range(len(xy)):
         for c, e in ((w_c[k], w_e[k]), (beams[0][k], beams[1][k])):
-            rho = _dense_rho(config, xy[k], antenna_x[k], c, e, rng, 2_000)
+            rho = dense_rho(config, xy[k], antenna_x[k], c, e, rng, 2_000)
             assert detection_error(rho, xp=np).min() >= 1.0 - config.radio.covertness
 
 
@@ -237,7 +235,7 @@ def test_a_mission_is_covert_over_its_own_layouts_disc() -> None:
     config = with_layout(DISC_LAYOUTS, layout)
     rng = np.random.default_rng(3)
     for t in range(len(episode.antenna_x)):
-        rho = _dense_rho(config, episode.trajectory[t, :2], episode.antenna_x[t], episode.w_c[t], episode.w_e[t],
+        rho = dense_rho(config, episode.trajectory[t, :2], episode.antenna_x[t], episode.w_c[t], episode.w_e[t],
                          rng, 1_000)
         assert detection_error(rho, xp=np).min() >= 1.0 - config.radio.covertness
     assert episode.metrics["covert_violations"] == 0
