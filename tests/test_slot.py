@@ -8,7 +8,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 import uavma
@@ -84,6 +84,8 @@ unit = st.floats(0.0, 1.0, allow_nan=False)
 @given(st.sampled_from([{}, {"radio.steering": "ula"}, {"radio.antennas": 7}, {"scenario.warden_radius": 20.0},
                         {"scenario.iot_nodes": [[150, 150]], "radio.antennas": 6}]),
        st.lists(st.tuples(unit, unit), min_size=1, max_size=4))
+# over a disc the search's array alone ended at 0.940 x the ULA here, before the ULA was also polished
+@example(overrides={"scenario.warden_radius": 20.0}, points=[(1.0, 0.125)])
 def test_solved_slots_are_feasible_and_never_below_the_ula(overrides, points) -> None:
     config = Config().with_overrides(overrides)
     system = SystemModel.from_config(config)

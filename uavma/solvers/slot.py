@@ -147,9 +147,20 @@ class SlotSolver:
                         self._model_args(layouts, wardens.start, wardens.stop), self._search_args(layouts), schedule,
                         disc, *out)
         if len(disc) and self.beams.polish:
-            sol = self.beams(layouts, xy, out.antenna_x)
-            out = SlotSolution(out.antenna_x, sol.w_c, sol.w_e, sol.value)
+            out = self._polished(layouts, xy, out.antenna_x, starts[0])
         return SlotSolution(*(np.reshape(a, (*batch, *a.shape[1:])) for a in out))
+
+    def _polished(self, system: SystemModel, xy: np.ndarray, antenna_x: np.ndarray, ula: np.ndarray) -> SlotSolution:
+        """Over a Warden's disc: the beams of the search's array and of the ULA solved with the ascent,
+        the better kept per position (the ULA on a tie lost).  The search ranks arrays by the exchanges'
+        values, which the ascent can raise by 10 % at one array and not at another, so the search's
+        choice alone can end below the ULA (docs/slot.md)."""
+        p = len(xy)
+        both = np.concatenate([antenna_x, np.broadcast_to(ula, antenna_x.shape)])
+        rows = np.concatenate([np.arange(p), np.arange(p)])
+        sol = self.beams(system.take_rows(rows), xy[rows], both)
+        pick = np.where(sol.value[p:] > sol.value[:p], np.arange(p) + p, np.arange(p))
+        return SlotSolution(both[pick], sol.w_c[pick], sol.w_e[pick], sol.value[pick])
 
     def _model_args(self, system: SystemModel, w0: int, w1: int) -> tuple:
         """The model's constants (:func:`~uavma.solvers._slot_kernel.search_row`), the Warden's
