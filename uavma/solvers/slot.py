@@ -151,16 +151,21 @@ class SlotSolver:
         return SlotSolution(*(np.reshape(a, (*batch, *a.shape[1:])) for a in out))
 
     def _polished(self, system: SystemModel, xy: np.ndarray, antenna_x: np.ndarray, ula: np.ndarray) -> SlotSolution:
-        """Over a Warden's disc: the beams of the search's array and of the ULA solved with the ascent,
-        the better kept per position (the ULA on a tie lost).  The search ranks arrays by the exchanges'
-        values, which the ascent can raise by 10 % at one array and not at another, so the search's
-        choice alone can end below the ULA (docs/slot.md)."""
-        p = len(xy)
-        both = np.concatenate([antenna_x, np.broadcast_to(ula, antenna_x.shape)])
-        rows = np.concatenate([np.arange(p), np.arange(p)])
-        sol = self.beams(system.take_rows(rows), xy[rows], both)
-        pick = np.where(sol.value[p:] > sol.value[:p], np.arange(p) + p, np.arange(p))
-        return SlotSolution(both[pick], sol.w_c[pick], sol.w_e[pick], sol.value[pick])
+        """Over a Warden's disc: the beams of the search's array solved with the ascent, and the λ/2
+        ULA's too where its bound exceeds that value; the better kept per position.  The search ranks
+        arrays by the exchanges' values, which the ascent can raise by 10 % at one array and by less
+        than 1 % at another, so the search's choice alone can end below the ULA (docs/slot.md)."""
+        sol = self.beams(system, xy, antenna_x)
+        ula = np.broadcast_to(ula, antenna_x.shape)
+        rows = np.flatnonzero(dataclasses.replace(self.beams, polish=False)(system, xy, ula).bound > sol.value)
+        out = SlotSolution(antenna_x.copy(), sol.w_c, sol.w_e, sol.value)
+        if len(rows):
+            alt = self.beams(system.take_rows(rows), xy[rows], ula[rows])
+            won = alt.value > sol.value[rows]
+            better = rows[won]
+            out.antenna_x[better], out.w_c[better], out.w_e[better] = ula[better], alt.w_c[won], alt.w_e[won]
+            out.value[better] = alt.value[won]
+        return out
 
     def _model_args(self, system: SystemModel, w0: int, w1: int) -> tuple:
         """The model's constants (:func:`~uavma.solvers._slot_kernel.search_row`), the Warden's
