@@ -5,6 +5,10 @@ from __future__ import annotations
 import pytest
 import torch
 
+from uavma._procs import one_blas_thread
+
+one_blas_thread()  # as the commands and their workers run: results compared across processes agree
+
 
 @pytest.fixture
 def one_thread():

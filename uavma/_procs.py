@@ -1,6 +1,7 @@
 """Local worker processes, the same way for every command that starts them (experiment jobs, the
 Planner's parallel restarts): one start method, and workers that leave Ctrl-C to the command and
-die with it; and the torch thread count of a piece of work (:func:`torch_threads`)."""
+die with it; the torch thread count of a piece of work (:func:`torch_threads`); and one BLAS thread
+per process (:func:`one_blas_thread`)."""
 
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ import threading
 from contextlib import contextmanager
 from typing import Any, Iterator
 
-__all__ = ["process_context", "init_worker", "torch_threads", "ray_session", "check_backend"]
+__all__ = ["process_context", "init_worker", "torch_threads", "one_blas_thread", "ray_session", "check_backend"]
 
 
 @contextmanager
@@ -32,6 +33,22 @@ def torch_threads(threads: int) -> Iterator[None]:
         yield
     finally:
         torch.set_num_threads(previous)
+
+
+def one_blas_thread() -> None:
+    """NumPy's and SciPy's BLAS (OpenBLAS, one library each) on one thread in this process, for good.
+
+    The solvers' matrices are 5 x 5 to 16 x 16: a second BLAS thread only spins, and two worker
+    processes with a thread each per core ran a disc slot table 2.7 x slower (docs/benchmarks.md).
+    The count is also part of a result: a slot solved with two BLAS threads differs in its last bits,
+    which must not depend on the machine's cores.  The commands and their workers call this; a user
+    of the library gets the commands' bits with ``threadpoolctl.threadpool_limits(1, "blas")``.
+    """
+    import numpy  # noqa: F401  (both libraries loaded first: a limit holds for the loaded ones)
+    import scipy.linalg  # noqa: F401
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(1, user_api="blas")
 
 
 def check_backend(backend: str) -> None:
@@ -108,3 +125,4 @@ def init_worker(threads: int) -> None:
     tqdm.set_lock(threading.RLock())
 
     torch.set_num_threads(threads)
+    one_blas_thread()

@@ -25,6 +25,9 @@ class UserError(click.ClickException):
 @click.version_option(package_name="uavma")
 def cli() -> None:
     """uavma: UAV-carried movable antennas for joint wireless power transfer and covert communications."""
+    from uavma._procs import one_blas_thread
+
+    one_blas_thread()  # results do not depend on the machine's cores (uavma._procs)
 
 
 def _register() -> None:

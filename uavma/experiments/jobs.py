@@ -99,8 +99,10 @@ def run_job(job: Job, threads: int = 1) -> dict[str, Any]:
     import torch
 
     from uavma._io import folder_lock
+    from uavma._procs import one_blas_thread
 
     torch.set_num_threads(threads)
+    one_blas_thread()  # a Ray task does not pass init_worker
     config = Config.from_dict(job.config)
     method = method_by_name(job.method)
     run_dir = Path(job.run_dir)

@@ -71,6 +71,9 @@ def _layout_g(config: Config, grid: float, workers: int) -> tuple[np.ndarray, fl
 
 def _layout_task(job: tuple[dict[str, Any], float]) -> tuple[np.ndarray, float]:
     """One layout's table in a worker (a Ray task or a local process, one CPU): ``(config, grid)``."""
+    from uavma._procs import one_blas_thread
+
+    one_blas_thread()  # a Ray task does not pass init_worker
     config, grid = job
     return _layout_g(Config().with_overrides(config), grid, 1)
 

@@ -160,6 +160,9 @@ def _solved_chunks(config: Config, variant: str, parts: list[np.ndarray], rows: 
 
 def _solve_job(job: tuple[dict[str, Any], str, np.ndarray, SlotSearch | None]) -> tuple[np.ndarray, ...]:
     config, variant, positions, search = job
+    from uavma._procs import one_blas_thread
+
+    one_blas_thread()  # a Ray task does not pass init_worker
     return solve_cells(Config().with_overrides(config) if config else Config(), variant, positions, search)
 
 
