@@ -125,7 +125,7 @@ class SlotSolver:
         """The solved antennas and beams at ``uav_xy`` (..., 2): every position in one compiled call
         (:func:`~uavma.solvers._slot_kernel.solve_positions`); over a Warden's disc, the beams of the
         best array then solved again with the ascent (:class:`~uavma.solvers.beams.BeamSolver`), as
-        :func:`uavma.solve_beams` solves them."""
+        :func:`uavma.solve_beams` solves them, and the λ/2 ULA's where they could be better (:meth:`_polished`)."""
         from uavma.solvers._slot_kernel import solve_positions
 
         uav_xy = np.asarray(uav_xy, dtype=np.float64)
