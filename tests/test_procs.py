@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 import textwrap
@@ -54,21 +55,22 @@ def test_torch_threads_sets_the_count_for_the_block_and_restores_it_after_an_err
 BLAS_SCRIPT = textwrap.dedent(
     """
     import json, sys
-    import numpy, scipy.linalg
+    import numpy
     from threadpoolctl import threadpool_info, threadpool_limits
     from uavma._procs import init_worker, process_context
 
     def blas_threads(_=None):
+        import scipy.linalg  # SciPy's library loaded here, after the limit if there is one
         return sorted(i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas")
 
     if __name__ == "__main__":
         threadpool_limits(2, user_api="blas")  # what an unpinned process on 2 cores has
-        parent = blas_threads()
         with process_context().Pool(1, initializer=init_worker, initargs=(1,)) as pool:
             worker = pool.apply(blas_threads)
         from uavma.cli import main
+        assert "scipy.linalg" not in sys.modules
         assert main(["config"]) == 0
-        print(json.dumps({"parent": parent, "worker": worker, "after_cli": blas_threads()}), file=sys.stderr)
+        print(json.dumps({"worker": worker, "after_cli": blas_threads()}), file=sys.stderr)
     """
 )
 
@@ -78,7 +80,9 @@ def test_the_commands_and_their_workers_run_one_blas_thread(tmp_path: Path) -> N
 
     script = tmp_path / "blas.py"
     script.write_text(BLAS_SCRIPT)
-    result = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}  # conftest's limit set it here
+    result = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300, cwd=tmp_path,
+                            env=env)
     assert result.returncode == 0, result.stderr
     threads = json.loads(result.stderr.strip().splitlines()[-1])
     assert len(threads["worker"]) == 2  # NumPy's and SciPy's OpenBLAS, both seen

@@ -43,12 +43,15 @@ def one_blas_thread() -> None:
     The count is also part of a result: a slot solved with two BLAS threads differs in its last bits,
     which must not depend on the machine's cores.  The commands and their workers call this; a user
     of the library gets the commands' bits with ``threadpoolctl.threadpool_limits(1, "blas")``.
+    The libraries loaded so far are limited in place; the environment variable holds one thread for
+    those loaded later (SciPy's, when the kernels load) and for child processes, so a command that
+    never solves does not pay for loading SciPy's (about 0.1 s).
     """
-    import numpy  # noqa: F401  (both libraries loaded first: a limit holds for the loaded ones)
-    import scipy.linalg  # noqa: F401
+    import numpy  # noqa: F401  (its library loaded, so that the limit reaches it)
     from threadpoolctl import threadpool_limits
 
     threadpool_limits(1, user_api="blas")
+    os.environ["OPENBLAS_NUM_THREADS"] = "1"
 
 
 def check_backend(backend: str) -> None:
