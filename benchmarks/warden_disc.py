@@ -12,6 +12,12 @@ In every slot the Warden's ``rho`` is evaluated at ``--points`` random positions
 with its own exact geometry (nothing of the model's worst-case bound), and the largest
 ``rho / rho_max`` is reported (covert for every checked position iff it is <= 1).
 
+With ``--plans``/``--plans-under`` a second, certified column: the maximum of ``rho / rho_max`` over
+the whole disc in the bound model that defines the covert constraint (``physics.warden_disc``: the
+disc's largest gain at every cosine of its range), found by branch and bound over the cosine
+independently of the solvers' search (:func:`certified_worst`), with the number of slots above 1.
+Random points can miss a narrow peak of the ratio; this cannot.
+
 Usage::
 
     python benchmarks/warden_disc.py [--radii 5,20,50] [--episodes 3] [--points 20000] [--steering paper]
@@ -57,6 +63,51 @@ def worst_ratio(config, xy: np.ndarray, antenna_x: np.ndarray, w_c: np.ndarray, 
     return worst
 
 
+def certified_worst(config, xy: np.ndarray, antenna_x: np.ndarray, w_c: np.ndarray, w_e: np.ndarray,
+                    tol: float = 1e-9) -> np.ndarray:
+    """Per slot, the maximum of ``rho / rho_max`` over the disc's bound model (gain ``g_max`` at every
+    cosine of ``[c_lo, c_hi]``), certified to the factor ``1 + tol``: ``|a(c)^H w|`` changes by at most
+    ``L = k sum_n |x_n - x_0| |w_n|`` per unit of cosine, so on a cell of half-width h between two
+    evaluated cosines ``|a^H w_c| <= max(ends) + L_c h`` and ``|a^H w_e| >= min(ends) - L_e h``; every
+    cell whose bound of rho exceeds the best value by more than ``1 + tol`` is halved until none is."""
+    from uavma.model.physics import SystemModel, beam_gains, max_covert_ratio, steering_phase, warden_disc
+
+    system = SystemModel.from_config(config)
+    rho_max = max_covert_ratio(config.radio.covertness)
+    k = 2.0 * np.pi / system.wavelength
+    gain, lo, hi = (np.asarray(v) for v in warden_disc(system, xy[: len(w_c)], xp=np))
+    out = np.empty(len(w_c))
+
+    def amplitudes(t: int, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        leak, masking = beam_gains(np.ones(len(c)), steering_phase(antenna_x[t], c, system.wavelength),
+                                   w_c[t], w_e[t], xp=np)
+        return np.sqrt(leak), np.sqrt(masking)
+
+    for t in range(len(w_c)):
+        g = float(gain[t])
+        arm = k * np.abs(antenna_x[t] - 0.5 * (antenna_x[t].min() + antenna_x[t].max()))
+        slope_c, slope_e = float(arm @ np.abs(w_c[t])), float(arm @ np.abs(w_e[t]))
+        c = np.linspace(lo[t], hi[t], 4097)
+        sc, se = amplitudes(t, c)
+        best = float((g * sc**2 / (g * se**2 + system.noise_w)).max())
+        a, b, ca, cb, ea, eb = c[:-1], c[1:], sc[:-1], sc[1:], se[:-1], se[1:]
+        while a.size:
+            half = 0.5 * (b - a)
+            up = np.maximum(ca, cb) + slope_c * half
+            low = np.maximum(np.minimum(ea, eb) - slope_e * half, 0.0)
+            open_ = g * up**2 > best * (1.0 + tol) * (g * low**2 + system.noise_w)
+            open_ &= half > 1e-15
+            a, b, ca, cb, ea, eb, half = (v[open_] for v in (a, b, ca, cb, ea, eb, half))
+            mid = a + half
+            cm, em = amplitudes(t, mid)
+            best = max(best, float((g * cm**2 / (g * em**2 + system.noise_w)).max(initial=0.0)))
+            a, b = np.concatenate([a, mid]), np.concatenate([mid, b])
+            ca, cb = np.concatenate([ca, cm]), np.concatenate([cm, cb])
+            ea, eb = np.concatenate([ea, em]), np.concatenate([em, eb])
+        out[t] = best / rho_max
+    return out
+
+
 def check_random(args: argparse.Namespace) -> None:
     import uavma
     from uavma.env.rollout import run_episode
@@ -92,15 +143,18 @@ def check_plans(folders: list[Path], points: int) -> None:
     from uavma.reporting.maps import load_mission
 
     rng = np.random.default_rng(0)
-    print("| mission | warden radius (m) | covertness | slots | worst rho / rho_max (dense check) |")
-    print("|---|---|---|---|---|")
+    print("| mission | warden radius (m) | covertness | slots | worst rho / rho_max (dense check) | "
+          "worst rho / rho_max (certified, bound model) | slots above 1 (certified) |")
+    print("|---|---|---|---|---|---|---|")
     for folder in folders:
         m = load_mission(folder)
         s = m.config.scenario
         xy = np.asarray(s.start) + np.vstack([np.zeros((1, 2)), np.cumsum(m.velocity * s.slot_duration, axis=0)])
         worst = worst_ratio(m.config, xy, m.antenna_x, m.w_c, m.w_e, points, rng)
+        certified = certified_worst(m.config, xy, m.antenna_x, m.w_c, m.w_e)
         print(
-            f"| {folder} | {s.warden_radius:g} | {m.config.radio.covertness:g} | {len(m.w_c)} | {worst:.7f} |",
+            f"| {folder} | {s.warden_radius:g} | {m.config.radio.covertness:g} | {len(m.w_c)} | {worst:.7f} | "
+            f"{certified.max():.7f} | {int((certified > 1.0).sum())} |",
             flush=True,
         )
 
