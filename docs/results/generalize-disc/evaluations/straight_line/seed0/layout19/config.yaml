@@ -1,0 +1,36 @@
+scenario:
+  area: [0.0, 300.0, 0.0, 300.0]
+  altitude: 60.0
+  start: [0.0, 0.0]
+  destination: [280.0, 280.0]
+  slots: 40
+  slot_duration: 1.0
+  max_speed: 35.0
+  arrival_radius: 10.0
+  iot_nodes:
+  - [147.45585696852888, 42.72150196477638]
+  - [289.4070419105256, 63.66089631270301]
+  - [40.597215049747085, 215.97144730975646]
+  - [175.05095294577296, 281.3273312330485]
+  covert_user: [279.28729874649366, 93.87566202264186]
+  warden: [16.522434996480296, 243.4531886129302]
+  randomize_layout: false
+  min_separation: 30.0
+  warden_radius: 23.396231467559094
+  warden_radius_max: 30.0
+radio:
+  antennas: 5
+  array_length: 1.0
+  wavelength: 0.125
+  ref_gain_db: -40.0
+  pathloss_exponent: {iot: 2.0, covert: 2.0, warden: 2.0}
+  noise_dbm: -140.0
+  eh_efficiency: 0.6
+  max_power_w: 1.0
+  covertness: 0.1
+  steering: paper
+uav_power: {P0: 79.86, Pi: 88.63, U_tip: 120.0, v0: 4.03, d0: 0.6, rho: 1.225, s: 0.05,
+  A: 0.503}
+reward: {w_energy: 1.0, w_rate: 1.0, w_propulsion: 1.0, w_shaping: 0.02, boundary_penalty: 2.0,
+  covert_penalty: 2.0, arrival_bonus: 10.0}
+action: {layer: path, null_energy_at_user: true, projection_penalty: 1.0, beam_frame: raw}
