@@ -83,13 +83,16 @@ def certified_worst(config, xy: np.ndarray, antenna_x: np.ndarray, w_c: np.ndarr
                                    w_c[t], w_e[t], xp=np)
         return np.sqrt(leak), np.sqrt(masking)
 
+    def ratio(g: float, sc: np.ndarray, se: np.ndarray) -> float:
+        return float((g * sc**2 / (g * se**2 + system.noise_w)).max(initial=0.0))
+
     for t in range(len(w_c)):
         g = float(gain[t])
         arm = k * np.abs(antenna_x[t] - 0.5 * (antenna_x[t].min() + antenna_x[t].max()))
         slope_c, slope_e = float(arm @ np.abs(w_c[t])), float(arm @ np.abs(w_e[t]))
         c = np.linspace(lo[t], hi[t], 4097)
         sc, se = amplitudes(t, c)
-        best = float((g * sc**2 / (g * se**2 + system.noise_w)).max())
+        best = ratio(g, sc, se)
         a, b, ca, cb, ea, eb = c[:-1], c[1:], sc[:-1], sc[1:], se[:-1], se[1:]
         while a.size:
             half = 0.5 * (b - a)
@@ -100,7 +103,7 @@ def certified_worst(config, xy: np.ndarray, antenna_x: np.ndarray, w_c: np.ndarr
             a, b, ca, cb, ea, eb, half = (v[open_] for v in (a, b, ca, cb, ea, eb, half))
             mid = a + half
             cm, em = amplitudes(t, mid)
-            best = max(best, float((g * cm**2 / (g * em**2 + system.noise_w)).max(initial=0.0)))
+            best = max(best, ratio(g, cm, em))
             a, b = np.concatenate([a, mid]), np.concatenate([mid, b])
             ca, cb = np.concatenate([ca, cm]), np.concatenate([cm, cb])
             ea, eb = np.concatenate([ea, em]), np.concatenate([em, eb])
