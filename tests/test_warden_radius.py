@@ -67,6 +67,61 @@ def test_worst_case_bounds_a_dense_check_of_the_disc(seed) -> None:
     assert dense.max() <= rho * (1 + 1e-9)
 
 
+def _ratio_on(cosines, g, noise, k, x, w_c, w_e) -> np.ndarray:
+    """The Warden's ratio at ``cosines``, straight from its definition."""
+    conj_a = np.exp(-1j * k * np.outer(cosines, x))
+    return g * np.abs(conj_a @ w_c) ** 2 / (g * np.abs(conj_a @ w_e) ** 2 + noise)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_worst_case_finds_a_peak_narrower_than_any_grid(seed) -> None:
+    """Two nulls of the masking planted halfway between the points of a 200,001-cosine grid: the
+    ratio's peaks there are ~1e-9 wide, and their height is known by hand (g L / sigma^2 at the null)."""
+    from uavma.model._warden_kernel import CERTIFY_TOL, worst_case
+
+    rng = np.random.default_rng(seed)
+    k, g, noise = 2 * np.pi / 0.125, 1.0, 1e-18
+    x = np.sort(rng.uniform(0.0, 0.5, 5))
+    lo = rng.uniform(0.1, 0.6)
+    hi = lo + rng.uniform(0.05, 0.3)
+    grid = np.linspace(lo, hi, 200_001)
+    nulls = lo + (rng.choice(200_000, 2, replace=False) + 0.5) * (hi - lo) / 200_000
+    # w_e orthogonal to a(c) at both nulls; w_c small and generic
+    basis = np.exp(1j * k * np.outer(nulls, x)).T  # a(c) as columns
+    v = rng.normal(size=5) + 1j * rng.normal(size=5)
+    w_e = v - basis @ np.linalg.lstsq(basis, v, rcond=None)[0]
+    w_e /= np.linalg.norm(w_e)
+    w_c = 1e-3 * (rng.normal(size=5) + 1j * rng.normal(size=5))
+    peaks = _ratio_on(nulls, g, noise, k, x, w_c, w_e)
+    rho, cosine = worst_case(g, lo, hi, k, noise, x, w_c, w_e)
+    assert rho == pytest.approx(peaks.max(), rel=1e-6)
+    assert rho <= _ratio_on(np.array([cosine]), g, noise, k, x, w_c, w_e)[0] * (1 + 1e-9)  # attained
+    assert abs(cosine - nulls[np.argmax(peaks)]) < 1e-6
+    # the grid (a step ~1e-6) does not see the peaks: the search is no grid
+    assert _ratio_on(grid, g, noise, k, x, w_c, w_e).max() < 1e-2 * rho
+    # and nowhere is the ratio above the returned maximum by more than the certificate's factor
+    dense = np.linspace(nulls[0] - 1e-6, nulls[0] + 1e-6, 20_001)
+    assert _ratio_on(dense, g, noise, k, x, w_c, w_e).max() <= rho * (1 + CERTIFY_TOL)
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), width=st.floats(1e-4, 1.0), antennas=st.integers(2, 9))
+def test_worst_case_is_certified_against_a_fine_grid(seed, width, antennas) -> None:
+    """Random beams and intervals: no point of a 100,001-cosine grid is above the certified maximum
+    by more than its factor, and the maximum is attained at the returned cosine."""
+    from uavma.model._warden_kernel import CERTIFY_TOL, worst_case
+
+    rng = np.random.default_rng(seed)
+    k, g, noise = 2 * np.pi / 0.125, 10 ** rng.uniform(-12, -8), 1e-13
+    x = np.sort(rng.uniform(0.0, 0.6, antennas))
+    lo = rng.uniform(-1.0, 1.0 - width)
+    w_c, w_e = rng.normal(size=(2, antennas)) + 1j * rng.normal(size=(2, antennas))
+    rho, cosine = worst_case(g, lo, lo + width, k, noise, x, w_c, w_e)
+    assert lo <= cosine <= lo + width
+    assert rho == pytest.approx(_ratio_on(np.array([cosine]), g, noise, k, x, w_c, w_e)[0], rel=1e-9)
+    assert _ratio_on(np.linspace(lo, lo + width, 100_001), g, noise, k, x, w_c, w_e).max() <= rho * (1 + CERTIFY_TOL)
+
+
 def test_a_null_at_the_nominal_warden_is_not_covert_for_a_disc() -> None:
     nominal = Config().with_overrides({"action.layer": "feasible"})
     robust = nominal.with_overrides({"scenario.warden_radius": 20.0})

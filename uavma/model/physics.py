@@ -247,11 +247,11 @@ def worst_warden(
     """The worst case of ``rho`` over the Warden's disc: ``(rho, cosine)`` (...,).
 
     With radius 0 it is the nominal Warden's rho.  Otherwise the bound of :func:`warden_disc` (gain
-    ``g_max`` at every cosine of ``[c_lo, c_hi]``) is maximized over the cosine: on a grid of
-    :data:`WARDEN_GRID` points, then by golden-section search around the grid's largest ratios and
-    around its weakest masking ``|a^H w_e|`` (where a narrow peak of the ratio can hide between grid
-    points).  The found ``cosine`` is a worst-case position; ``rho`` at it is what the covert
-    constraint checks (docs/model.md, "An uncertain Warden").
+    ``g_max`` at every cosine of ``[c_lo, c_hi]``) is maximized over the cosine by branch and bound
+    from :data:`WARDEN_GRID` cells, certified: no cosine of the interval has a ratio above ``rho``
+    by more than the factor ``1 + CERTIFY_TOL`` (``1e-8``; :mod:`uavma.model._warden_kernel`).  The
+    found ``cosine`` is a worst-case position; ``rho`` at it is what the covert constraint checks
+    (docs/model.md, "An uncertain Warden").
     """
     xp = _ns(xp, uav_xy)
     gain, lo, hi = warden_disc(system, uav_xy, xp)

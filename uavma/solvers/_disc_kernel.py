@@ -11,7 +11,7 @@ The covert constraint must hold for every Warden position of the disc, in the bo
 2. **Covert over the disc.**  Every solution's two directions are re-split (:func:`resplit`): the
    covert share capped at every cosine of the disc's grid (:data:`~uavma.model._warden_kernel.GRID`).
    The best candidate is kept.
-3. **The exact worst case.**  The physics' own search (:func:`~uavma.model._warden_kernel.worst_case`)
+3. **The exact worst case.**  The physics' certified search (:func:`~uavma.model._warden_kernel.worst_case`)
    finds the worst position of the kept beams; where the grid's cap left the ratio above the target,
    ``w_c`` is scaled down to it (:func:`~uavma.solvers._beam_kernel.rescale`).
 
@@ -136,7 +136,7 @@ def solve_disc(h, x, disc, args, out_c, out_e, work):
         if not worst > rho * (1.0 + 1e-9):
             break
         cosine = lo + grid_step * worst_q
-    worst, _ = worst_case(g, lo, hi, k, noise, x, out_c, out_e, leak, masking)
+    worst, _ = worst_case(g, lo, hi, k, noise, x, out_c, out_e)
     fixed = rescale(worst, rho, out_c, out_e, kept[0], kept[1], kept[2], kept[3], to_nats)
     if fixed == fixed:
         best = fixed
@@ -151,7 +151,7 @@ def finish(h, x, disc, args, w_c, w_e, out_c, out_e, work):
     rho, noise, to_nats = args[9], args[8], args[5]
     leak, masking = work[0], work[1]
     found = resplit(h, x, disc, args, w_c, w_e, leak, masking, out_c, out_e)
-    worst, _ = worst_case(g, lo, hi, k, noise, x, out_c, out_e, leak, masking)
+    worst, _ = worst_case(g, lo, hi, k, noise, x, out_c, out_e)
     fixed = rescale(worst, rho, out_c, out_e, found[1], found[2], found[3], found[4], to_nats)
     return fixed if fixed == fixed else found[0]
 
