@@ -64,49 +64,60 @@ def worst_ratio(config, xy: np.ndarray, antenna_x: np.ndarray, w_c: np.ndarray, 
 
 
 def certified_worst(config, xy: np.ndarray, antenna_x: np.ndarray, w_c: np.ndarray, w_e: np.ndarray,
-                    tol: float = 1e-9) -> np.ndarray:
+                    tol: float = 1e-7, max_cells: int = 4_000_000) -> np.ndarray:
     """Per slot, the maximum of ``rho / rho_max`` over the disc's bound model (gain ``g_max`` at every
-    cosine of ``[c_lo, c_hi]``), certified to the factor ``1 + tol``: ``|a(c)^H w|`` changes by at most
-    ``L = k sum_n |x_n - x_0| |w_n|`` per unit of cosine, so on a cell of half-width h between two
-    evaluated cosines ``|a^H w_c| <= max(ends) + L_c h`` and ``|a^H w_e| >= min(ends) - L_e h``; every
-    cell whose bound of rho exceeds the best value by more than ``1 + tol`` is halved until none is."""
+    cosine of ``[c_lo, c_hi]``), certified to the factor ``1 + tol``: ``rho <= B`` wherever
+    ``F(c) = g |a^H w_c|^2 - B (g |a^H w_e|^2 + sigma^2) <= 0``, a trigonometric polynomial in ``c``
+    whose slope is at most ``K = g k sum_{n,m} |x_n - x_m| |w_c,n w_c,m^* - B w_e,n w_e,m^*|``, so on a
+    cell between two evaluated cosines ``F <= (F(a) + F(b)) / 2 + K (b - a) / 2``.  And ``|a^H w|``
+    changes by at most ``k sum_n |x_n - x_0| |w_n|`` per unit of cosine, which bounds ``|a^H w_c|`` from
+    above and ``|a^H w_e|`` from below on the cell.  With ``B`` the best value found times ``1 + tol``,
+    every cell where neither bound proves ``rho <= B`` is halved until none is (the first bound settles
+    a flat ratio, the second a narrow peak at a null of the masking).
+    (First order and vectorized: it shares nothing with the solvers' compiled search.)  A slot whose
+    open cells would exceed ``max_cells`` is reported as NaN, not certified."""
     from uavma.model.physics import SystemModel, beam_gains, max_covert_ratio, steering_phase, warden_disc
 
     system = SystemModel.from_config(config)
     rho_max = max_covert_ratio(config.radio.covertness)
     k = 2.0 * np.pi / system.wavelength
     gain, lo, hi = (np.asarray(v) for v in warden_disc(system, xy[: len(w_c)], xp=np))
+    noise = system.noise_w
     out = np.empty(len(w_c))
 
-    def amplitudes(t: int, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        leak, masking = beam_gains(np.ones(len(c)), steering_phase(antenna_x[t], c, system.wavelength),
-                                   w_c[t], w_e[t], xp=np)
-        return np.sqrt(leak), np.sqrt(masking)
-
-    def ratio(g: float, sc: np.ndarray, se: np.ndarray) -> float:
-        return float((g * sc**2 / (g * se**2 + system.noise_w)).max(initial=0.0))
+    def gains(t: int, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return beam_gains(np.ones(len(c)), steering_phase(antenna_x[t], c, system.wavelength), w_c[t], w_e[t], xp=np)
 
     for t in range(len(w_c)):
         g = float(gain[t])
+        arms = k * np.abs(antenna_x[t][:, None] - antenna_x[t][None, :])
+        outer_c, outer_e = np.outer(w_c[t], w_c[t].conj()), np.outer(w_e[t], w_e[t].conj())
         arm = k * np.abs(antenna_x[t] - 0.5 * (antenna_x[t].min() + antenna_x[t].max()))
         slope_c, slope_e = float(arm @ np.abs(w_c[t])), float(arm @ np.abs(w_e[t]))
         c = np.linspace(lo[t], hi[t], 4097)
-        sc, se = amplitudes(t, c)
-        best = ratio(g, sc, se)
-        a, b, ca, cb, ea, eb = c[:-1], c[1:], sc[:-1], sc[1:], se[:-1], se[1:]
+        lc, le = gains(t, c)
+        best = float((g * lc / (g * le + noise)).max(initial=0.0))
+        a, b, lca, lcb, lea, leb = c[:-1], c[1:], lc[:-1], lc[1:], le[:-1], le[1:]
         while a.size:
-            half = 0.5 * (b - a)
-            up = np.maximum(ca, cb) + slope_c * half
-            low = np.maximum(np.minimum(ea, eb) - slope_e * half, 0.0)
-            open_ = g * up**2 > best * (1.0 + tol) * (g * low**2 + system.noise_w)
-            open_ &= half > 1e-15
-            a, b, ca, cb, ea, eb, half = (v[open_] for v in (a, b, ca, cb, ea, eb, half))
-            mid = a + half
-            cm, em = amplitudes(t, mid)
-            best = max(best, ratio(g, cm, em))
+            bound = best * (1.0 + tol)
+            slope = g * float((arms * np.abs(outer_c - bound * outer_e)).sum())
+            fa = g * lca - bound * (g * lea + noise)
+            fb = g * lcb - bound * (g * leb + noise)
+            # the amplitudes' own slopes bound a narrow peak (a null of the masking) sooner
+            up = np.maximum(np.sqrt(lca), np.sqrt(lcb)) + slope_c * 0.5 * (b - a)
+            low = np.maximum(np.minimum(np.sqrt(lea), np.sqrt(leb)) - slope_e * 0.5 * (b - a), 0.0)
+            open_ = (0.5 * (fa + fb) + slope * 0.5 * (b - a) > 0.0) & (g * up**2 > bound * (g * low**2 + noise))
+            open_ &= b - a > 2e-15
+            a, b, lca, lcb, lea, leb = (v[open_] for v in (a, b, lca, lcb, lea, leb))
+            if 2 * a.size > max_cells:
+                best = float("nan")
+                break
+            mid = 0.5 * (a + b)
+            lcm, lem = gains(t, mid)
+            best = max(best, float((g * lcm / (g * lem + noise)).max(initial=0.0)))
             a, b = np.concatenate([a, mid]), np.concatenate([mid, b])
-            ca, cb = np.concatenate([ca, cm]), np.concatenate([cm, cb])
-            ea, eb = np.concatenate([ea, em]), np.concatenate([em, eb])
+            lca, lcb = np.concatenate([lca, lcm]), np.concatenate([lcm, lcb])
+            lea, leb = np.concatenate([lea, lem]), np.concatenate([lem, leb])
         out[t] = best / rho_max
     return out
 
@@ -142,6 +153,11 @@ def check_random(args: argparse.Namespace) -> None:
         )
 
 
+def uncertified(values: np.ndarray) -> str:
+    count = int(np.isnan(values).sum())
+    return f" ({count} slots not certified)" if count else ""
+
+
 def check_plans(folders: list[Path], points: int) -> None:
     from uavma.reporting.maps import load_mission
 
@@ -157,7 +173,7 @@ def check_plans(folders: list[Path], points: int) -> None:
         certified = certified_worst(m.config, xy, m.antenna_x, m.w_c, m.w_e)
         print(
             f"| {folder} | {s.warden_radius:g} | {m.config.radio.covertness:g} | {len(m.w_c)} | {worst:.7f} | "
-            f"{certified.max():.7f} | {int((certified > 1.0).sum())} |",
+            f"{np.nanmax(certified, initial=0.0):.7f}{uncertified(certified)} | {int((certified > 1.0).sum())} |",
             flush=True,
         )
 
