@@ -22,8 +22,9 @@ from uavma.reporting.maps import beam_maps, load_mission
 @pytest.fixture(scope="module")
 def tiny(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("gen") / "g"
+    # a 10 m Planner grid: its tables are 1/16 of the 2.5 m ones, and nothing here depends on the grid
     generalize(out, mode="quick", episodes=2, layouts=2, planner_restarts=1, planner_iterations=40, jobs=2,
-               progress=False, imitation_layouts=2, slot_model_steps=50)
+               progress=False, imitation_layouts=2, slot_model_steps=50, planner_grid=10.0)
     return out
 
 
@@ -72,14 +73,14 @@ def test_generalization_resumes_without_redoing_work(tiny: Path) -> None:
     report = (tiny / "report.md").read_text().split("## Summary")[1]
     generalize(
         tiny, mode="quick", episodes=2, layouts=2, planner_restarts=1, planner_iterations=40, jobs=2, progress=False,
-        imitation_layouts=2, slot_model_steps=50,
+        imitation_layouts=2, slot_model_steps=50, planner_grid=10.0,
     )
     assert (marker.stat().st_mtime_ns, (tiny / "runs" / "sac" / "seed0" / "progress.csv").stat().st_mtime_ns) == before
     assert (tiny / "report.md").read_text().split("## Summary")[1] == report
     with pytest.raises(ConfigError, match="another budget or config"):
         generalize(
             tiny, mode="quick", episodes=3, layouts=2, planner_restarts=1, planner_iterations=40, jobs=2,
-            progress=False, imitation_layouts=2, slot_model_steps=50,
+            progress=False, imitation_layouts=2, slot_model_steps=50, planner_grid=10.0,
         )
 
 
