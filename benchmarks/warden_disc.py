@@ -88,6 +88,9 @@ def certified_worst(config, xy: np.ndarray, antenna_x: np.ndarray, w_c: np.ndarr
     def gains(t: int, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return beam_gains(np.ones(len(c)), steering_phase(antenna_x[t], c, system.wavelength), w_c[t], w_e[t], xp=np)
 
+    def ratio(g: float, lc: np.ndarray, le: np.ndarray) -> float:
+        return float((g * lc / (g * le + noise)).max(initial=0.0))
+
     for t in range(len(w_c)):
         g = float(gain[t])
         arms = k * np.abs(antenna_x[t][:, None] - antenna_x[t][None, :])
@@ -96,7 +99,7 @@ def certified_worst(config, xy: np.ndarray, antenna_x: np.ndarray, w_c: np.ndarr
         slope_c, slope_e = float(arm @ np.abs(w_c[t])), float(arm @ np.abs(w_e[t]))
         c = np.linspace(lo[t], hi[t], 4097)
         lc, le = gains(t, c)
-        best = float((g * lc / (g * le + noise)).max(initial=0.0))
+        best = ratio(g, lc, le)
         a, b, lca, lcb, lea, leb = c[:-1], c[1:], lc[:-1], lc[1:], le[:-1], le[1:]
         while a.size:
             bound = best * (1.0 + tol)
@@ -114,7 +117,7 @@ def certified_worst(config, xy: np.ndarray, antenna_x: np.ndarray, w_c: np.ndarr
                 break
             mid = 0.5 * (a + b)
             lcm, lem = gains(t, mid)
-            best = max(best, float((g * lcm / (g * lem + noise)).max(initial=0.0)))
+            best = max(best, ratio(g, lcm, lem))
             a, b = np.concatenate([a, mid]), np.concatenate([mid, b])
             lca, lcb = np.concatenate([lca, lcm]), np.concatenate([lcm, lcb])
             lea, leb = np.concatenate([lea, lem]), np.concatenate([lem, leb])
